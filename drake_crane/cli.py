@@ -1,0 +1,45 @@
+"""The ``drake-crane`` command line.
+
+Each subcommand lives in its own module, which provides
+``add_arguments(parser)`` and ``run(args) -> int``. Bad input exits with code
+2 and one line that names the field and its allowed range; a run that
+diverges exits with code 3 and says when and why.
+"""
+
+import argparse
+import importlib
+import sys
+
+from drake_crane.config import ConfigError
+
+COMMANDS = {
+    "simulate": ("drake_crane.simulate_cmd", "run one closed-loop simulation"),
+}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="drake-crane",
+        description="Simulate and verify VDC of a hydraulic crane (SMIMO vs 4-way valves).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    modules = {}
+    for name, (module_name, help_text) in COMMANDS.items():
+        module = importlib.import_module(module_name)
+        modules[name] = module
+        module.add_arguments(sub.add_parser(name, help=help_text, description=help_text))
+    args = parser.parse_args(argv)
+    from drake_crane.diagram import SimulationError  # noqa: PLC0415
+
+    try:
+        return modules[args.command].run(args)
+    except ConfigError as e:
+        print(f"drake-crane: error: {e}", file=sys.stderr)
+        return 2
+    except SimulationError as e:
+        print(f"drake-crane: {e}", file=sys.stderr)
+        return 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,376 @@
+"""Typed configuration: dataclasses loaded with Drake's ``yaml_load_typed``.
+
+Every default is cited in ``drake_crane/default.yaml``; the dataclass defaults
+are the same numbers, so that ``CraneConfig()`` is the paper's set-up. All
+values are SI (m, kg, s, Pa, V). ``load_config`` rejects unknown keys and
+physically impossible values with a ``ConfigError`` that names the field and
+the allowed range.
+"""
+
+import dataclasses as dc
+import math
+from pathlib import Path
+
+import yaml
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.systems.analysis import SimulatorConfig
+
+DEFAULT_YAML = Path(__file__).with_name("default.yaml")
+MAX_RATED_PAYLOAD_KG = 475.0
+VALVES = ("smimo", "four_way")
+MODES = ("ideal", "realistic")
+SPLIT_POLICIES = ("eq32", "min_pressure")
+
+
+class ConfigError(ValueError):
+    """A configuration value is unknown, malformed or physically impossible."""
+
+
+@dc.dataclass
+class ValveConfig:
+    """Orifice coefficients of eqs. 7-8, in m^3/(s sqrt(Pa) V).
+
+    ``c_pa``/``c_na``: supply-to-a and a-to-return; ``c_pb``/``c_nb`` the same
+    for chamber b. The 4-way valve uses P->A = c_pa, A->T = c_na,
+    P->B = c_pb, B->T = c_nb.
+    """
+
+    c_pa: float = 6.5e-8
+    c_na: float = 7.5e-8
+    c_pb: float = 6.5e-8
+    c_nb: float = 7.5e-8
+
+
+@dc.dataclass
+class FrictionConfig:
+    """Zhu & Piedboeuf's linear-in-parameters friction ``Y_f theta_f`` (eq. 5).
+
+    ``f = s(v) [F_C + F_S exp(-(phi_v |v|))] + b v`` with the positive- or
+    negative-direction parameter chosen by the smooth weights
+    ``(1 +- s(v)) / 2``, ``s(v) = tanh(delta1 v)``.
+    """
+
+    coulomb_pos: float = 4000.0
+    coulomb_neg: float = 4000.0
+    stribeck_pos: float = 0.0
+    stribeck_neg: float = 0.0
+    viscous_pos: float = 3000.0
+    viscous_neg: float = 3000.0
+    stribeck_decay: float = 10.0
+    smoothing: float = 1000.0
+
+
+@dc.dataclass
+class CylinderConfig:
+    """One cylinder, its valves and its friction."""
+
+    bore_diameter: float = 0.080
+    rod_diameter: float = 0.045
+    stroke: float = 0.59
+    dead_length: float = 0.83
+    dead_volume_a: float = 0.5e-3
+    dead_volume_b: float = 0.5e-3
+    leakage: float = 1e-16
+    valve: ValveConfig = dc.field(default_factory=ValveConfig)
+    friction: FrictionConfig = dc.field(default_factory=FrictionConfig)
+
+    @property
+    def area_a(self) -> float:
+        return math.pi / 4 * self.bore_diameter**2
+
+    @property
+    def area_b(self) -> float:
+        return math.pi / 4 * (self.bore_diameter**2 - self.rod_diameter**2)
+
+
+def _tilt_cylinder() -> CylinderConfig:
+    return CylinderConfig(
+        dead_volume_a=0.5e-3,
+        dead_volume_b=0.5e-3,
+        valve=ValveConfig(c_pa=7.0e-8, c_na=9.0e-8, c_pb=4.7e-8, c_nb=4.5e-8),
+    )
+
+
+@dc.dataclass
+class SpoolConfig:
+    """Second-order spool dynamics between command and orifice opening."""
+
+    natural_frequency_hz: float = 30.0
+    damping: float = 0.707
+
+
+@dc.dataclass
+class HydraulicsConfig:
+    bulk_modulus: float = 8.0e8
+    supply_pressure: float = 19.0e6
+    return_pressure: float = 1.0e6
+    cavitation_pressure: float = 0.1e6
+    laminar_pressure: float = 0.5e5
+    command_limit: float = 10.0
+    end_stop_stiffness: float = 1.0e8
+    end_stop_damping: float = 1.0e6
+    spool: SpoolConfig = dc.field(default_factory=SpoolConfig)
+    lift: CylinderConfig = dc.field(default_factory=CylinderConfig)
+    tilt: CylinderConfig = dc.field(default_factory=_tilt_cylinder)
+
+
+@dc.dataclass
+class CylinderGains:
+    """Per-cylinder gains of eqs. 18-19 (Table I) and the split of eq. 32."""
+
+    lambda_: float = 11.0
+    k_x: float = 0.01
+    k_fa: float = 5.0e-8
+    k_fb: float = 5.0e-8
+    k_f: float = 5.0e-8
+    alpha: float = 1.0e5 / 460.0
+
+
+def _tilt_gains() -> CylinderGains:
+    return CylinderGains(lambda_=15.0, k_x=0.005, k_fa=4.5e-8, k_fb=7.0e-8, k_f=4.5e-8)
+
+
+@dc.dataclass
+class ControllerConfig:
+    K_A: float = 500.0
+    sample_period: float = 1e-3
+    split_policy: str = "min_pressure"
+    meter_out_pressure: float = 3.0e6
+    pressure_margin: float = 0.5e6
+    rate_filter_hz: float = 100.0
+    lift: CylinderGains = dc.field(default_factory=CylinderGains)
+    tilt: CylinderGains = dc.field(default_factory=_tilt_gains)
+    model_friction_lift: FrictionConfig = dc.field(default_factory=FrictionConfig)
+    model_friction_tilt: FrictionConfig = dc.field(default_factory=FrictionConfig)
+    model_mass_scale: float = 1.0
+    model_flow_scale: float = 1.0
+
+
+@dc.dataclass
+class SensorConfig:
+    encoder_resolution: float = 1.2e-6
+    pressure_noise_std: float = 0.02e6
+    seed: int = 20160708
+
+
+@dc.dataclass
+class TrajectoryConfig:
+    """Rectangle of four tool-point corners (x, z) in m, visited in order."""
+
+    t_f: float = 5.0
+    corners: list[list[float]] = dc.field(
+        default_factory=lambda: [[2.2, 0.2], [3.3, 0.2], [3.3, 1.4], [2.2, 1.4]]
+    )
+    stroke_margin: float = 0.02
+
+
+@dc.dataclass
+class SimulationConfig:
+    simulator: SimulatorConfig = dc.field(
+        default_factory=lambda: SimulatorConfig(
+            integration_scheme="runge_kutta3",
+            max_step_size=1e-3,
+            accuracy=1e-5,
+            use_error_control=True,
+        )
+    )
+    log_period: float = 1e-3
+    settle_time: float = 0.0
+
+
+@dc.dataclass
+class CraneConfig:
+    valve: str = "smimo"
+    mode: str = "realistic"
+    payload_kg: float = 0.0
+    hydraulics: HydraulicsConfig = dc.field(default_factory=HydraulicsConfig)
+    controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
+    sensors: SensorConfig = dc.field(default_factory=SensorConfig)
+    trajectory: TrajectoryConfig = dc.field(default_factory=TrajectoryConfig)
+    simulation: SimulationConfig = dc.field(default_factory=SimulationConfig)
+
+    def cylinders(self):
+        """The (name, cylinder, gains, model friction) of both cylinders."""
+        h, c = self.hydraulics, self.controller
+        return (
+            ("lift", h.lift, c.lift, c.model_friction_lift),
+            ("tilt", h.tilt, c.tilt, c.model_friction_tilt),
+        )
+
+
+def _check_keys(data, schema, path):
+    """Name the full path of any key the schema does not know."""
+    if not isinstance(data, dict):
+        return
+    if not dc.is_dataclass(schema):
+        return
+    fields = {f.name: f for f in dc.fields(schema)}
+    for key, value in data.items():
+        where = f"{path}.{key}" if path else str(key)
+        if key not in fields:
+            allowed = ", ".join(sorted(fields))
+            raise ConfigError(f"{where}: unknown key (allowed here: {allowed})")
+        ftype = fields[key].type
+        if isinstance(ftype, type) and dc.is_dataclass(ftype):
+            if not isinstance(value, dict):
+                raise ConfigError(f"{where}: expected a mapping, got {value!r}")
+            _check_keys(value, ftype, where)
+
+
+def load_config(path=None, text=None) -> CraneConfig:
+    """Load and validate a configuration from a YAML file or string.
+
+    Missing keys keep their defaults; unknown keys are errors.
+    """
+    if path is not None:
+        try:
+            text = Path(path).read_text()
+        except OSError as e:
+            raise ConfigError(f"config file {path}: {e.strerror}") from None
+    if text is None:
+        text = DEFAULT_YAML.read_text()
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise ConfigError(f"config is not valid YAML: {str(e).splitlines()[0]}") from None
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        raise ConfigError("config: the top level must be a mapping of keys")
+    _check_keys(raw, CraneConfig, "")
+    try:
+        config = yaml_load_typed(schema=CraneConfig, data=text, defaults=CraneConfig())
+    except (RuntimeError, ValueError, TypeError) as e:
+        raise ConfigError(f"config: {str(e).splitlines()[0]}") from None
+    validate(config)
+    return config
+
+
+def _require(ok, field, value, allowed):
+    if not ok:
+        raise ConfigError(f"{field} = {value!r}: must be {allowed}")
+
+
+def _positive(field, value):
+    _require(
+        isinstance(value, (int, float)) and math.isfinite(value) and value > 0,
+        field,
+        value,
+        "a finite number > 0",
+    )
+
+
+def _non_negative(field, value):
+    _require(
+        isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
+        field,
+        value,
+        "a finite number >= 0",
+    )
+
+
+def validate(config: CraneConfig) -> None:
+    """Check every field's type, range and physical consistency."""
+    _require(config.valve in VALVES, "valve", config.valve, f"one of {VALVES}")
+    _require(config.mode in MODES, "mode", config.mode, f"one of {MODES}")
+    _require(
+        isinstance(config.payload_kg, (int, float))
+        and 0 <= config.payload_kg <= MAX_RATED_PAYLOAD_KG,
+        "payload_kg",
+        config.payload_kg,
+        f"in [0, {MAX_RATED_PAYLOAD_KG}] kg (the crane's rated payload)",
+    )
+    h = config.hydraulics
+    for name in ("bulk_modulus", "supply_pressure", "return_pressure", "command_limit"):
+        _positive(f"hydraulics.{name}", getattr(h, name))
+    _non_negative("hydraulics.cavitation_pressure", h.cavitation_pressure)
+    _positive("hydraulics.laminar_pressure", h.laminar_pressure)
+    _require(
+        h.return_pressure < h.supply_pressure,
+        "hydraulics.supply_pressure",
+        h.supply_pressure,
+        f"> hydraulics.return_pressure = {h.return_pressure}",
+    )
+    _require(
+        h.cavitation_pressure < h.return_pressure,
+        "hydraulics.cavitation_pressure",
+        h.cavitation_pressure,
+        f"< hydraulics.return_pressure = {h.return_pressure}",
+    )
+    _positive("hydraulics.end_stop_stiffness", h.end_stop_stiffness)
+    _non_negative("hydraulics.end_stop_damping", h.end_stop_damping)
+    _positive("hydraulics.spool.natural_frequency_hz", h.spool.natural_frequency_hz)
+    _positive("hydraulics.spool.damping", h.spool.damping)
+    c = config.controller
+    for name, cyl, gains, model_friction in config.cylinders():
+        p = f"hydraulics.{name}"
+        for field in ("bore_diameter", "rod_diameter", "stroke", "dead_length"):
+            _positive(f"{p}.{field}", getattr(cyl, field))
+        _require(
+            cyl.rod_diameter < cyl.bore_diameter,
+            f"{p}.rod_diameter",
+            cyl.rod_diameter,
+            f"< {p}.bore_diameter = {cyl.bore_diameter}",
+        )
+        for field in ("dead_volume_a", "dead_volume_b", "leakage"):
+            _non_negative(f"{p}.{field}", getattr(cyl, field))
+        for field in ("c_pa", "c_na", "c_pb", "c_nb"):
+            _positive(f"{p}.valve.{field}", getattr(cyl.valve, field))
+        for fp, fr in (
+            (f"{p}.friction", cyl.friction),
+            (f"controller.model_friction_{name}", model_friction),
+        ):
+            for field in dc.fields(FrictionConfig):
+                _non_negative(f"{fp}.{field.name}", getattr(fr, field.name))
+        for field in ("lambda_", "k_x", "k_fa", "k_fb", "k_f", "alpha"):
+            _positive(f"controller.{name}.{field}", getattr(gains, field))
+    _positive("controller.K_A", c.K_A)
+    _positive("controller.sample_period", c.sample_period)
+    _positive("controller.rate_filter_hz", c.rate_filter_hz)
+    _positive("controller.model_mass_scale", c.model_mass_scale)
+    _positive("controller.model_flow_scale", c.model_flow_scale)
+    _require(
+        c.split_policy in SPLIT_POLICIES,
+        "controller.split_policy",
+        c.split_policy,
+        f"one of {SPLIT_POLICIES}",
+    )
+    _non_negative("controller.pressure_margin", c.pressure_margin)
+    lo = h.return_pressure + c.pressure_margin
+    hi = h.supply_pressure - c.pressure_margin
+    _require(
+        lo <= c.meter_out_pressure <= hi,
+        "controller.meter_out_pressure",
+        c.meter_out_pressure,
+        f"in [{lo:g}, {hi:g}] Pa (return + margin, supply - margin)",
+    )
+    s = config.sensors
+    _non_negative("sensors.encoder_resolution", s.encoder_resolution)
+    _non_negative("sensors.pressure_noise_std", s.pressure_noise_std)
+    t = config.trajectory
+    _positive("trajectory.t_f", t.t_f)
+    _non_negative("trajectory.stroke_margin", t.stroke_margin)
+    _require(
+        len(t.corners) == 4 and all(len(p) == 2 for p in t.corners),
+        "trajectory.corners",
+        t.corners,
+        "four [x, z] points",
+    )
+    for i, p in enumerate(t.corners):
+        _require(
+            all(isinstance(v, (int, float)) and math.isfinite(v) for v in p),
+            f"trajectory.corners[{i}]",
+            p,
+            "finite numbers",
+        )
+    sim = config.simulation
+    _positive("simulation.log_period", sim.log_period)
+    _non_negative("simulation.settle_time", sim.settle_time)
+    _require(
+        c.sample_period <= sim.log_period + 1e-15,
+        "controller.sample_period",
+        c.sample_period,
+        f"<= simulation.log_period = {sim.log_period}",
+    )
+    _positive("simulation.simulator.accuracy", sim.simulator.accuracy)
+    _positive("simulation.simulator.max_step_size", sim.simulator.max_step_size)

@@ -1,0 +1,227 @@
+"""The VDC controller as Drake systems, for both valve set-ups and both modes.
+
+* ``IdealVdcController``: continuous time, exact state and exact model. The
+  time derivatives of the required pressures (eqs. 18-19) or of ``f_pr``
+  (4-way) are directional derivatives along the state derivative, computed by
+  complex step through the whole VDC chain, with the joint accelerations from
+  the model's own forward dynamics. Lemma 1 then holds to round-off.
+* ``SampledVdcController``: a 1 kHz controller with zero-order hold. It sees
+  quantized piston positions and noisy pressures, estimates velocities and
+  ``dp_r/dt`` by filtered backward differences, and saturates its commands.
+
+Both output ``valve_command`` (SMIMO: ``[u_1a, u_1b, u_2a, u_2b]``; 4-way:
+``[u_1, u_2]``, in V) and ``control_log`` (``LOG_FIELDS`` per cylinder).
+"""
+
+import math
+
+import numpy as np
+from pydrake.systems.framework import EventStatus, LeafSystem
+
+from drake_crane import vdc
+from drake_crane.config import CraneConfig
+
+LOG_FIELDS = ("xdot_r", "f_cr", "f_pr", "df_pr", "p_ar", "p_br", "dp_ar", "dp_br")
+
+
+class VdcLaw:
+    """Eqs. 16-21 and the 4-way law, given the required quantities."""
+
+    def __init__(self, config: CraneConfig, model: vdc.ControllerModel, splits):
+        self.valve = config.valve
+        self.model = model
+        self.splits = splits
+        self.limit = config.hydraulics.command_limit
+        self.num_commands = 4 if self.valve == "smimo" else 2
+
+    def pressure_references(self, k, f_pr):
+        """``(p_ar, p_br)`` of the split policy (eq. 17, reconstructed eq. 32)."""
+        return self.splits[k].split(f_pr, self.model.cylinders[k])
+
+    def commands(self, x, xdot, xdot_r, f_cr, f_pr, pressures, refs, rates):
+        """Unsaturated valve commands and the log row.
+
+        ``refs``/``rates``: per cylinder ``(p_ar, p_br)`` and their rates for
+        SMIMO, or ``f_pr`` and its rate for 4-way.
+        """
+        u, log = [], []
+        for k in range(2):
+            args = (self.model, k, x[k], xdot[k], xdot_r[k], pressures[k])
+            if self.valve == "smimo":
+                (u1, u2), _ = vdc.smimo_commands(*args, refs[k], rates[k])
+                u += [u1, u2]
+                row = (f_pr[k], 0.0, *refs[k], *rates[k])
+            else:
+                u1, _ = vdc.four_way_command(*args, refs[k], rates[k])
+                u.append(u1)
+                row = (refs[k], rates[k], 0.0, 0.0, 0.0, 0.0)
+            log += [xdot_r[k], f_cr[k], *row]
+        return u, log
+
+    def references(self, f_pr):
+        """Per cylinder: ``(p_ar, p_br)`` (SMIMO) or ``f_pr`` (4-way)."""
+        if self.valve == "smimo":
+            return [self.pressure_references(k, f_pr[k]) for k in range(2)]
+        return list(f_pr)
+
+    def saturate(self, u):
+        return [min(max(v, -self.limit), self.limit) for v in u]
+
+
+def _inputs(system):
+    system._state = system.DeclareVectorInputPort("plant_state", 4)
+    system._pressures = [
+        system.DeclareVectorInputPort(f"{name}_pressures", 2) for name in ("lift", "tilt")
+    ]
+    system._desired = system.DeclareVectorInputPort("desired_piston", 8)
+
+
+def _read_pressures(system, context):
+    return [tuple(p.Eval(context)) for p in system._pressures]
+
+
+class IdealVdcController(LeafSystem):
+    """Continuous-time VDC with exact state, exact model and exact derivatives."""
+
+    def __init__(self, law: VdcLaw):
+        super().__init__()
+        self.set_name("vdc_controller")
+        self.law = law
+        _inputs(self)
+        n = law.num_commands
+        self._log = self.DeclareVectorOutputPort(
+            "control_log",
+            n + 2 * len(LOG_FIELDS),
+            self._calc,
+            prerequisites_of_calc={self.all_input_ports_ticket(), self.time_ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "valve_command",
+            n,
+            lambda c, o: o.SetFromVector(self._log.Eval(c)[:n]),
+            prerequisites_of_calc={self._log.cache_entry().ticket()},
+        )
+
+    def _calc(self, context, out):
+        s = self._state.Eval(context)
+        q, qd = (s[0], s[1]), (s[2], s[3])
+        p = _read_pressures(self, context)
+        d = self._desired.Eval(context)
+        model = self.law.model
+        xdot = [c.piston(q[k])[1] * qd[k] for k, c in enumerate(model.geometry.cylinders)]
+        qdd = vdc.forward_dynamics(model, q, qd, vdc.model_cylinder_forces(model, p, xdot))
+
+        def along(eps):
+            req = vdc.required(
+                model,
+                (q[0] + eps * qd[0], q[1] + eps * qd[1]),
+                (qd[0] + eps * qdd[0], qd[1] + eps * qdd[1]),
+                (d[0] + eps * d[2], d[1] + eps * d[3]),
+                (d[2] + eps * d[4], d[3] + eps * d[5]),
+                (d[4] + eps * d[6], d[5] + eps * d[7]),
+            )
+            refs = self.law.references(req.f_pr)
+            flat = [v for r in refs for v in (r if isinstance(r, tuple) else (r,))]
+            return (*flat, *req.x, *req.xdot, *req.xdot_r, *req.chain.f_c, *req.f_pr)
+
+        value, rate = vdc.complex_step(along)
+        m = 4 if self.law.valve == "smimo" else 2
+        if m == 4:
+            refs = [value[0:2], value[2:4]]
+            rates = [rate[0:2], rate[2:4]]
+        else:
+            refs, rates = list(value[0:2]), list(rate[0:2])
+        kin = [value[m + 2 * i : m + 2 * i + 2] for i in range(5)]  # x, xdot, xdot_r, f_cr, f_pr
+        u, log = self.law.commands(*kin, p, refs, rates)
+        out.SetFromVector(self.law.saturate(u) + log)
+
+
+class SampledVdcController(LeafSystem):
+    """The VDC law on a fixed sample period with zero-order hold (realistic mode).
+
+    Sensors: piston positions quantized to the encoder resolution, pressures
+    with Gaussian noise from a table drawn once with a fixed seed (so that runs
+    are bit-reproducible). Velocities and reference rates are first-order
+    filtered backward differences.
+    """
+
+    def __init__(self, law: VdcLaw, config: CraneConfig, duration: float):
+        super().__init__()
+        self.set_name("vdc_controller")
+        self.law = law
+        c = config.controller
+        self.T = c.sample_period
+        self.resolution = config.sensors.encoder_resolution
+        self.filter = 1.0 - math.exp(-2 * math.pi * c.rate_filter_hz * self.T)
+        steps = int(math.ceil(duration / self.T)) + 2
+        rng = np.random.default_rng(config.sensors.seed)
+        self.noise = rng.normal(0.0, config.sensors.pressure_noise_std, size=(steps, 4))
+        _inputs(self)
+        n = law.num_commands
+        self.n_log = n + 2 * len(LOG_FIELDS)
+        self.n_ref = 4 if law.valve == "smimo" else 2
+        # [log row, commands first | x_prev xdot_f | ref_prev | rate_f | started, saturations]
+        self._layout = np.cumsum([self.n_log, 2, 2, self.n_ref, self.n_ref, 1, 1])
+        self._xd = self.DeclareDiscreteState(int(self._layout[-1]))
+        self.DeclarePeriodicDiscreteUpdateEvent(self.T, 0.0, self._update)
+        self.DeclareStateOutputPort("controller_state", self._xd)
+        self.DeclareVectorOutputPort(
+            "control_log",
+            self.n_log,
+            lambda ctx, o: o.SetFromVector(ctx.get_discrete_state(0).value()[: self.n_log]),
+            prerequisites_of_calc={self.xd_ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "valve_command",
+            n,
+            lambda ctx, o: o.SetFromVector(ctx.get_discrete_state(0).value()[:n]),
+            prerequisites_of_calc={self.xd_ticket()},
+        )
+
+    def saturation_count(self, context):
+        return int(context.get_discrete_state(0).value()[-1])
+
+    def _update(self, context, discrete_state):
+        z = context.get_discrete_state(0).value()
+        L = self._layout
+        s = self._state.Eval(context)
+        model = self.law.model
+        cyls = model.geometry.cylinders
+        # Encoders: piston position quantized; joint angle by the closed-form inverse.
+        r = self.resolution
+        x = [
+            round(cyls[k].piston(s[k])[0] / r) * r if r > 0 else cyls[k].piston(s[k])[0]
+            for k in range(2)
+        ]
+        q = [cyls[k].joint_angle(x[k]) for k in range(2)]
+        started = z[L[4]] > 0
+        x_prev = z[L[0] : L[1]] if started else x
+        xdot = [
+            z[L[1] + k] + self.filter * ((x[k] - x_prev[k]) / self.T - z[L[1] + k])
+            for k in range(2)
+        ]
+        qd = [xdot[k] / cyls[k].piston(q[k])[1] for k in range(2)]
+        i = min(int(round(context.get_time() / self.T)), len(self.noise) - 1)
+        n = self.noise[i]
+        p = [
+            (pa + n[2 * k], pb + n[2 * k + 1])
+            for k, (pa, pb) in enumerate(_read_pressures(self, context))
+        ]
+        d = self._desired.Eval(context)
+        req = vdc.required(model, q, qd, d[0:2], d[2:4], d[4:6], friction_at_required=True)
+        refs = self.law.references(req.f_pr)
+        flat = np.array([v for ref in refs for v in (ref if isinstance(ref, tuple) else (ref,))])
+        prev = z[L[2] : L[3]] if started else flat
+        rate = z[L[3] : L[4]] + self.filter * ((flat - prev) / self.T - z[L[3] : L[4]])
+        if self.law.valve == "smimo":
+            rates = [tuple(rate[0:2]), tuple(rate[2:4])]
+        else:
+            rates = list(rate)
+        u, log = self.law.commands(
+            req.x, req.xdot, req.xdot_r, req.chain.f_c, req.f_pr, p, refs, rates
+        )
+        us = self.law.saturate(u)
+        sat = z[-1] + sum(1 for a, b in zip(u, us) if a != b)
+        new = np.concatenate([us, log, x, xdot, flat, rate, [1.0, sat]])
+        discrete_state.get_mutable_vector(0).SetFromVector(new)
+        return EventStatus.Succeeded()

@@ -1,0 +1,135 @@
+# drake_crane default configuration: the paper's set-up. SI units throughout.
+#
+# Sources:
+#   [P]   Koivumaki & Mattila, "An Energy-Efficient High Performance Motion Control
+#         of a Hydraulic Crane Applying Virtual Decomposition Control" (Table I, Sec. VI).
+#   [R]   The public Simulink VDC model of the same crane, petrovicrgoran/HydraulicManipulatorVDC:
+#         initializeLinearActuatorsData.m, initializeHosingData.m, initializeValvesData.m,
+#         initializeFrictionData.m, InitializeSimulationParameters.m.
+#   [D]   This package's own choice, explained in README "Model assumptions".
+
+valve: smimo                  # smimo | four_way
+mode: realistic               # ideal | realistic
+payload_kg: 0.0               # [P] Sec. I: rated payload 475 kg; the experiments' payload is not stated
+
+hydraulics:
+  bulk_modulus: 8.0e+8        # [R] 800 MPa (oil with hoses)
+  supply_pressure: 19.0e+6    # [R] p_S = 190 bar
+  return_pressure: 1.0e+6     # [R] p_R = 10 bar
+  cavitation_pressure: 1.0e+5 # [D] 1 bar absolute; chambers are held at return by make-up valves
+  laminar_pressure: 5.0e+4    # [D] 0.5 bar: below it eq. 9's square root blends into a laminar cubic
+  command_limit: 10.0         # [P] Table I coefficients are per volt, commands in +-10 V
+  end_stop_stiffness: 1.0e+8  # [D] stiff stop at x <= 0 and x >= stroke
+  end_stop_damping: 1.0e+6    # [D]
+  spool:
+    natural_frequency_hz: 30.0  # [R] second-order spool, 30 Hz
+    damping: 0.707              # [R]
+  lift:
+    bore_diameter: 0.080      # [R] 80 mm bore
+    rod_diameter: 0.045       # [R] 45 mm rod
+    stroke: 0.59              # [R] 0.59 m
+    dead_length: 0.83         # [R] x10: pin-to-pin length at x = 0
+    dead_volume_a: 0.5e-3     # [D] valves close to the cylinders ([P] Sec. VI); [R] has 3 L of hose
+    dead_volume_b: 0.5e-3     # [D]
+    leakage: 1.0e-16          # [R] cross-piston leakage, m^3/(s Pa)
+    valve:                    # [P] Table I, m^3/(s sqrt(Pa) V)
+      c_pa: 6.5e-8            # c_p11
+      c_na: 7.5e-8            # c_n11
+      c_pb: 6.5e-8            # c_p12
+      c_nb: 7.5e-8            # c_n12
+    friction:                 # [R] Zhu & Piedboeuf parameters
+      coulomb_pos: 4000.0     # F_Cp
+      coulomb_neg: 4000.0     # F_Cn
+      stribeck_pos: 0.0       # F_Sp
+      stribeck_neg: 0.0       # F_Sn
+      viscous_pos: 3000.0     # b_p
+      viscous_neg: 3000.0     # b_n
+      stribeck_decay: 10.0    # phi_v
+      smoothing: 1000.0       # [D] tanh slope, 1/(1 mm/s); [R]'s delta1 = 30000 is too stiff (20 us)
+  tilt:
+    bore_diameter: 0.080      # [R]
+    rod_diameter: 0.045       # [R]
+    stroke: 0.59              # [R]
+    dead_length: 0.83         # [R] x20
+    dead_volume_a: 0.5e-3     # [D]; [R] has 4 L of hose
+    dead_volume_b: 0.5e-3     # [D]
+    leakage: 1.0e-16          # [R]
+    valve:                    # [P] Table I
+      c_pa: 7.0e-8            # c_p21
+      c_na: 9.0e-8            # c_n21
+      c_pb: 4.7e-8            # c_p22
+      c_nb: 4.5e-8            # c_n22
+    friction:                 # [R]
+      coulomb_pos: 4000.0
+      coulomb_neg: 4000.0
+      stribeck_pos: 0.0
+      stribeck_neg: 0.0
+      viscous_pos: 3000.0
+      viscous_neg: 3000.0
+      stribeck_decay: 10.0
+      smoothing: 1000.0       # [D]
+
+controller:
+  K_A: 500.0                  # [P] Table I: K_A = 500 I6 for all rigid links and objects
+  sample_period: 1.0e-3       # [R] 1 ms; [P] Sec. VI
+  split_policy: min_pressure  # [D] eq32 | min_pressure; chosen by measured energy (README)
+  meter_out_pressure: 3.0e+6  # [D] floor of the meter-out chamber: 20 bar above return
+  pressure_margin: 0.5e+6     # [D] required pressures stay 5 bar inside [return, supply]
+  rate_filter_hz: 100.0       # [D] first-order filter on velocity and dp_r/dt differences
+  lift:
+    lambda_: 11.0             # [P] Table I, lambda_2
+    k_x: 0.01                 # [D] Table I's k_x1 = 0.04 is unstable with a 30 Hz spool (README)
+    k_fa: 5.0e-8              # [P] k_fa1
+    k_fb: 5.0e-8              # [P] k_fb1
+    k_f: 5.0e-8               # [D] 4-way force gain: k_fa1
+    alpha: 217.39130434782609 # [P] Sec. VI: 1e5 Pa / 460 N
+  tilt:
+    lambda_: 15.0             # [P] lambda_4
+    k_x: 0.005                # [D] Table I's k_x2 = 0.02, scaled as for the lift
+    k_fa: 4.5e-8              # [P] k_fa2
+    k_fb: 7.0e-8              # [P] k_fb2
+    k_f: 4.5e-8               # [D] k_fa2
+    alpha: 217.39130434782609 # [P]
+  model_friction_lift:        # the controller's friction model: [R], as the plant
+    coulomb_pos: 4000.0
+    coulomb_neg: 4000.0
+    stribeck_pos: 0.0
+    stribeck_neg: 0.0
+    viscous_pos: 3000.0
+    viscous_neg: 3000.0
+    stribeck_decay: 10.0
+    smoothing: 1000.0
+  model_friction_tilt:
+    coulomb_pos: 4000.0
+    coulomb_neg: 4000.0
+    stribeck_pos: 0.0
+    stribeck_neg: 0.0
+    viscous_pos: 3000.0
+    viscous_neg: 3000.0
+    stribeck_decay: 10.0
+    smoothing: 1000.0
+  model_mass_scale: 1.0       # [D] deliberate model error: scales the controller's masses
+  model_flow_scale: 1.0       # [D] deliberate model error: scales the controller's valve coefficients
+
+sensors:
+  encoder_resolution: 1.2e-6  # [P] Sec. VI: piston position resolution < 1.2e-3 mm
+  pressure_noise_std: 2.0e+4  # [D] 0.2 bar, about 0.1 % of a 250 bar transducer's range
+  seed: 20160708              # [D] fixed seed: runs are bit-reproducible
+
+trajectory:
+  t_f: 5.0                    # [P] point-to-point time: 2.5, 5 or 10 s
+  corners:                    # [D] tool point (x, z) [m]; uses 71 % of the lift and 60 % of the tilt stroke
+    - [2.2, 0.2]
+    - [3.3, 0.2]
+    - [3.3, 1.4]
+    - [2.2, 1.4]
+  stroke_margin: 0.02         # [D] every path point stays 20 mm inside the usable stroke
+
+simulation:
+  simulator:                  # Drake SimulatorConfig
+    integration_scheme: runge_kutta3
+    max_step_size: 1.0e-3
+    accuracy: 1.0e-5
+    use_error_control: true
+  log_period: 1.0e-3
+  settle_time: 0.0

@@ -1,0 +1,309 @@
+"""One builder for the closed loop, and one function that runs it.
+
+``build_diagram(config)`` wires the plant, the cylinders' force application,
+one chamber-pair system per cylinder (SMIMO) or one 4-way cylinder each, the
+spool dynamics (realistic mode), the VDC controller and the rectangle
+trajectory, names every system, and logs every signal of interest on the
+configured period. ``simulate(config)`` runs it and returns ``Results``.
+"""
+
+import dataclasses as dc
+import math
+import time
+
+import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.primitives import Demultiplexer, LinearSystem, LogVectorOutput, PassThrough
+
+from drake_crane import vdc
+from drake_crane.config import CraneConfig, validate
+from drake_crane.controller import IdealVdcController, SampledVdcController, VdcLaw
+from drake_crane.cylinders import CylinderForceApplication
+from drake_crane.geometry import crane_geometry
+from drake_crane.hydraulics import FourWayCylinder, SmimoChamberPair, held_pressures
+from drake_crane.plant import body_params, make_plant, set_payload
+from drake_crane.trajectory import RectanglePath, RectangleTrajectory
+
+CYLINDERS = ("lift", "tilt")
+
+
+class SimulationError(RuntimeError):
+    """The simulation diverged or failed; the message says when and why."""
+
+
+@dc.dataclass
+class Handles:
+    """The built diagram and its named subsystems."""
+
+    diagram: object
+    plant: object
+    scene_graph: object
+    geometry: object
+    path: object
+    trajectory: object
+    forces: object
+    chambers: list
+    controller: object
+    spool: object
+    plant_model: vdc.ControllerModel
+    controller_model: vdc.ControllerModel
+    loggers: dict
+    initial_pressures: list
+    q0: tuple
+
+
+def _spool_system(num, h):
+    """Second-order spool dynamics ``u_s'' = w^2 (u - u_s) - 2 zeta w u_s'`` per valve."""
+    w = 2 * math.pi * h.spool.natural_frequency_hz
+    z = h.spool.damping
+    A = np.zeros((2 * num, 2 * num))
+    B = np.zeros((2 * num, num))
+    C = np.zeros((num, 2 * num))
+    for i in range(num):
+        A[2 * i, 2 * i + 1] = 1.0
+        A[2 * i + 1, 2 * i] = -w * w
+        A[2 * i + 1, 2 * i + 1] = -2 * z * w
+        B[2 * i + 1, i] = w * w
+        C[i, 2 * i] = 1.0
+    sys = LinearSystem(A, B, C, np.zeros((num, num)))
+    sys.set_name("spool_dynamics")
+    return sys
+
+
+def build_diagram(config: CraneConfig, meshcat=None) -> Handles:
+    """Build the closed loop for ``config``; ``meshcat`` adds a visualizer."""
+    validate(config)
+    builder = DiagramBuilder()
+    plant, scene_graph = make_plant(builder)
+    h = config.hydraulics
+    geometry = crane_geometry(plant, h)
+    path = RectanglePath(geometry, config.trajectory)
+    trajectory = builder.AddSystem(RectangleTrajectory(path))
+
+    # The plant's own parameters (with the payload) give the exact model.
+    ctx = plant.CreateDefaultContext()
+    set_payload(plant, ctx, config.payload_kg)
+    lift_body = body_params(plant, ctx, ["lift_boom"])
+    tilt_body = body_params(plant, ctx, ["tilt_boom", "payload"])
+    exact = dc.replace(
+        config,
+        controller=dc.replace(
+            config.controller,
+            model_mass_scale=1.0,
+            model_flow_scale=1.0,
+            model_friction_lift=h.lift.friction,
+            model_friction_tilt=h.tilt.friction,
+        ),
+    )
+    plant_model = vdc.controller_model(exact, geometry, lift_body, tilt_body)
+    model = vdc.controller_model(config, geometry, lift_body, tilt_body)
+
+    # Start at rest at corner 0, holding the load.
+    q0 = geometry.joint_angles(path.corners[0])
+    f_c0 = vdc.inverse_dynamics(plant_model, q0, (0.0, 0.0), (0.0, 0.0))
+    f_model0 = vdc.inverse_dynamics(model, q0, (0.0, 0.0), (0.0, 0.0))
+    splits = [vdc.make_split(config, k, f_model0[k]) for k in range(2)]
+    law = VdcLaw(config, model, splits)
+
+    forces = builder.AddSystem(CylinderForceApplication(geometry, h))
+    builder.Connect(plant.get_state_output_port(), forces.GetInputPort("plant_state"))
+    builder.Connect(
+        forces.GetOutputPort("generalized_force"), plant.get_applied_generalized_force_input_port()
+    )
+    chambers, p0 = [], []
+    for k, (name, cyl, _, _) in enumerate(config.cylinders()):
+        if config.valve == "smimo":
+            p_init = splits[k].split(f_c0[k], cyl)
+            system = SmimoChamberPair(f"{name}_chamber_pair", cyl, h, p_init)
+        else:
+            p_init = held_pressures(f_c0[k], cyl, h)
+            system = FourWayCylinder(f"{name}_four_way_cylinder", cyl, h, p_init)
+        system = builder.AddSystem(system)
+        chambers.append(system)
+        p0.append(p_init)
+        builder.Connect(
+            forces.GetOutputPort(f"{name}_piston_state"), system.GetInputPort("piston_state")
+        )
+        builder.Connect(
+            system.GetOutputPort("pressure_force"), forces.GetInputPort(f"{name}_pressure_force")
+        )
+
+    duration = path.duration + config.simulation.settle_time
+    if config.mode == "ideal":
+        controller = builder.AddSystem(IdealVdcController(law))
+    else:
+        controller = builder.AddSystem(SampledVdcController(law, config, duration))
+    builder.Connect(plant.get_state_output_port(), controller.GetInputPort("plant_state"))
+    builder.Connect(
+        trajectory.GetOutputPort("desired_piston"), controller.GetInputPort("desired_piston")
+    )
+    for name, system in zip(CYLINDERS, chambers):
+        builder.Connect(
+            system.GetOutputPort("pressures"), controller.GetInputPort(f"{name}_pressures")
+        )
+
+    n = law.num_commands
+    if config.mode == "realistic":
+        spool = builder.AddSystem(_spool_system(n, h))
+    else:
+        spool = builder.AddSystem(PassThrough(n))
+        spool.set_name("ideal_valves")
+    builder.Connect(controller.GetOutputPort("valve_command"), spool.get_input_port())
+    demux = builder.AddSystem(Demultiplexer([n // 2, n // 2]))
+    demux.set_name("valve_demux")
+    builder.Connect(spool.get_output_port(), demux.get_input_port(0))
+    for k, system in enumerate(chambers):
+        builder.Connect(demux.get_output_port(k), system.GetInputPort("valve_command"))
+
+    period = config.simulation.log_period
+    loggers = {}
+
+    def log(name, port):
+        logger = LogVectorOutput(port, builder, period)
+        logger.set_name(f"log_{name}")
+        loggers[name] = logger
+
+    log("plant_state", plant.get_state_output_port())
+    log("desired", trajectory.GetOutputPort("desired_piston"))
+    log("tool_desired", trajectory.GetOutputPort("desired_tool"))
+    log("control", controller.GetOutputPort("control_log"))
+    log("valve", spool.get_output_port())
+    log("cylinder_force", forces.GetOutputPort("cylinder_force"))
+    log("friction_force", forces.GetOutputPort("friction_force"))
+    for name, system in zip(CYLINDERS, chambers):
+        log(f"{name}_piston", forces.GetOutputPort(f"{name}_piston_state"))
+        log(f"{name}_pressures", system.GetOutputPort("pressures"))
+        log(f"{name}_flows", system.GetOutputPort("flows"))
+        log(f"{name}_energy", system.GetOutputPort("energy"))
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer  # noqa: PLC0415
+
+        MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
+
+    diagram = builder.Build()
+    diagram.set_name("crane_closed_loop")
+    return Handles(
+        diagram=diagram,
+        plant=plant,
+        scene_graph=scene_graph,
+        geometry=geometry,
+        path=path,
+        trajectory=trajectory,
+        forces=forces,
+        chambers=chambers,
+        controller=controller,
+        spool=spool,
+        plant_model=plant_model,
+        controller_model=model,
+        loggers=loggers,
+        initial_pressures=p0,
+        q0=q0,
+    )
+
+
+@dc.dataclass
+class Results:
+    """The logs of one run, by logger name, plus the run's counters."""
+
+    config: CraneConfig
+    times: np.ndarray
+    logs: dict
+    wall_time_s: float
+    sim_time_s: float
+    pressure_clips: dict
+    command_saturations: int
+    steps: int
+    derivative_evaluations: int
+
+    def series(self, name):
+        return self.logs[name]
+
+
+def _monitor(handles):
+    """Stop a diverging run with the time, the bad state and a hint."""
+    diagram = handles.diagram
+
+    def monitor(context):
+        x = context.get_continuous_state_vector().CopyToVector()
+        if not np.all(np.isfinite(x)):
+            return EventStatus.Failed(
+                diagram,
+                "a state became NaN or infinite; try a smaller simulation.simulator.max_step_size",
+            )
+        v = handles.plant.GetVelocities(handles.plant.GetMyContextFromRoot(context))
+        if np.max(np.abs(v)) > 20.0:
+            return EventStatus.Failed(
+                diagram,
+                f"joint speed {np.max(np.abs(v)):.1f} rad/s exceeds 20 rad/s; "
+                "the loop is unstable (check gains and valve coefficients)",
+            )
+        return EventStatus.Succeeded()
+
+    return monitor
+
+
+def simulate(config: CraneConfig, handles: Handles = None, progress=None) -> Results:
+    """Run the closed loop for ``4 t_f`` (+ settle time) and collect its logs.
+
+    ``progress``, if given, is called with the simulated time as it advances.
+    """
+    if handles is None:
+        handles = build_diagram(config)
+    diagram, plant = handles.diagram, handles.plant
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(config.simulation.simulator, simulator)
+    context = simulator.get_mutable_context()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    set_payload(plant, plant_context, config.payload_kg)
+    plant.SetPositions(plant_context, handles.q0)
+    simulator.set_monitor(_monitor(handles))
+    duration = handles.path.duration + config.simulation.settle_time
+    start = time.perf_counter()
+    simulator.Initialize()
+    try:
+        if progress is None:
+            simulator.AdvanceTo(duration)
+        else:
+            chunks = max(1, int(duration / 0.5))
+            for i in range(1, chunks + 1):
+                simulator.AdvanceTo(duration * i / chunks)
+                progress(context.get_time())
+    except RuntimeError as e:
+        raise SimulationError(
+            f"simulation stopped at t = {context.get_time():.4f} s: {e}"
+        ) from None
+    wall = time.perf_counter() - start
+    logs = {}
+    times = None
+    for name, logger in handles.loggers.items():
+        log = logger.FindLog(context)
+        if times is None:
+            times = log.sample_times().copy()
+        logs[name] = log.data().copy()
+    clips = {}
+    for name, system in zip(CYLINDERS, handles.chambers):
+        counts = system.GetOutputPort("clip_counts").Eval(system.GetMyContextFromRoot(context))
+        clips[name] = {
+            "a_low": int(counts[0]),
+            "a_high": int(counts[1]),
+            "b_low": int(counts[2]),
+            "b_high": int(counts[3]),
+        }
+    saturations = 0
+    if isinstance(handles.controller, SampledVdcController):
+        saturations = handles.controller.saturation_count(
+            handles.controller.GetMyContextFromRoot(context)
+        )
+    integrator = simulator.get_integrator()
+    return Results(
+        config=config,
+        times=times,
+        logs=logs,
+        wall_time_s=wall,
+        sim_time_s=context.get_time(),
+        pressure_clips=clips,
+        command_saturations=saturations,
+        steps=integrator.get_num_steps_taken(),
+        derivative_evaluations=integrator.get_num_derivative_evaluations(),
+    )

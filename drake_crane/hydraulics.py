@@ -1,0 +1,219 @@
+"""Valve orifices and chamber pressure dynamics (paper eqs. 6-13).
+
+Two plant systems share the chamber model: ``SmimoChamberPair`` (two 3-way
+valves, eqs. 7-8) and ``FourWayCylinder`` (one 4-way valve). Pressures are
+states in MPa, so that Drake's error control weighs them like the mechanical
+states. Each chamber is kept inside ``[p_return, p_supply]``: below, an
+anti-cavitation make-up check valve from the return line holds it; above, a
+port relief valve set at supply pressure. Every time either acts it is
+counted, never silently.
+"""
+
+import math
+
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+from drake_crane.config import CylinderConfig, HydraulicsConfig
+
+MPA = 1e6
+
+
+def orifice_root(dp, dp_laminar):
+    """The signed square root ``v(dp)`` of eq. 9, with a laminar blend near zero.
+
+    Above ``dp_laminar`` this is exactly ``sign(dp) sqrt(|dp|)``. Below, a
+    cubic that matches its value and slope replaces eq. 9's ``v(0) = 0.1``
+    patch, so that the flow is C1 and the ODE stays well posed at ``dp = 0``.
+    """
+    if abs(dp) >= dp_laminar:
+        return math.copysign(math.sqrt(abs(dp)), dp)
+    u = dp / dp_laminar
+    return math.sqrt(dp_laminar) * (1.25 * u - 0.25 * u * u * u)
+
+
+def smimo_flows(u_a, u_b, p_a, p_b, cyl: CylinderConfig, h: HydraulicsConfig):
+    """Chamber inflows ``Q_a, Q_b`` of two 3-way valves (eqs. 7-8).
+
+    Also returns the flows drawn from supply into each chamber.
+    """
+    ps, pr, dl, v = h.supply_pressure, h.return_pressure, h.laminar_pressure, cyl.valve
+    if u_a >= 0:
+        q_a = v.c_pa * orifice_root(ps - p_a, dl) * u_a
+        qs_a = q_a
+    else:
+        q_a = v.c_na * orifice_root(p_a - pr, dl) * u_a
+        qs_a = 0.0
+    if u_b >= 0:
+        q_b = v.c_pb * orifice_root(ps - p_b, dl) * u_b
+        qs_b = q_b
+    else:
+        q_b = v.c_nb * orifice_root(p_b - pr, dl) * u_b
+        qs_b = 0.0
+    return q_a, q_b, qs_a, qs_b
+
+
+def four_way_flows(u, p_a, p_b, cyl: CylinderConfig, h: HydraulicsConfig):
+    """Chamber inflows of one 4-way valve: ``u > 0`` is P->A, B->T; ``u < 0`` P->B, A->T."""
+    ps, pr, dl, v = h.supply_pressure, h.return_pressure, h.laminar_pressure, cyl.valve
+    if u >= 0:
+        q_a = v.c_pa * orifice_root(ps - p_a, dl) * u
+        q_b = -v.c_nb * orifice_root(p_b - pr, dl) * u
+        return q_a, q_b, q_a, 0.0
+    q_a = v.c_na * orifice_root(p_a - pr, dl) * u
+    q_b = -v.c_pb * orifice_root(ps - p_b, dl) * u
+    return q_a, q_b, 0.0, q_b
+
+
+def chamber_volumes(x, cyl: CylinderConfig):
+    """``V_a = V0a + A_a x`` and ``V_b = V0b + A_b (l - x)``."""
+    return (
+        cyl.dead_volume_a + cyl.area_a * x,
+        cyl.dead_volume_b + cyl.area_b * (cyl.stroke - x),
+    )
+
+
+def chamber_rates(p_a, p_b, q_a, q_b, x, xdot, cyl: CylinderConfig, beta):
+    """``dp_a/dt, dp_b/dt`` of eqs. 10-11, with dead volumes and cross-piston leakage."""
+    v_a, v_b = chamber_volumes(x, cyl)
+    q_leak = cyl.leakage * (p_a - p_b)
+    dp_a = beta * (q_a - q_leak - cyl.area_a * xdot) / v_a
+    dp_b = beta * (q_b + q_leak + cyl.area_b * xdot) / v_b
+    return dp_a, dp_b
+
+
+class _ChamberPair(LeafSystem):
+    """Shared chamber dynamics; subclasses supply the valve flows.
+
+    State: ``p_a, p_b`` [MPa], ``E`` [kJ] (eq. 33: ``p_in Q_in``), ``V_s`` [L]
+    (volume drawn from supply). Discrete state: clip flags and counters
+    ``[low_a, high_a, low_b, high_b]`` each.
+    """
+
+    NUM_COMMANDS = 0
+
+    def __init__(self, name, cyl: CylinderConfig, h: HydraulicsConfig, p0):
+        super().__init__()
+        self.set_name(name)
+        self.cyl, self.h = cyl, h
+        self.lo, self.hi = h.return_pressure / MPA, h.supply_pressure / MPA
+        self._cmd = self.DeclareVectorInputPort("valve_command", self.NUM_COMMANDS)
+        self._piston = self.DeclareVectorInputPort("piston_state", 2)
+        self.DeclareContinuousState(BasicVector([p0[0] / MPA, p0[1] / MPA, 0.0, 0.0]))
+        self.DeclareDiscreteState(8)
+        self.DeclareVectorOutputPort(
+            "pressures", 2, self._calc_pressures, prerequisites_of_calc={self.xc_ticket()}
+        )
+        self.DeclareVectorOutputPort(
+            "pressure_force", 1, self._calc_force, prerequisites_of_calc={self.xc_ticket()}
+        )
+        self.DeclareVectorOutputPort(
+            "flows",
+            4,
+            self._calc_flows,
+            prerequisites_of_calc={self.xc_ticket(), self._cmd.ticket(), self._piston.ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "energy", 2, self._calc_energy, prerequisites_of_calc={self.xc_ticket()}
+        )
+        self.DeclareVectorOutputPort(
+            "clip_counts", 4, self._calc_counts, prerequisites_of_calc={self.xd_ticket()}
+        )
+        self.DeclarePerStepUnrestrictedUpdateEvent(self._project)
+
+    def flows(self, command, p_a, p_b):
+        raise NotImplementedError
+
+    def _pressures(self, context):
+        x = context.get_continuous_state_vector()
+        return (
+            min(max(x[0], self.lo), self.hi) * MPA,
+            min(max(x[1], self.lo), self.hi) * MPA,
+        )
+
+    def set_initial_pressures(self, context, p_a, p_b):
+        context.SetContinuousState([p_a / MPA, p_b / MPA, 0.0, 0.0])
+
+    def _calc_pressures(self, context, out):
+        out.SetFromVector(self._pressures(context))
+
+    def _calc_force(self, context, out):
+        p_a, p_b = self._pressures(context)
+        out.SetAtIndex(0, self.cyl.area_a * p_a - self.cyl.area_b * p_b)  # eq. 6
+
+    def _calc_flows(self, context, out):
+        p_a, p_b = self._pressures(context)
+        out.SetFromVector(self.flows(self._cmd.Eval(context), p_a, p_b))
+
+    def _calc_energy(self, context, out):
+        x = context.get_continuous_state_vector()
+        out.SetFromVector([x[2] * 1e3, x[3] * 1e-3])
+
+    def _calc_counts(self, context, out):
+        out.SetFromVector(context.get_discrete_state_vector().value()[4:])
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        p_a, p_b = self._pressures(context)
+        x, xdot = self._piston.Eval(context)
+        q_a, q_b, qs_a, qs_b = self.flows(self._cmd.Eval(context), p_a, p_b)
+        dp_a, dp_b = chamber_rates(p_a, p_b, q_a, q_b, x, xdot, self.cyl, self.h.bulk_modulus)
+        raw = context.get_continuous_state_vector()
+        # The make-up and relief valves hold a chamber at its bound.
+        if (raw[0] <= self.lo and dp_a < 0) or (raw[0] >= self.hi and dp_a > 0):
+            dp_a = 0.0
+        if (raw[1] <= self.lo and dp_b < 0) or (raw[1] >= self.hi and dp_b > 0):
+            dp_b = 0.0
+        power = p_a * max(qs_a, 0.0) + p_b * max(qs_b, 0.0)  # eq. 33 integrand
+        supply = max(qs_a, 0.0) + max(qs_b, 0.0)
+        derivatives.get_mutable_vector().SetFromVector(
+            [dp_a / MPA, dp_b / MPA, power * 1e-3, supply * 1e3]
+        )
+
+    def _project(self, context, state):
+        """Hold each pressure inside its bounds and count each new clip."""
+        xc = state.get_mutable_continuous_state().get_mutable_vector()
+        flags = state.get_mutable_discrete_state().get_mutable_vector(0)
+        f = flags.get_value().copy()
+        for i, k in ((0, 0), (1, 2)):
+            p = xc.GetAtIndex(i)
+            low, high = p <= self.lo, p >= self.hi
+            if low and not f[k]:
+                f[k + 4] += 1
+            if high and not f[k + 1]:
+                f[k + 5] += 1
+            f[k], f[k + 1] = float(low), float(high)
+            if low or high:
+                xc.SetAtIndex(i, min(max(p, self.lo), self.hi))
+        flags.set_value(f)
+        return EventStatus.Succeeded()
+
+
+class SmimoChamberPair(_ChamberPair):
+    """One cylinder's two chambers, each fed by its own 3-way servo valve.
+
+    Input ``valve_command``: ``[u_a, u_b]`` in V (spool position, eqs. 7-8).
+    """
+
+    NUM_COMMANDS = 2
+
+    def flows(self, command, p_a, p_b):
+        return smimo_flows(command[0], command[1], p_a, p_b, self.cyl, self.h)
+
+
+class FourWayCylinder(_ChamberPair):
+    """One cylinder driven by one 4-way servo valve. Input ``valve_command``: ``[u]`` in V."""
+
+    NUM_COMMANDS = 1
+
+    def flows(self, command, p_a, p_b):
+        return four_way_flows(command[0], p_a, p_b, self.cyl, self.h)
+
+
+def held_pressures(f_p, cyl: CylinderConfig, h: HydraulicsConfig):
+    """Standstill pressures of a 4-way cylinder that carries pressure force ``f_p``.
+
+    A critically lapped valve at null leaks equally across both lands, so the
+    chambers settle where ``p_s - p_a = p_b - p_r`` and ``A_a p_a - A_b p_b = f_p``.
+    """
+    ps, pr = h.supply_pressure, h.return_pressure
+    p_a = (f_p + cyl.area_b * (ps + pr)) / (cyl.area_a + cyl.area_b)
+    return p_a, ps + pr - p_a

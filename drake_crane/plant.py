@@ -1,0 +1,67 @@
+"""The crane's MultibodyPlant, parsed from ``urdf/hiab_xs031.urdf``.
+
+The plant is a continuous-time tree (base welded to the world, lift and tilt
+revolute joints). Cylinders are massless two-force members, applied as the
+generalized forces ``tau = J_x(q)^T f_c`` (see ``cylinders.py``).
+"""
+
+import dataclasses as dc
+from pathlib import Path
+
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
+
+# ``drake_crane/urdf`` links to the repository's ``urdf/``; wheels ship a copy.
+URDF = Path(__file__).resolve().parent / "urdf" / "hiab_xs031.urdf"
+
+
+def add_crane(plant: MultibodyPlant):
+    """Parse the crane into ``plant`` and weld its base to the world."""
+    (model,) = Parser(plant).AddModels(str(URDF))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", model))
+    return model
+
+
+def set_payload(plant: MultibodyPlant, context, mass_kg: float):
+    """Give the payload body a point mass at the tool point (a context parameter)."""
+    plant.GetBodyByName("payload").SetMass(context, mass_kg)
+
+
+def make_plant(builder=None):
+    """A finalized continuous-time crane plant (alone, or added to ``builder``)."""
+    if builder is None:
+        plant = MultibodyPlant(time_step=0.0)
+        scene_graph = None
+    else:
+        plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
+    plant.set_name("crane_plant")
+    add_crane(plant)
+    plant.Finalize()
+    return plant, scene_graph
+
+
+@dc.dataclass(frozen=True)
+class BodyParams:
+    """Planar rigid-body parameters in the body frame (x, z, about -y).
+
+    ``mass``, ``com`` (x, z) and ``inertia`` about the frame origin.
+    """
+
+    mass: float
+    com: tuple
+    inertia: float
+
+    def scaled(self, s: float) -> "BodyParams":
+        return BodyParams(self.mass * s, self.com, self.inertia * s)
+
+
+def body_params(plant: MultibodyPlant, context, body_names) -> BodyParams:
+    """The composite planar inertia of welded bodies, about the first body's origin."""
+    frame = plant.GetBodyByName(body_names[0]).body_frame()
+    M = plant.CalcSpatialInertia(
+        context, frame, [plant.GetBodyByName(n).index() for n in body_names]
+    )
+    com = M.get_com()
+    # Rotational inertia about the frame origin, about the y axis.
+    Iyy = M.CalcRotationalInertia().get_moments()[1]
+    return BodyParams(M.get_mass(), (float(com[0]), float(com[2])), float(Iyy))
