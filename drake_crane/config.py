@@ -176,6 +176,27 @@ class SimulationConfig:
     )
     log_period: float = 1e-3
     settle_time: float = 0.0
+    stop_time: float = 0.0
+
+    def duration(self, t_f: float) -> float:
+        """Simulated time: ``stop_time`` if set (a short horizon), else ``4 t_f + settle_time``."""
+        return self.stop_time if self.stop_time > 0 else 4 * t_f + self.settle_time
+
+
+@dc.dataclass
+class FaultConfig:
+    """Deliberate plant faults for robustness studies (the controller is not told).
+
+    ``supply_drop_time`` < 0 disables the supply-pressure drop; from that time on
+    the plant's supply pressure is ``(1 - supply_drop_fraction) p_s``.
+    ``stuck_valve`` (``""`` or an index into ``valve_command``) limits that one
+    valve's opening to ``stuck_valve_limit`` V.
+    """
+
+    supply_drop_time: float = -1.0
+    supply_drop_fraction: float = 0.3
+    stuck_valve: str = ""
+    stuck_valve_limit: float = 1.0
 
 
 @dc.dataclass
@@ -188,6 +209,7 @@ class CraneConfig:
     sensors: SensorConfig = dc.field(default_factory=SensorConfig)
     trajectory: TrajectoryConfig = dc.field(default_factory=TrajectoryConfig)
     simulation: SimulationConfig = dc.field(default_factory=SimulationConfig)
+    faults: FaultConfig = dc.field(default_factory=FaultConfig)
 
     def cylinders(self):
         """The (name, cylinder, gains, model friction) of both cylinders."""
@@ -366,6 +388,22 @@ def validate(config: CraneConfig) -> None:
     sim = config.simulation
     _positive("simulation.log_period", sim.log_period)
     _non_negative("simulation.settle_time", sim.settle_time)
+    _non_negative("simulation.stop_time", sim.stop_time)
+    f = config.faults
+    _require(
+        0 <= f.supply_drop_fraction < 1,
+        "faults.supply_drop_fraction",
+        f.supply_drop_fraction,
+        "in [0, 1)",
+    )
+    n_valves = 4 if config.valve == "smimo" else 2
+    _require(
+        f.stuck_valve == "" or f.stuck_valve in [str(i) for i in range(n_valves)],
+        "faults.stuck_valve",
+        f.stuck_valve,
+        f"'' or a valve index 0..{n_valves - 1}",
+    )
+    _non_negative("faults.stuck_valve_limit", f.stuck_valve_limit)
     _require(
         c.sample_period <= sim.log_period + 1e-15,
         "controller.sample_period",

@@ -14,7 +14,13 @@ import time
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
-from pydrake.systems.primitives import Demultiplexer, LinearSystem, LogVectorOutput, PassThrough
+from pydrake.systems.primitives import (
+    Demultiplexer,
+    LinearSystem,
+    LogVectorOutput,
+    PassThrough,
+    Saturation,
+)
 
 from drake_crane import vdc
 from drake_crane.config import CraneConfig, validate
@@ -71,8 +77,13 @@ def _spool_system(num, h):
     return sys
 
 
-def build_diagram(config: CraneConfig, meshcat=None) -> Handles:
-    """Build the closed loop for ``config``; ``meshcat`` adds a visualizer."""
+def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
+    """Build the closed loop for ``config``.
+
+    ``meshcat`` adds a visualizer. ``extend(builder, handles)`` may add
+    systems and loggers (into ``handles.loggers``) before the diagram is built;
+    ``handles.diagram`` is ``None`` while it runs.
+    """
     validate(config)
     builder = DiagramBuilder()
     plant, scene_graph = make_plant(builder)
@@ -115,10 +126,10 @@ def build_diagram(config: CraneConfig, meshcat=None) -> Handles:
     for k, (name, cyl, _, _) in enumerate(config.cylinders()):
         if config.valve == "smimo":
             p_init = splits[k].split(f_c0[k], cyl)
-            system = SmimoChamberPair(f"{name}_chamber_pair", cyl, h, p_init)
+            system = SmimoChamberPair(f"{name}_chamber_pair", cyl, h, p_init, config.faults)
         else:
             p_init = held_pressures(f_c0[k], cyl, h)
-            system = FourWayCylinder(f"{name}_four_way_cylinder", cyl, h, p_init)
+            system = FourWayCylinder(f"{name}_four_way_cylinder", cyl, h, p_init, config.faults)
         system = builder.AddSystem(system)
         chambers.append(system)
         p0.append(p_init)
@@ -129,7 +140,7 @@ def build_diagram(config: CraneConfig, meshcat=None) -> Handles:
             system.GetOutputPort("pressure_force"), forces.GetInputPort(f"{name}_pressure_force")
         )
 
-    duration = path.duration + config.simulation.settle_time
+    duration = config.simulation.duration(config.trajectory.t_f)
     if config.mode == "ideal":
         controller = builder.AddSystem(IdealVdcController(law))
     else:
@@ -152,7 +163,15 @@ def build_diagram(config: CraneConfig, meshcat=None) -> Handles:
     builder.Connect(controller.GetOutputPort("valve_command"), spool.get_input_port())
     demux = builder.AddSystem(Demultiplexer([n // 2, n // 2]))
     demux.set_name("valve_demux")
-    builder.Connect(spool.get_output_port(), demux.get_input_port(0))
+    valve_out = spool.get_output_port()
+    if config.faults.stuck_valve != "":
+        limit = np.full(n, 1e3)
+        limit[int(config.faults.stuck_valve)] = config.faults.stuck_valve_limit
+        stuck = builder.AddSystem(Saturation(-limit, limit))
+        stuck.set_name("stuck_valve_fault")
+        builder.Connect(valve_out, stuck.get_input_port())
+        valve_out = stuck.get_output_port()
+    builder.Connect(valve_out, demux.get_input_port(0))
     for k, system in enumerate(chambers):
         builder.Connect(demux.get_output_port(k), system.GetInputPort("valve_command"))
 
@@ -168,7 +187,7 @@ def build_diagram(config: CraneConfig, meshcat=None) -> Handles:
     log("desired", trajectory.GetOutputPort("desired_piston"))
     log("tool_desired", trajectory.GetOutputPort("desired_tool"))
     log("control", controller.GetOutputPort("control_log"))
-    log("valve", spool.get_output_port())
+    log("valve", valve_out)
     log("cylinder_force", forces.GetOutputPort("cylinder_force"))
     log("friction_force", forces.GetOutputPort("friction_force"))
     for name, system in zip(CYLINDERS, chambers):
@@ -181,10 +200,8 @@ def build_diagram(config: CraneConfig, meshcat=None) -> Handles:
 
         MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
 
-    diagram = builder.Build()
-    diagram.set_name("crane_closed_loop")
-    return Handles(
-        diagram=diagram,
+    handles = Handles(
+        diagram=None,
         plant=plant,
         scene_graph=scene_graph,
         geometry=geometry,
@@ -200,6 +217,11 @@ def build_diagram(config: CraneConfig, meshcat=None) -> Handles:
         initial_pressures=p0,
         q0=q0,
     )
+    if extend is not None:
+        extend(builder, handles)
+    handles.diagram = builder.Build()
+    handles.diagram.set_name("crane_closed_loop")
+    return handles
 
 
 @dc.dataclass
@@ -258,7 +280,7 @@ def simulate(config: CraneConfig, handles: Handles = None, progress=None) -> Res
     set_payload(plant, plant_context, config.payload_kg)
     plant.SetPositions(plant_context, handles.q0)
     simulator.set_monitor(_monitor(handles))
-    duration = handles.path.duration + config.simulation.settle_time
+    duration = config.simulation.duration(config.trajectory.t_f)
     start = time.perf_counter()
     simulator.Initialize()
     try:

@@ -31,12 +31,14 @@ def orifice_root(dp, dp_laminar):
     return math.sqrt(dp_laminar) * (1.25 * u - 0.25 * u * u * u)
 
 
-def smimo_flows(u_a, u_b, p_a, p_b, cyl: CylinderConfig, h: HydraulicsConfig):
+def smimo_flows(u_a, u_b, p_a, p_b, cyl: CylinderConfig, h: HydraulicsConfig, ps=None):
     """Chamber inflows ``Q_a, Q_b`` of two 3-way valves (eqs. 7-8).
 
-    Also returns the flows drawn from supply into each chamber.
+    Also returns the flows drawn from supply into each chamber. ``ps``
+    overrides the configured supply pressure.
     """
-    ps, pr, dl, v = h.supply_pressure, h.return_pressure, h.laminar_pressure, cyl.valve
+    ps = h.supply_pressure if ps is None else ps
+    pr, dl, v = h.return_pressure, h.laminar_pressure, cyl.valve
     if u_a >= 0:
         q_a = v.c_pa * orifice_root(ps - p_a, dl) * u_a
         qs_a = q_a
@@ -52,9 +54,10 @@ def smimo_flows(u_a, u_b, p_a, p_b, cyl: CylinderConfig, h: HydraulicsConfig):
     return q_a, q_b, qs_a, qs_b
 
 
-def four_way_flows(u, p_a, p_b, cyl: CylinderConfig, h: HydraulicsConfig):
+def four_way_flows(u, p_a, p_b, cyl: CylinderConfig, h: HydraulicsConfig, ps=None):
     """Chamber inflows of one 4-way valve: ``u > 0`` is P->A, B->T; ``u < 0`` P->B, A->T."""
-    ps, pr, dl, v = h.supply_pressure, h.return_pressure, h.laminar_pressure, cyl.valve
+    ps = h.supply_pressure if ps is None else ps
+    pr, dl, v = h.return_pressure, h.laminar_pressure, cyl.valve
     if u >= 0:
         q_a = v.c_pa * orifice_root(ps - p_a, dl) * u
         q_b = -v.c_nb * orifice_root(p_b - pr, dl) * u
@@ -91,10 +94,13 @@ class _ChamberPair(LeafSystem):
 
     NUM_COMMANDS = 0
 
-    def __init__(self, name, cyl: CylinderConfig, h: HydraulicsConfig, p0):
+    def __init__(self, name, cyl: CylinderConfig, h: HydraulicsConfig, p0, faults=None):
         super().__init__()
         self.set_name(name)
         self.cyl, self.h = cyl, h
+        self.drop_time, self.drop = -1.0, 0.0
+        if faults is not None and faults.supply_drop_time >= 0:
+            self.drop_time, self.drop = faults.supply_drop_time, faults.supply_drop_fraction
         self.lo, self.hi = h.return_pressure / MPA, h.supply_pressure / MPA
         self._cmd = self.DeclareVectorInputPort("valve_command", self.NUM_COMMANDS)
         self._piston = self.DeclareVectorInputPort("piston_state", 2)
@@ -120,8 +126,14 @@ class _ChamberPair(LeafSystem):
         )
         self.DeclarePerStepUnrestrictedUpdateEvent(self._project)
 
-    def flows(self, command, p_a, p_b):
+    def flows(self, command, p_a, p_b, ps):
         raise NotImplementedError
+
+    def supply_pressure(self, t):
+        """The plant's supply pressure, with the configured drop fault."""
+        if 0 <= self.drop_time <= t:
+            return (1.0 - self.drop) * self.h.supply_pressure
+        return self.h.supply_pressure
 
     def _pressures(self, context):
         x = context.get_continuous_state_vector()
@@ -142,7 +154,8 @@ class _ChamberPair(LeafSystem):
 
     def _calc_flows(self, context, out):
         p_a, p_b = self._pressures(context)
-        out.SetFromVector(self.flows(self._cmd.Eval(context), p_a, p_b))
+        ps = self.supply_pressure(context.get_time())
+        out.SetFromVector(self.flows(self._cmd.Eval(context), p_a, p_b, ps))
 
     def _calc_energy(self, context, out):
         x = context.get_continuous_state_vector()
@@ -154,7 +167,8 @@ class _ChamberPair(LeafSystem):
     def DoCalcTimeDerivatives(self, context, derivatives):
         p_a, p_b = self._pressures(context)
         x, xdot = self._piston.Eval(context)
-        q_a, q_b, qs_a, qs_b = self.flows(self._cmd.Eval(context), p_a, p_b)
+        ps = self.supply_pressure(context.get_time())
+        q_a, q_b, qs_a, qs_b = self.flows(self._cmd.Eval(context), p_a, p_b, ps)
         dp_a, dp_b = chamber_rates(p_a, p_b, q_a, q_b, x, xdot, self.cyl, self.h.bulk_modulus)
         raw = context.get_continuous_state_vector()
         # The make-up and relief valves hold a chamber at its bound.
@@ -195,8 +209,8 @@ class SmimoChamberPair(_ChamberPair):
 
     NUM_COMMANDS = 2
 
-    def flows(self, command, p_a, p_b):
-        return smimo_flows(command[0], command[1], p_a, p_b, self.cyl, self.h)
+    def flows(self, command, p_a, p_b, ps):
+        return smimo_flows(command[0], command[1], p_a, p_b, self.cyl, self.h, ps)
 
 
 class FourWayCylinder(_ChamberPair):
@@ -204,8 +218,8 @@ class FourWayCylinder(_ChamberPair):
 
     NUM_COMMANDS = 1
 
-    def flows(self, command, p_a, p_b):
-        return four_way_flows(command[0], p_a, p_b, self.cyl, self.h)
+    def flows(self, command, p_a, p_b, ps):
+        return four_way_flows(command[0], p_a, p_b, self.cyl, self.h, ps)
 
 
 def held_pressures(f_p, cyl: CylinderConfig, h: HydraulicsConfig):
