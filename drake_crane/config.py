@@ -261,7 +261,9 @@ def load_config(path=None, text=None) -> CraneConfig:
         raise ConfigError("config: the top level must be a mapping of keys")
     _check_keys(raw, CraneConfig, "")
     try:
-        config = yaml_load_typed(schema=CraneConfig, data=text, defaults=CraneConfig())
+        config = yaml_load_typed(
+            schema=CraneConfig, data=text if raw else "{}", defaults=CraneConfig()
+        )
     except (RuntimeError, ValueError, TypeError) as e:
         raise ConfigError(f"config: {str(e).splitlines()[0]}") from None
     validate(config)

@@ -34,9 +34,9 @@ class VdcLaw:
         self.limit = config.hydraulics.command_limit
         self.num_commands = 4 if self.valve == "smimo" else 2
 
-    def pressure_references(self, k, f_pr):
+    def pressure_references(self, k, f_pr, xdot_r):
         """``(p_ar, p_br)`` of the split policy (eq. 17, reconstructed eq. 32)."""
-        return self.splits[k].split(f_pr, self.model.cylinders[k])
+        return self.splits[k].split(f_pr, xdot_r, self.model.cylinders[k])
 
     def commands(self, x, xdot, xdot_r, f_cr, f_pr, pressures, refs, rates):
         """Unsaturated valve commands and the log row.
@@ -58,10 +58,10 @@ class VdcLaw:
             log += [xdot_r[k], f_cr[k], *row]
         return u, log
 
-    def references(self, f_pr):
+    def references(self, f_pr, xdot_r):
         """Per cylinder: ``(p_ar, p_br)`` (SMIMO) or ``f_pr`` (4-way)."""
         if self.valve == "smimo":
-            return [self.pressure_references(k, f_pr[k]) for k in range(2)]
+            return [self.pressure_references(k, f_pr[k], xdot_r[k]) for k in range(2)]
         return list(f_pr)
 
     def saturate(self, u):
@@ -120,7 +120,7 @@ class IdealVdcController(LeafSystem):
                 (d[2] + eps * d[4], d[3] + eps * d[5]),
                 (d[4] + eps * d[6], d[5] + eps * d[7]),
             )
-            refs = self.law.references(req.f_pr)
+            refs = self.law.references(req.f_pr, req.xdot_r)
             flat = [v for r in refs for v in (r if isinstance(r, tuple) else (r,))]
             return (*flat, *req.x, *req.xdot, *req.xdot_r, *req.chain.f_c, *req.f_pr)
 
@@ -209,7 +209,7 @@ class SampledVdcController(LeafSystem):
         ]
         d = self._desired.Eval(context)
         req = vdc.required(model, q, qd, d[0:2], d[2:4], d[4:6], friction_at_required=True)
-        refs = self.law.references(req.f_pr)
+        refs = self.law.references(req.f_pr, req.xdot_r)
         flat = np.array([v for ref in refs for v in (ref if isinstance(ref, tuple) else (ref,))])
         prev = z[L[2] : L[3]] if started else flat
         rate = z[L[3] : L[4]] + self.filter * ((flat - prev) / self.T - z[L[3] : L[4]])

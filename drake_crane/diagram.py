@@ -125,7 +125,7 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
     chambers, p0 = [], []
     for k, (name, cyl, _, _) in enumerate(config.cylinders()):
         if config.valve == "smimo":
-            p_init = splits[k].split(f_c0[k], cyl)
+            p_init = splits[k].split(f_c0[k], 0.0, cyl)
             system = SmimoChamberPair(f"{name}_chamber_pair", cyl, h, p_init, config.faults)
         else:
             p_init = held_pressures(f_c0[k], cyl, h)

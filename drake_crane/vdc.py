@@ -277,22 +277,42 @@ def _hold_a(p_a, f_pr, cyl: CylinderConfig, bounds: Bounds):
     return p_a, bounds.clip((cyl.area_a * p_a - f_pr) / cyl.area_b)
 
 
+def _larger(a, b):
+    return a if _re(a) >= _re(b) else b
+
+
 @dc.dataclass(frozen=True)
 class MinPressureSplit:
-    """Hold the lower-loaded chamber at a floor: the lowest pressures that meet ``f_pr``.
+    """The lowest chamber pressures that meet ``f_pr`` and let the meter-out flow pass.
 
-    If ``f_pr >= (A_a - A_b) p_floor`` chamber b sits at the floor and a
-    carries the load; otherwise a sits at the floor. Continuous in ``f_pr``.
+    Each chamber has a floor: ``p_floor``, raised while that chamber meters
+    out so that its valve passes the required outflow ``A |xdot_r|`` at
+    ``headroom`` of full opening: ``p_r + (A |xdot_r| / (c_n u_lim))^2``. If
+    ``f_pr >= A_a floor_a - A_b floor_b`` chamber b sits at its floor and a
+    carries the load; otherwise a sits at its floor. Continuous in ``f_pr``
+    and ``xdot_r``.
     """
 
     floor: float
     bounds: Bounds
+    return_pressure: float
+    outflow_a: float  # c_na u_lim: the a-to-return conductance at the usable opening
+    outflow_b: float
     name: str = "min_pressure"
 
-    def split(self, f_pr, cyl: CylinderConfig):
-        if _re(f_pr) >= (cyl.area_a - cyl.area_b) * self.floor:
-            return _hold_b(self.floor, f_pr, cyl, self.bounds)
-        return _hold_a(self.floor, f_pr, cyl, self.bounds)
+    def floors(self, xdot_r, cyl: CylinderConfig):
+        out_a = cyl.area_a * _larger(-xdot_r, 0.0) / self.outflow_a
+        out_b = cyl.area_b * _larger(xdot_r, 0.0) / self.outflow_b
+        return (
+            _larger(self.floor, self.return_pressure + out_a * out_a),
+            _larger(self.floor, self.return_pressure + out_b * out_b),
+        )
+
+    def split(self, f_pr, xdot_r, cyl: CylinderConfig):
+        floor_a, floor_b = self.floors(xdot_r, cyl)
+        if _re(f_pr) >= _re(cyl.area_a * floor_a - cyl.area_b * floor_b):
+            return _hold_b(floor_b, f_pr, cyl, self.bounds)
+        return _hold_a(floor_a, f_pr, cyl, self.bounds)
 
 
 @dc.dataclass(frozen=True)
@@ -310,7 +330,7 @@ class Eq32Split:
     bounds: Bounds
     name: str = "eq32"
 
-    def split(self, f_pr, cyl: CylinderConfig):
+    def split(self, f_pr, xdot_r, cyl: CylinderConfig):
         p_ar = self.bounds.clip(self.p_a0 + self.alpha * (f_pr - self.f_pr0))
         p_br = (cyl.area_a * p_ar - f_pr) / cyl.area_b
         if _re(p_br) < self.bounds.low:
@@ -320,15 +340,25 @@ class Eq32Split:
         return p_ar, p_br
 
 
+OUTFLOW_HEADROOM = 0.7  # meter-out valves plan for 70 % of full opening
+
+
 def make_split(config: CraneConfig, k: int, f_pr0: float):
     """The configured split policy for cylinder ``k``, anchored at ``f_pr0``."""
     c, h = config.controller, config.hydraulics
     bounds = Bounds(h.return_pressure + c.pressure_margin, h.supply_pressure - c.pressure_margin)
-    floor = MinPressureSplit(c.meter_out_pressure, bounds)
+    cyl = config.cylinders()[k][1]
+    u_lim = OUTFLOW_HEADROOM * h.command_limit * c.model_flow_scale
+    floor = MinPressureSplit(
+        c.meter_out_pressure,
+        bounds,
+        h.return_pressure,
+        cyl.valve.c_na * u_lim,
+        cyl.valve.c_nb * u_lim,
+    )
     if c.split_policy == "min_pressure":
         return floor
-    cyl = config.cylinders()[k][1]
-    p_a0, _ = floor.split(f_pr0, cyl)
+    p_a0, _ = floor.split(f_pr0, 0.0, cyl)
     return Eq32Split(config.cylinders()[k][2].alpha, f_pr0, p_a0, bounds)
 
 
