@@ -131,6 +131,22 @@ def _tilt_gains() -> CylinderGains:
 
 
 @dc.dataclass
+class AdaptationConfig:
+    """Inertial adaptation of the tilt boom O2 (Zhu's P-function projection).
+
+    ``d theta_i / dt = rho_i s_i kappa_i`` with ``s = Y^T (V_r - V)`` and
+    ``theta = (m, m c_x, m c_z, I_o)``; each ``theta_i`` stays within
+    ``[lower, upper]`` times its nominal value (for ``m c`` the interval is
+    taken on its magnitude).
+    """
+
+    enabled: bool = False
+    rho: list[float] = dc.field(default_factory=lambda: [50.0, 50.0, 50.0, 100.0])
+    lower: float = 0.5
+    upper: float = 10.0
+
+
+@dc.dataclass
 class ControllerConfig:
     K_A: float = 500.0
     sample_period: float = 1e-3
@@ -144,6 +160,9 @@ class ControllerConfig:
     model_friction_tilt: FrictionConfig = dc.field(default_factory=FrictionConfig)
     model_mass_scale: float = 1.0
     model_flow_scale: float = 1.0
+    model_payload_kg: float | None = None
+    model_bulk_modulus: float | None = None
+    adaptation: AdaptationConfig = dc.field(default_factory=AdaptationConfig)
 
 
 @dc.dataclass

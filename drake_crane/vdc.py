@@ -59,7 +59,7 @@ def controller_model(config: CraneConfig, geometry, lift_body, tilt_body) -> Con
         gains=(c.lift, c.tilt),
         cylinders=tuple(cylinders),
         frictions=(c.model_friction_lift, c.model_friction_tilt),
-        bulk_modulus=h.bulk_modulus,
+        bulk_modulus=h.bulk_modulus if c.model_bulk_modulus is None else c.model_bulk_modulus,
         supply_pressure=h.supply_pressure,
         return_pressure=h.return_pressure,
         laminar_pressure=h.laminar_pressure,
