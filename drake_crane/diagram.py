@@ -92,23 +92,30 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
     path = RectanglePath(geometry, config.trajectory)
     trajectory = builder.AddSystem(RectangleTrajectory(path))
 
-    # The plant's own parameters (with the payload) give the exact model.
+    # The plant's own parameters (with the payload) give the exact model; the
+    # controller's model carries the configured deliberate errors.
     ctx = plant.CreateDefaultContext()
-    set_payload(plant, ctx, config.payload_kg)
     lift_body = body_params(plant, ctx, ["lift_boom"])
+    set_payload(plant, ctx, config.payload_kg)
     tilt_body = body_params(plant, ctx, ["tilt_boom", "payload"])
+    c = config.controller
+    if c.model_payload_kg is not None:
+        set_payload(plant, ctx, c.model_payload_kg)
+    model_tilt_body = body_params(plant, ctx, ["tilt_boom", "payload"])
     exact = dc.replace(
         config,
         controller=dc.replace(
-            config.controller,
+            c,
             model_mass_scale=1.0,
             model_flow_scale=1.0,
+            model_payload_kg=None,
+            model_bulk_modulus=None,
             model_friction_lift=h.lift.friction,
             model_friction_tilt=h.tilt.friction,
         ),
     )
     plant_model = vdc.controller_model(exact, geometry, lift_body, tilt_body)
-    model = vdc.controller_model(config, geometry, lift_body, tilt_body)
+    model = vdc.controller_model(config, geometry, lift_body, model_tilt_body)
 
     # Start at rest at corner 0, holding the load.
     q0 = geometry.joint_angles(path.corners[0])
