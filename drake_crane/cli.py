@@ -14,25 +14,32 @@ from drake_crane.config import ConfigError
 
 COMMANDS = {
     "simulate": ("drake_crane.simulate_cmd", "run one closed-loop simulation"),
+    "robustness": ("drake_crane.robustness", "run the robustness scenarios against nominal"),
+    "sweep": ("drake_crane.sweep", "run a grid or Monte-Carlo sweep over configuration fields"),
+    "reproduce": ("drake_crane.reproduce", "run the paper's six experiments: Tables II and III"),
+    "diagram": ("drake_crane.diagram_export", "export the block diagram as SVG or DOT"),
+    "animate": ("drake_crane.animation", "record a run as a self-contained Meshcat HTML animation"),
 }
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     parser = argparse.ArgumentParser(
         prog="drake-crane",
         description="Simulate and verify VDC of a hydraulic crane (SMIMO vs 4-way valves).",
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    modules = {}
+    module = None
     for name, (module_name, help_text) in COMMANDS.items():
-        module = importlib.import_module(module_name)
-        modules[name] = module
-        module.add_arguments(sub.add_parser(name, help=help_text, description=help_text))
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        if argv and argv[0] == name:  # import only the chosen command's module
+            module = importlib.import_module(module_name)
+            module.add_arguments(p)
     args = parser.parse_args(argv)
     from drake_crane.diagram import SimulationError  # noqa: PLC0415
 
     try:
-        return modules[args.command].run(args)
+        return module.run(args)
     except ConfigError as e:
         print(f"drake-crane: error: {e}", file=sys.stderr)
         return 2

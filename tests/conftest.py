@@ -1,0 +1,37 @@
+"""Shared fixtures: the parsed plant, its closed-form geometry and the exact model."""
+
+import pytest
+
+from drake_crane.config import CraneConfig
+from drake_crane.geometry import crane_geometry
+from drake_crane.plant import body_params, make_plant, set_payload
+from drake_crane.vdc import controller_model
+
+
+@pytest.fixture(scope="session")
+def config():
+    return CraneConfig()
+
+
+@pytest.fixture(scope="session")
+def plant():
+    return make_plant()[0]
+
+
+@pytest.fixture(scope="session")
+def geometry(plant, config):
+    return crane_geometry(plant, config.hydraulics)
+
+
+@pytest.fixture(scope="session", params=[0.0, 475.0], ids=["no_payload", "rated_payload"])
+def model_and_plant(request, plant, geometry, config):
+    """The controller model with exact parameters, and a plant context with the same payload."""
+    ctx = plant.CreateDefaultContext()
+    set_payload(plant, ctx, request.param)
+    model = controller_model(
+        config,
+        geometry,
+        body_params(plant, ctx, ["lift_boom"]),
+        body_params(plant, ctx, ["tilt_boom", "payload"]),
+    )
+    return model, ctx

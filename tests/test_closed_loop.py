@@ -1,0 +1,176 @@
+"""The closed loop end to end: short runs in the default suite, the 12-cell matrix marked slow."""
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from drake_crane.config import CraneConfig, load_config
+from drake_crane.diagram import CYLINDERS, build_diagram, simulate
+from drake_crane.metrics import indicator, summary
+
+# The paper's Table II, |dx_max| / |v_max| in s: (valve, t_f) -> (cylinder 1, cylinder 2).
+TABLE_II = {
+    ("four_way", 2.5): (0.0037, 0.0049),
+    ("four_way", 5.0): (0.0047, 0.0062),
+    ("four_way", 10.0): (0.0098, 0.0088),
+    ("smimo", 2.5): (0.0060, 0.0131),
+    ("smimo", 5.0): (0.0055, 0.0129),
+    ("smimo", 10.0): (0.0114, 0.0251),
+}
+
+
+def _config(valve, mode, t_f, stop_time=0.0):
+    c = CraneConfig()
+    c.valve, c.mode = valve, mode
+    c.trajectory.t_f = t_f
+    c.simulation.stop_time = stop_time
+    return c
+
+
+def _check_physical(results):
+    c = results.config.hydraulics
+    for name in CYLINDERS:
+        for key in ("piston", "pressures", "flows", "energy"):
+            assert np.all(np.isfinite(results.logs[f"{name}_{key}"]))
+        p = results.logs[f"{name}_pressures"]
+        assert p.min() >= c.return_pressure and p.max() <= c.supply_pressure
+    assert np.all(np.isfinite(results.logs["plant_state"]))
+
+
+def test_default_yaml_is_the_dataclass_defaults():
+    # SimulatorConfig has no __eq__; its repr lists every field.
+    assert repr(load_config()) == repr(CraneConfig())
+
+
+@pytest.mark.parametrize("valve", ["smimo", "four_way"])
+def test_ideal_mode_tracks_exactly(valve):
+    results = simulate(_config(valve, "ideal", 2.5, stop_time=1.5))
+    _check_physical(results)
+    for k in range(2):
+        err = results.logs["desired"][k] - results.logs[f"{CYLINDERS[k]}_piston"][0]
+        assert np.max(np.abs(err)) < 1e-6
+    assert sum(sum(v.values()) for v in results.pressure_clips.values()) == 0
+
+
+@pytest.mark.parametrize("valve", ["smimo", "four_way"])
+def test_realistic_mode_is_stable_and_accurate(valve):
+    results = simulate(_config(valve, "realistic", 2.5, stop_time=1.5))
+    _check_physical(results)
+    for k in range(2):
+        err = results.logs["desired"][k] - results.logs[f"{CYLINDERS[k]}_piston"][0]
+        assert np.max(np.abs(err)) < 2e-3
+
+
+def test_starts_in_static_equilibrium():
+    """At t = 0 the pressures hold the crane: the plant does not move before the path does."""
+    c = _config("four_way", "ideal", 5.0, stop_time=0.05)
+    h = build_diagram(c)
+    r = simulate(c, h)
+    for k, name in enumerate(CYLINDERS):
+        sag = r.logs[f"{name}_piston"][1] - r.logs["desired"][2 + k]
+        assert np.max(np.abs(sag)) < 1e-7
+
+
+def test_cli_json_summary():
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "drake_crane.cli",
+            "simulate",
+            "--valve",
+            "four_way",
+            "--tf",
+            "2.5",
+            "--mode",
+            "ideal",
+            "--json",
+            "--config",
+            "/dev/stdin",
+        ],
+        input="simulation: {stop_time: 0.2}\n",
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    report = json.loads(out.stdout)
+    assert set(report) >= {
+        "valve",
+        "mode",
+        "t_f",
+        "sim_time_s",
+        "wall_time_s",
+        "realtime_factor",
+        "pressure_clips",
+        "cylinders",
+    }
+    assert report["valve"] == "four_way" and report["sim_time_s"] == pytest.approx(0.2)
+    assert [c["name"] for c in report["cylinders"]] == ["lift", "tilt"]
+
+
+@pytest.mark.parametrize(
+    "yaml_text,field",
+    [
+        ("hydraulics: {lift: {bore: 0.08}}", "hydraulics.lift.bore"),
+        ("hydraulics: {lift: {bore_diameter: -0.08}}", "hydraulics.lift.bore_diameter"),
+        ("hydraulics: {tilt: {stroke: 0}}", "hydraulics.tilt.stroke"),
+        ("hydraulics: {supply_pressure: 1.0e+6}", "hydraulics.supply_pressure"),
+        ("trajectory: {t_f: -1}", "trajectory.t_f"),
+        (
+            "trajectory: {corners: [[2.2, 0.2], [5.0, 0.2], [3.3, 1.4], [2.2, 1.4]]}",
+            "trajectory.corners",
+        ),
+        (
+            "trajectory: {corners: [[1.2, 0.6], [3.3, 0.2], [3.3, 1.4], [2.2, 1.4]]}",
+            "trajectory.corners",
+        ),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(yaml_text, field):
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "drake_crane.cli",
+            "simulate",
+            "--tf",
+            "2.5",
+            "--config",
+            "/dev/stdin",
+        ],
+        input=yaml_text + "\n",
+        capture_output=True,
+        text=True,
+    )
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0] and "Traceback" not in out.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["realistic", "ideal"])
+@pytest.mark.parametrize("valve", ["smimo", "four_way"])
+@pytest.mark.parametrize("t_f", [2.5, 5.0, 10.0])
+def test_acceptance_matrix(valve, mode, t_f):
+    """Realistic: each indicator no worse than the paper's; ideal: at most 0.002 s."""
+    results = simulate(_config(valve, mode, t_f))
+    _check_physical(results)
+    report = summary(results)
+    print(
+        json.dumps({k: report[k] for k in ("valve", "mode", "t_f", "wall_time_s")}),
+        [(c["indicator_s"], c["energy_kJ"]) for c in report["cylinders"]],
+    )
+    for k in range(2):
+        limit = TABLE_II[(valve, t_f)][k] if mode == "realistic" else 0.002
+        assert indicator(results, k) <= limit
+
+
+def test_payload_changes_the_load(config):
+    light = simulate(_config("smimo", "ideal", 5.0, stop_time=0.1))
+    heavy_cfg = dataclasses.replace(_config("smimo", "ideal", 5.0, stop_time=0.1), payload_kg=475.0)
+    heavy = simulate(heavy_cfg)
+    assert heavy.logs["cylinder_force"][0, 0] > light.logs["cylinder_force"][0, 0] + 20e3

@@ -1,0 +1,158 @@
+"""The VDC math against Drake's inverse dynamics and the paper's identities."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.multibody.tree import MultibodyForces
+
+from drake_crane import friction, vdc
+from drake_crane.config import HydraulicsConfig
+from drake_crane.hydraulics import chamber_volumes, four_way_flows, smimo_flows
+
+STATES = [
+    ((-2.0, -1.0), (0.1, -0.2), (0.5, -0.3)),
+    ((-1.3, -0.4), (-0.3, 0.4), (-1.0, 2.0)),
+    ((-1.75, -1.9), (0.0, 0.0), (0.0, 0.0)),
+]
+
+
+def _drake_tau(plant, ctx, q, qd, qdd):
+    plant.SetPositions(ctx, q)
+    plant.SetVelocities(ctx, qd)
+    forces = MultibodyForces(plant)
+    plant.CalcForceElementsContribution(ctx, forces)  # gravity
+    return plant.CalcInverseDynamics(ctx, np.asarray(qdd), forces)
+
+
+def test_coriolis_matrix_is_skew(model_and_plant):
+    """C(w) from ``rigid_body_force`` (columns by unit required twists) has C + C^T = 0."""
+    model, _ = model_and_plant
+    for body in (model.lift_body, model.tilt_body):
+        w = 0.7
+        C = np.column_stack(
+            [vdc.rigid_body_force(body, w, tuple(e), (0, 0, 0), (0, 0)) for e in np.eye(3)]
+        )
+        np.testing.assert_allclose(C + C.T, 0.0, atol=1e-12)
+        assert np.linalg.norm(C) > 1.0
+
+
+@pytest.mark.parametrize("q,qd,qdd", STATES)
+def test_required_force_reproduces_drake_inverse_dynamics(plant, model_and_plant, q, qd, qdd):
+    """With V = V_r and exact parameters, f_cr gives Drake's CalcInverseDynamics torques."""
+    model, ctx = model_and_plant
+    tau = _drake_tau(plant, ctx, q, qd, qdd)
+    x, xd, xdd = [], [], []
+    for k, cyl in enumerate(model.geometry.cylinders):
+        xk, J, dJ = cyl.piston(q[k])
+        x.append(xk)
+        xd.append(J * qd[k])
+        xdd.append(J * qdd[k] + dJ * qd[k] ** 2)
+    req = vdc.required(model, q, qd, x, xd, xdd)
+    for k, cyl in enumerate(model.geometry.cylinders):
+        assert req.xdot_r[k] == pytest.approx(xd[k], abs=1e-15)
+        J = cyl.piston(q[k])[1]
+        assert J * req.chain.f_c[k] == pytest.approx(tau[k], rel=1e-9)
+        assert req.f_pr[k] == pytest.approx(
+            req.chain.f_c[k] + friction.friction_force(xd[k], model.frictions[k]), rel=1e-12
+        )
+
+
+@pytest.mark.parametrize("q,qd,qdd", STATES)
+def test_forward_dynamics_inverts_drake(plant, model_and_plant, q, qd, qdd):
+    model, ctx = model_and_plant
+    tau = _drake_tau(plant, ctx, q, qd, qdd)
+    f_c = [tau[k] / cyl.piston(q[k])[1] for k, cyl in enumerate(model.geometry.cylinders)]
+    np.testing.assert_allclose(vdc.forward_dynamics(model, q, qd, f_c), qdd, atol=1e-9)
+
+
+def test_cylinder_moment_arm_is_jacobian(model_and_plant):
+    """The force distribution's lever ``r x n`` equals ``J_x = dx/dq`` (virtual work)."""
+    model, _ = model_and_plant
+    g = model.geometry
+    for q in [(-2.0, -1.0), (-1.2, -0.3)]:
+        chain = vdc.rigid_chain(model, q, (0, 0), (0, 0), (0, 0), 0.0)
+        assert vdc.cross(g.lift.rod_pin_child, chain.n2) == pytest.approx(g.lift.piston(q[0])[1])
+        assert vdc.cross(g.tilt.rod_pin_child, chain.n4) == pytest.approx(g.tilt.piston(q[1])[1])
+
+
+def _inputs():
+    return dict(x=0.25, xdot=0.04, xdot_r=0.05, p=(6e6, 3.5e6))
+
+
+@pytest.mark.parametrize("k", [0, 1])
+@pytest.mark.parametrize(
+    "p_r,dp_r", [((7e6, 3.2e6), (2e6, -1e6)), ((5e6, 4e6), (-3e7, 5e6)), ((6e6, 3.5e6), (0, 0))]
+)
+def test_smimo_inversion_recovers_u_fad(model_and_plant, k, p_r, dp_r):
+    """Eqs. 20-21 invert eqs. 12-13 exactly: the plant's valve flows give back u_fad, u_fbd."""
+    model, _ = model_and_plant
+    i = _inputs()
+    (u1, u2), (u_fad, u_fbd) = vdc.smimo_commands(
+        model, k, i["x"], i["xdot"], i["xdot_r"], i["p"], p_r, dp_r
+    )
+    cyl = model.cylinders[k]
+    q_a, q_b, _, _ = smimo_flows(u1, u2, *i["p"], cyl, HydraulicsConfig())
+    v_a, v_b = chamber_volumes(i["x"], cyl)
+    assert cyl.area_a * q_a / v_a == pytest.approx(u_fad, rel=1e-13)
+    assert cyl.area_b * q_b / v_b == pytest.approx(u_fbd, rel=1e-13)
+
+
+@pytest.mark.parametrize("k", [0, 1])
+@pytest.mark.parametrize("f_pr,df_pr", [(20e3, 1e5), (-5e3, -3e5), (12e3, 0.0)])
+def test_four_way_inversion_recovers_u_f(model_and_plant, k, f_pr, df_pr):
+    model, _ = model_and_plant
+    i = _inputs()
+    u, u_f = vdc.four_way_command(model, k, i["x"], i["xdot"], i["xdot_r"], i["p"], f_pr, df_pr)
+    cyl = model.cylinders[k]
+    q_a, q_b, _, _ = four_way_flows(u, *i["p"], cyl, HydraulicsConfig())
+    v_a, v_b = chamber_volumes(i["x"], cyl)
+    assert cyl.area_a * q_a / v_a - cyl.area_b * q_b / v_b == pytest.approx(u_f, rel=1e-13)
+
+
+@pytest.mark.parametrize("policy", ["min_pressure", "eq32"])
+def test_split_meets_the_required_force(config, policy):
+    """Eq. 17 (with the minus sign): A_a p_ar - A_b p_br = f_pr inside the bounds."""
+    cfg = dataclasses.replace(
+        config, controller=dataclasses.replace(config.controller, split_policy=policy)
+    )
+    for k, (_, cyl, _, _) in enumerate(cfg.cylinders()):
+        split = vdc.make_split(cfg, k, 8e3)
+        for f_pr, xdot_r in [(8e3, 0.0), (25e3, 0.1), (-6e3, -0.2), (2e3, 0.05)]:
+            p_a, p_b = split.split(f_pr, xdot_r, cyl)
+            assert cyl.area_a * p_a - cyl.area_b * p_b == pytest.approx(f_pr, rel=1e-12)
+            lo = cfg.hydraulics.return_pressure + cfg.controller.pressure_margin
+            assert p_a >= lo and p_b >= lo
+
+
+def test_min_pressure_floor_lets_the_outflow_pass(config):
+    """While extending, chamber b's floor lets its valve pass A_b xdot_r at 70 % opening."""
+    cyl = config.hydraulics.tilt
+    split = vdc.make_split(config, 1, 0.0)
+    _, p_b = split.split(5e3, 0.25, cyl)
+    q_out = cyl.valve.c_nb * 7.0 * np.sqrt(p_b - config.hydraulics.return_pressure)
+    assert q_out == pytest.approx(cyl.area_b * 0.25, rel=1e-12)
+
+
+def test_complex_step_matches_finite_differences(model_and_plant):
+    """The ideal controller's directional derivative of f_pr is exact."""
+    model, _ = model_and_plant
+    q, qd, qdd = (-1.6, -0.9), (0.2, -0.3), (0.4, 0.1)
+    d = (0.2, 0.3, 0.05, -0.04, 0.01, 0.02, 0.3, -0.2)
+
+    def f(eps):
+        r = vdc.required(
+            model,
+            (q[0] + eps * qd[0], q[1] + eps * qd[1]),
+            (qd[0] + eps * qdd[0], qd[1] + eps * qdd[1]),
+            (d[0] + eps * d[2], d[1] + eps * d[3]),
+            (d[2] + eps * d[4], d[3] + eps * d[5]),
+            (d[4] + eps * d[6], d[5] + eps * d[7]),
+        )
+        return r.f_pr
+
+    value, rate = vdc.complex_step(f)
+    h = 1e-6
+    fd = (np.array(f(h)) - np.array(f(-h))) / (2 * h)
+    np.testing.assert_allclose(value, f(0.0), rtol=1e-14)
+    np.testing.assert_allclose(rate, fd, rtol=1e-6)
