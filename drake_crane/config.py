@@ -9,11 +9,12 @@ the allowed range.
 
 import dataclasses as dc
 import math
+import typing
 from pathlib import Path
 
 import yaml
 from pydrake.common.yaml import yaml_load_typed
-from pydrake.systems.analysis import SimulatorConfig
+from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 DEFAULT_YAML = Path(__file__).with_name("default.yaml")
 MAX_RATED_PAYLOAD_KG = 475.0
@@ -189,7 +190,7 @@ class SimulationConfig:
         default_factory=lambda: SimulatorConfig(
             integration_scheme="runge_kutta3",
             max_step_size=1e-3,
-            accuracy=1e-5,
+            accuracy=1e-3,
             use_error_control=True,
         )
     )
@@ -223,6 +224,7 @@ class CraneConfig:
     valve: str = "smimo"
     mode: str = "realistic"
     payload_kg: float = 0.0
+    allow_overload: bool = False  # explicit override of the 475 kg rating
     hydraulics: HydraulicsConfig = dc.field(default_factory=HydraulicsConfig)
     controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
     sensors: SensorConfig = dc.field(default_factory=SensorConfig)
@@ -295,83 +297,147 @@ def _require(ok, field, value, allowed):
 
 
 def _positive(field, value):
-    _require(
-        isinstance(value, (int, float)) and math.isfinite(value) and value > 0,
-        field,
-        value,
-        "a finite number > 0",
-    )
+    _require(value > 0, field, value, "a finite number > 0")
 
 
 def _non_negative(field, value):
+    _require(value >= 0, field, value, "a finite number >= 0")
+
+
+def _schema_fields(schema):
+    """``(name, type)`` of a dataclass or of a pydrake config struct (``__fields__``)."""
+    if dc.is_dataclass(schema):
+        return [(f.name, f.type) for f in dc.fields(schema)]
+    return [(f.name, f.type) for f in getattr(schema, "__fields__", ())]
+
+
+def _check_type(where, value, annotation):
+    """``value`` has the annotated type (recursively); every float is finite.
+
+    A config built in Python (or changed by a CLI flag) gets the same type
+    errors as one loaded from YAML, instead of a traceback deep in a run.
+    """
+    fields = _schema_fields(annotation) if isinstance(annotation, type) else []
+    if fields:
+        _require(isinstance(value, annotation), where, value, f"a {annotation.__name__}")
+        for name, kind in fields:
+            _check_type(f"{where}.{name}" if where else name, getattr(value, name), kind)
+    elif annotation is float:
+        _require(
+            isinstance(value, (int, float))
+            and not isinstance(value, bool)
+            and math.isfinite(value),
+            where,
+            value,
+            "a finite number",
+        )
+    elif annotation is int:
+        _require(isinstance(value, int) and not isinstance(value, bool), where, value, "an integer")
+    elif annotation is str:
+        _require(isinstance(value, str), where, value, "a string")
+    elif annotation is bool:
+        _require(isinstance(value, bool), where, value, "true or false")
+    elif typing.get_origin(annotation) is list:
+        (item,) = typing.get_args(annotation)
+        _require(isinstance(value, list), where, value, "a list")
+        for i, v in enumerate(value):
+            _check_type(f"{where}[{i}]", v, item)
+    else:  # ``X | None``
+        (kind,) = [a for a in typing.get_args(annotation) if a is not type(None)]
+        if value is not None:
+            _check_type(where, value, kind)
+
+
+def _check_payload(config, field, value):
+    if value is None:
+        return
+    if config.allow_overload:
+        _non_negative(field, value)
+        return
     _require(
-        isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
+        0 <= value <= MAX_RATED_PAYLOAD_KG,
         field,
         value,
-        "a finite number >= 0",
+        f"in [0, {MAX_RATED_PAYLOAD_KG:g}] kg (the crane's rated payload; "
+        "allow_overload: true lifts the limit)",
     )
 
 
-def validate(config: CraneConfig) -> None:
-    """Check every field's type, range and physical consistency."""
-    _require(config.valve in VALVES, "valve", config.valve, f"one of {VALVES}")
-    _require(config.mode in MODES, "mode", config.mode, f"one of {MODES}")
-    _require(
-        isinstance(config.payload_kg, (int, float))
-        and 0 <= config.payload_kg <= MAX_RATED_PAYLOAD_KG,
-        "payload_kg",
-        config.payload_kg,
-        f"in [0, {MAX_RATED_PAYLOAD_KG}] kg (the crane's rated payload)",
-    )
-    h = config.hydraulics
-    for name in ("bulk_modulus", "supply_pressure", "return_pressure", "command_limit"):
+def _check_hydraulics(h):
+    for name in (
+        "bulk_modulus",
+        "supply_pressure",
+        "laminar_pressure",
+        "command_limit",
+        "end_stop_stiffness",
+    ):
         _positive(f"hydraulics.{name}", getattr(h, name))
     _non_negative("hydraulics.cavitation_pressure", h.cavitation_pressure)
-    _positive("hydraulics.laminar_pressure", h.laminar_pressure)
-    _require(
-        h.return_pressure < h.supply_pressure,
-        "hydraulics.supply_pressure",
-        h.supply_pressure,
-        f"> hydraulics.return_pressure = {h.return_pressure}",
-    )
+    _non_negative("hydraulics.end_stop_damping", h.end_stop_damping)
+    order = "(p_cav < p_return < p_supply)"
     _require(
         h.cavitation_pressure < h.return_pressure,
         "hydraulics.cavitation_pressure",
         h.cavitation_pressure,
-        f"< hydraulics.return_pressure = {h.return_pressure}",
+        f"< hydraulics.return_pressure = {h.return_pressure:g} Pa {order}",
     )
-    _positive("hydraulics.end_stop_stiffness", h.end_stop_stiffness)
-    _non_negative("hydraulics.end_stop_damping", h.end_stop_damping)
+    _require(
+        h.return_pressure < h.supply_pressure,
+        "hydraulics.return_pressure",
+        h.return_pressure,
+        f"< hydraulics.supply_pressure = {h.supply_pressure:g} Pa {order}",
+    )
+    _require(
+        h.laminar_pressure < h.supply_pressure - h.return_pressure,
+        "hydraulics.laminar_pressure",
+        h.laminar_pressure,
+        f"< p_supply - p_return = {h.supply_pressure - h.return_pressure:g} Pa",
+    )
     _positive("hydraulics.spool.natural_frequency_hz", h.spool.natural_frequency_hz)
     _positive("hydraulics.spool.damping", h.spool.damping)
-    c = config.controller
-    for name, cyl, gains, model_friction in config.cylinders():
-        p = f"hydraulics.{name}"
-        for field in ("bore_diameter", "rod_diameter", "stroke", "dead_length"):
-            _positive(f"{p}.{field}", getattr(cyl, field))
-        _require(
-            cyl.rod_diameter < cyl.bore_diameter,
-            f"{p}.rod_diameter",
-            cyl.rod_diameter,
-            f"< {p}.bore_diameter = {cyl.bore_diameter}",
-        )
-        for field in ("dead_volume_a", "dead_volume_b", "leakage"):
-            _non_negative(f"{p}.{field}", getattr(cyl, field))
-        for field in ("c_pa", "c_na", "c_pb", "c_nb"):
-            _positive(f"{p}.valve.{field}", getattr(cyl.valve, field))
-        for fp, fr in (
-            (f"{p}.friction", cyl.friction),
-            (f"controller.model_friction_{name}", model_friction),
-        ):
-            for field in dc.fields(FrictionConfig):
-                _non_negative(f"{fp}.{field.name}", getattr(fr, field.name))
-        for field in ("lambda_", "k_x", "k_fa", "k_fb", "k_f", "alpha"):
-            _positive(f"controller.{name}.{field}", getattr(gains, field))
-    _positive("controller.K_A", c.K_A)
-    _positive("controller.sample_period", c.sample_period)
-    _positive("controller.rate_filter_hz", c.rate_filter_hz)
-    _positive("controller.model_mass_scale", c.model_mass_scale)
-    _positive("controller.model_flow_scale", c.model_flow_scale)
+
+
+def _check_cylinder(p, cyl, margin):
+    for field in ("bore_diameter", "rod_diameter", "stroke", "dead_length"):
+        _positive(f"{p}.{field}", getattr(cyl, field))
+    _require(
+        cyl.rod_diameter < cyl.bore_diameter,
+        f"{p}.rod_diameter",
+        cyl.rod_diameter,
+        f"< {p}.bore_diameter = {cyl.bore_diameter:g} m",
+    )
+    _require(
+        2 * margin < cyl.stroke,
+        "trajectory.stroke_margin",
+        margin,
+        f"< half of {p}.stroke = {cyl.stroke:g} m",
+    )
+    for field in ("dead_volume_a", "dead_volume_b", "leakage"):
+        _non_negative(f"{p}.{field}", getattr(cyl, field))
+    for field in ("c_pa", "c_na", "c_pb", "c_nb"):
+        _positive(f"{p}.valve.{field}", getattr(cyl.valve, field))
+
+
+def _check_friction(p, friction):
+    for name, _ in _schema_fields(FrictionConfig):
+        value = getattr(friction, name)
+        if name == "smoothing":  # the tanh slope of s(v), eq. 5
+            _positive(f"{p}.{name}", value)
+        else:
+            _non_negative(f"{p}.{name}", value)
+
+
+def _check_controller(c, h, log_period):
+    for name in ("K_A", "sample_period", "rate_filter_hz", "model_mass_scale", "model_flow_scale"):
+        _positive(f"controller.{name}", getattr(c, name))
+    if c.model_bulk_modulus is not None:
+        _positive("controller.model_bulk_modulus", c.model_bulk_modulus)
+    _require(
+        c.sample_period <= log_period * (1 + 1e-12),
+        "controller.sample_period",
+        c.sample_period,
+        f"<= simulation.log_period = {log_period:g} s",
+    )
     _require(
         c.split_policy in SPLIT_POLICIES,
         "controller.split_policy",
@@ -387,10 +453,28 @@ def validate(config: CraneConfig) -> None:
         c.meter_out_pressure,
         f"in [{lo:g}, {hi:g}] Pa (return + margin, supply - margin)",
     )
-    s = config.sensors
-    _non_negative("sensors.encoder_resolution", s.encoder_resolution)
-    _non_negative("sensors.pressure_noise_std", s.pressure_noise_std)
-    t = config.trajectory
+    a = c.adaptation
+    _require(
+        len(a.rho) == 4 and all(r > 0 for r in a.rho),
+        "controller.adaptation.rho",
+        a.rho,
+        "four adaptation gains > 0 (m, m c_x, m c_z, I_o)",
+    )
+    _require(
+        0 < a.lower <= 1,
+        "controller.adaptation.lower",
+        a.lower,
+        "in (0, 1] (the nominal parameters lie within the bounds)",
+    )
+    _require(
+        a.upper >= 1,
+        "controller.adaptation.upper",
+        a.upper,
+        ">= 1 (the nominal parameters lie within the bounds)",
+    )
+
+
+def _check_trajectory(t):
     _positive("trajectory.t_f", t.t_f)
     _non_negative("trajectory.stroke_margin", t.stroke_margin)
     _require(
@@ -399,25 +483,61 @@ def validate(config: CraneConfig) -> None:
         t.corners,
         "four [x, z] points",
     )
-    for i, p in enumerate(t.corners):
+    for k in range(4):
         _require(
-            all(isinstance(v, (int, float)) and math.isfinite(v) for v in p),
-            f"trajectory.corners[{i}]",
-            p,
-            "finite numbers",
+            t.corners[k] != t.corners[(k + 1) % 4],
+            f"trajectory.corners[{k}]",
+            t.corners[k],
+            f"distinct from corners[{(k + 1) % 4}] (a segment must move)",
         )
-    sim = config.simulation
+
+
+def _check_simulation(sim):
     _positive("simulation.log_period", sim.log_period)
     _non_negative("simulation.settle_time", sim.settle_time)
-    _non_negative("simulation.stop_time", sim.stop_time)
-    f = config.faults
+    _require(
+        sim.stop_time == 0 or sim.stop_time >= sim.log_period,
+        "simulation.stop_time",
+        sim.stop_time,
+        f"0 (the whole path) or >= simulation.log_period = {sim.log_period:g} s",
+    )
+    s = sim.simulator
+    # CENIC needs a discrete-contact plant named "plant"; every other scheme works here.
+    schemes = [name for name in GetIntegrationSchemes() if name != "cenic"]
+    _require(
+        s.integration_scheme in schemes,
+        "simulation.simulator.integration_scheme",
+        s.integration_scheme,
+        f"one of {schemes}",
+    )
+    _positive("simulation.simulator.accuracy", s.accuracy)
+    _positive("simulation.simulator.max_step_size", s.max_step_size)
+    _require(
+        s.start_time == 0,
+        "simulation.simulator.start_time",
+        s.start_time,
+        "0 (the run starts at rest at t = 0)",
+    )
+    _non_negative("simulation.simulator.target_realtime_rate", s.target_realtime_rate)
+
+
+def _check_faults(f, h, valve):
     _require(
         0 <= f.supply_drop_fraction < 1,
         "faults.supply_drop_fraction",
         f.supply_drop_fraction,
         "in [0, 1)",
     )
-    n_valves = 4 if config.valve == "smimo" else 2
+    if f.supply_drop_time >= 0:
+        dropped = (1 - f.supply_drop_fraction) * h.supply_pressure
+        _require(
+            dropped > h.return_pressure,
+            "faults.supply_drop_fraction",
+            f.supply_drop_fraction,
+            f"< {1 - h.return_pressure / h.supply_pressure:g} (the dropped supply pressure "
+            f"must stay above hydraulics.return_pressure = {h.return_pressure:g} Pa)",
+        )
+    n_valves = 4 if valve == "smimo" else 2
     _require(
         f.stuck_valve == "" or f.stuck_valve in [str(i) for i in range(n_valves)],
         "faults.stuck_valve",
@@ -425,11 +545,31 @@ def validate(config: CraneConfig) -> None:
         f"'' or a valve index 0..{n_valves - 1}",
     )
     _non_negative("faults.stuck_valve_limit", f.stuck_valve_limit)
-    _require(
-        c.sample_period <= sim.log_period + 1e-15,
-        "controller.sample_period",
-        c.sample_period,
-        f"<= simulation.log_period = {sim.log_period}",
-    )
-    _positive("simulation.simulator.accuracy", sim.simulator.accuracy)
-    _positive("simulation.simulator.max_step_size", sim.simulator.max_step_size)
+
+
+def validate(config: CraneConfig) -> None:
+    """Check every field's type, range and physical consistency, before anything is built.
+
+    The rectangle is checked against the strokes and the pin geometry when the
+    diagram is built (``RectanglePath``), which needs the plant's frames.
+    """
+    _check_type("", config, CraneConfig)
+    _require(config.valve in VALVES, "valve", config.valve, f"one of {VALVES}")
+    _require(config.mode in MODES, "mode", config.mode, f"one of {MODES}")
+    c, h = config.controller, config.hydraulics
+    _check_payload(config, "payload_kg", config.payload_kg)
+    _check_payload(config, "controller.model_payload_kg", c.model_payload_kg)
+    _check_hydraulics(h)
+    for name, cyl, gains, model_friction in config.cylinders():
+        _check_cylinder(f"hydraulics.{name}", cyl, config.trajectory.stroke_margin)
+        _check_friction(f"hydraulics.{name}.friction", cyl.friction)
+        _check_friction(f"controller.model_friction_{name}", model_friction)
+        for field in ("lambda_", "k_x", "k_fa", "k_fb", "k_f", "alpha"):
+            _positive(f"controller.{name}.{field}", getattr(gains, field))
+    _check_controller(c, h, config.simulation.log_period)
+    _non_negative("sensors.encoder_resolution", config.sensors.encoder_resolution)
+    _non_negative("sensors.pressure_noise_std", config.sensors.pressure_noise_std)
+    _non_negative("sensors.seed", config.sensors.seed)
+    _check_trajectory(config.trajectory)
+    _check_simulation(config.simulation)
+    _check_faults(config.faults, h, config.valve)

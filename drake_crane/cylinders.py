@@ -43,59 +43,82 @@ class CylinderForceApplication(LeafSystem):
         self._fp = [
             self.DeclareVectorInputPort(f"{c.name}_pressure_force", 1) for c in geometry.cylinders
         ]
-        state_only = {self._state.ticket()}
-        everything = {self._state.ticket()} | {p.ticket() for p in self._fp}
+        # Cached intermediate ports: the kinematics and the passive forces are
+        # computed once per state and shared by every output.
+        self._kin = self.DeclareVectorOutputPort(
+            "piston_kinematics",
+            6,
+            self._calc_kinematics,
+            prerequisites_of_calc={self._state.ticket()},
+        )
+        kin = {self._kin.cache_entry().ticket()}
+        self._passive = self.DeclareVectorOutputPort(
+            "passive_forces", 4, self._calc_passive, prerequisites_of_calc=kin
+        )
+        passive = {self._passive.cache_entry().ticket()}
         for k, cyl in enumerate(geometry.cylinders):
             self.DeclareVectorOutputPort(
                 f"{cyl.name}_piston_state",
                 2,
-                lambda context, out, k=k: out.SetFromVector(self.piston_state(context, k)),
-                prerequisites_of_calc=state_only,
+                lambda c, o, k=k: o.SetFromVector(self._kin.Eval(c)[[3 * k, 3 * k + 2]]),
+                prerequisites_of_calc=kin,
             )
-        self.DeclareVectorOutputPort(
-            "generalized_force", 2, self._calc_tau, prerequisites_of_calc=everything
-        )
-        self.DeclareVectorOutputPort(
+        self._fc = self.DeclareVectorOutputPort(
             "cylinder_force",
             2,
-            lambda c, o: o.SetFromVector(self.forces(c)[0]),
-            prerequisites_of_calc=everything,
+            self._calc_force,
+            prerequisites_of_calc=passive | {p.ticket() for p in self._fp},
+        )
+        self.DeclareVectorOutputPort(
+            "generalized_force",
+            2,
+            self._calc_tau,
+            prerequisites_of_calc={self._fc.cache_entry().ticket()} | kin,
         )
         self.DeclareVectorOutputPort(
             "friction_force",
             2,
-            lambda c, o: o.SetFromVector(self.forces(c)[1]),
-            prerequisites_of_calc=state_only,
+            lambda c, o: o.SetFromVector(self._passive.Eval(c)[[0, 2]]),
+            prerequisites_of_calc=passive,
         )
         self.DeclareVectorOutputPort(
             "end_stop_force",
             2,
-            lambda c, o: o.SetFromVector(self.forces(c)[2]),
-            prerequisites_of_calc=state_only,
+            lambda c, o: o.SetFromVector(self._passive.Eval(c)[[1, 3]]),
+            prerequisites_of_calc=passive,
         )
 
-    def piston_state(self, context, k):
+    def _calc_kinematics(self, context, out):
+        """``[x_1, J_1, xdot_1, x_2, J_2, xdot_2]``."""
         s = self._state.Eval(context)
-        x, J, _ = self.geometry.cylinders[k].piston(s[k])
-        return x, J * s[2 + k]
-
-    def forces(self, context):
-        """``(f_c, f_friction, f_stop)`` of both cylinders."""
-        s = self._state.Eval(context)
-        f_c, f_f, f_s = [], [], []
+        row = []
         for k, cyl in enumerate(self.geometry.cylinders):
             x, J, _ = cyl.piston(s[k])
-            xdot = J * s[2 + k]
-            ff = friction.friction_force(xdot, self.frictions[k])
-            fs = end_stop_force(x, xdot, cyl.stroke, self.h)
-            f_c.append(self._fp[k].Eval(context)[0] - ff + fs)  # eq. 5
-            f_f.append(ff)
-            f_s.append(fs)
-        return f_c, f_f, f_s
+            row += [x, J, J * s[2 + k]]
+        out.SetFromVector(row)
+
+    def _calc_passive(self, context, out):
+        """``[friction_1, end_stop_1, friction_2, end_stop_2]``."""
+        kin = self._kin.Eval(context)
+        row = []
+        for k, cyl in enumerate(self.geometry.cylinders):
+            x, xdot = kin[3 * k], kin[3 * k + 2]
+            row += [
+                friction.friction_force(xdot, self.frictions[k]),
+                end_stop_force(x, xdot, cyl.stroke, self.h),
+            ]
+        out.SetFromVector(row)
+
+    def _calc_force(self, context, out):
+        passive = self._passive.Eval(context)
+        out.SetFromVector(
+            [
+                self._fp[k].Eval(context)[0] - passive[2 * k] + passive[2 * k + 1]  # eq. 5
+                for k in range(2)
+            ]
+        )
 
     def _calc_tau(self, context, out):
-        s = self._state.Eval(context)
-        f_c = self.forces(context)[0]
-        out.SetFromVector(
-            [cyl.piston(s[k])[1] * f_c[k] for k, cyl in enumerate(self.geometry.cylinders)]
-        )
+        kin = self._kin.Eval(context)
+        f_c = self._fc.Eval(context)
+        out.SetFromVector([kin[1] * f_c[0], kin[4] * f_c[1]])

@@ -129,7 +129,7 @@ simulation:
   simulator:                  # Drake SimulatorConfig
     integration_scheme: runge_kutta3
     max_step_size: 1.0e-3
-    accuracy: 1.0e-5
+    accuracy: 1.0e-3
     use_error_control: true
   log_period: 1.0e-3
   settle_time: 0.0
