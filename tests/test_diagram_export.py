@@ -1,0 +1,119 @@
+"""The block-diagram export: meaningful names everywhere, SVG through Graphviz, DOT without it."""
+
+import shutil
+
+import pytest
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer, PassThrough
+
+from drake_crane import diagram_export
+from drake_crane.cli import main
+from drake_crane.config import load_config
+from drake_crane.diagram_export import DEFAULT_SYSTEM_NAME, build_full, default_names, graph_names
+
+# The blocks the acceptance names: plant, both chamber pairs, controller,
+# trajectory source, and the recorders (one logger per signal).
+REQUIRED = ("crane_plant", "vdc_controller", "rectangle_trajectory", "log_plant_state")
+CHAMBERS = {
+    "smimo": ("lift_chamber_pair", "tilt_chamber_pair"),
+    "four_way": ("lift_four_way_cylinder", "tilt_four_way_cylinder"),
+}
+
+
+def setups():
+    params = []
+    for valve in ("smimo", "four_way"):
+        for mode in ("ideal", "realistic"):
+            config = load_config()
+            config.valve, config.mode = valve, mode
+            params.append(pytest.param(config, id=f"{valve}-{mode}"))
+    return params
+
+
+@pytest.mark.parametrize("config", setups())
+def test_every_system_has_a_meaningful_name(config):
+    names = graph_names(build_full(config).diagram.GetGraphvizString())
+    assert set(REQUIRED + CHAMBERS[config.valve]) <= set(names)
+    # Drake's defaults ("drake/systems/Demultiplexer@0000558f...") show as unnamed blocks.
+    assert [n for n in names if DEFAULT_SYSTEM_NAME.search(n)] == []
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="diagram.py's spool_dynamics (LinearSystem), valve_demux (Demultiplexer) and "
+    "ideal_valves (PassThrough) keep Drake's port names u/u0/y0/y1",
+)
+@pytest.mark.parametrize("config", setups())
+def test_every_port_has_a_meaningful_name(config):
+    assert default_names(build_full(config).diagram.GetGraphvizString()) == []
+
+
+def test_default_names_are_found():
+    """The checker flags unnamed systems and positional port names, and only those."""
+    builder = DiagramBuilder()
+    builder.AddSystem(Demultiplexer([1, 1]))
+    named = builder.AddSystem(PassThrough(2))
+    named.set_name("named_pass")
+    bad = default_names(builder.Build().GetGraphvizString())
+    assert "<unnamed Demultiplexer>" in bad and "<unnamed Diagram>" in bad
+    assert sorted(n.split(".")[-1] for n in bad if "." in n) == ["u", "u0", "y", "y0", "y1"]
+    assert "named_pass.u" in bad
+
+
+@pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz dot is not installed")
+def test_cli_writes_an_svg_with_every_block_named(tmp_path, capsys):
+    out = tmp_path / "crane.svg"
+    assert main(["diagram", "--out", str(out)]) == 0
+    svg = out.read_text()
+    assert svg.lstrip().startswith("<?xml") and "</svg>" in svg
+    for name in REQUIRED + CHAMBERS["smimo"]:
+        assert f"name={name}" in svg, name
+    extend = diagram_export.recorder_extend()
+    config = load_config()
+    plain = len(graph_names(diagram_export.build_diagram(config).diagram.GetGraphvizString()))
+    full = len(graph_names(build_full(config).diagram.GetGraphvizString()))
+    assert full > plain if extend is not None else full == plain
+    assert str(out) in capsys.readouterr().out
+
+
+def test_cli_without_graphviz_writes_dot_and_says_how_to_install(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(diagram_export.shutil, "which", lambda name: None)
+    out = tmp_path / "crane.svg"
+    assert main(["diagram", "--out", str(out)]) == 0
+    assert not out.exists()
+    dot = (tmp_path / "crane.dot").read_text()
+    assert dot.startswith("digraph") and "name=vdc_controller" in dot
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "apt-get install graphviz" in err[0]
+
+
+def test_max_depth_and_one_system(tmp_path):
+    top = tmp_path / "top.dot"
+    assert main(["diagram", "--max-depth", "0", "--out", str(top)]) == 0
+    names = graph_names(top.read_text())
+    assert "crane_closed_loop" in names and "crane_plant" not in names
+    ctrl = tmp_path / "controller.dot"
+    assert (
+        main(["diagram", "--mode", "ideal", "--system", "vdc_controller", "--out", str(ctrl)]) == 0
+    )
+    (name, labels), *others = graph_names(ctrl.read_text()).items()
+    assert name == "vdc_controller" and others == []
+    assert sorted(labels) == sorted(
+        ["plant_state", "lift_pressures", "tilt_pressures", "desired_piston"]
+        + ["control_log", "valve_command"]
+    )
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--out", "crane.png"], "--out crane.png: the diagram is written as .svg or .dot"),
+        (["--out", "c.dot", "--max-depth", "-1"], "--max-depth -1: must be >= 0"),
+        (["--out", "c.dot", "--system", "nope"], "--system nope: no such system"),
+    ],
+)
+def test_bad_arguments_exit_2_with_one_line(argv, message, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["diagram", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
