@@ -1,0 +1,103 @@
+"""The Meshcat animation: cylinder poses from the pins, the HTML recording, and what it shows."""
+
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from drake_crane.animation import CylinderShape, cylinder_poses, screenshot
+from drake_crane.cli import main
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def _ends(X, length):
+    """The two end points (x, z) of a centred z-axis cylinder posed by ``X``."""
+    axis = X.rotation().matrix()[:, 2]
+    c = X.translation()
+    return (c - 0.5 * length * axis)[[0, 2]], (c + 0.5 * length * axis)[[0, 2]], axis
+
+
+@pytest.mark.parametrize("k, name", [(0, "lift"), (1, "tilt")])
+def test_barrel_and_rod_sit_on_the_pins_and_the_rod_extends(geometry, config, k, name):
+    cylinder = (config.hydraulics.lift, config.hydraulics.tilt)[k]
+    shapes = [CylinderShape.of(c) for c in (config.hydraulics.lift, config.hydraulics.tilt)]
+    shape = shapes[k]
+    exposed = []
+    # Two piston positions inside the stroke, mapped back to joint angles by the inverse.
+    for x in (0.1, 0.45):
+        q = [-1.2, -1.0]
+        q[k] = geometry.cylinders[k].joint_angle(x)
+        poses = cylinder_poses(geometry, shapes, *q)
+        pins = geometry.pins_world(*q)
+        b0, b1, b_axis = _ends(poses[f"{name}_barrel"], shape.barrel_length)
+        r0, r1, r_axis = _ends(poses[f"{name}_rod"], shape.rod_length)
+        # The barrel starts at the barrel pin, the rod ends at the rod pin, on one axis.
+        near_b = b0 if np.linalg.norm(b0 - pins[f"{name}_barrel"]) < 1e-9 else b1
+        near_r = r0 if np.linalg.norm(r0 - pins[f"{name}_rod"]) < 1e-9 else r1
+        assert np.allclose(near_b, pins[f"{name}_barrel"], atol=1e-9)
+        assert np.allclose(near_r, pins[f"{name}_rod"], atol=1e-9)
+        assert abs(abs(b_axis @ r_axis) - 1.0) < 1e-12 and abs(b_axis[1]) < 1e-12
+        # Pin to pin the cylinder is dead_length + x long (law of cosines, independent).
+        assert math.dist(near_b, near_r) == pytest.approx(cylinder.dead_length + x, abs=1e-9)
+        exposed.append(math.dist(near_b, near_r) - shape.barrel_length)
+    # The rod shows out of the barrel by as much as the piston moved, and never leaves it.
+    assert exposed[1] - exposed[0] == pytest.approx(0.35, abs=1e-9)
+    assert shape.barrel_length + shape.rod_length > cylinder.dead_length + cylinder.stroke
+    assert shape.rod_length < cylinder.dead_length
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    """A short realistic SMIMO run recorded through the CLI, in the 2D side view."""
+    out = tmp_path_factory.mktemp("animation") / "run.html"
+    assert main(["animate", "--valve", "smimo", "--tf", "5", "--stop-time", "0.3", "--2d",
+                 "--json", "--out", str(out)]) == 0  # fmt: skip
+    return out
+
+
+def test_html_is_self_contained_and_holds_the_recording(recording):
+    html = recording.read_text()
+    # Meshcat's JavaScript is inlined: the page loads no script from anywhere.
+    assert "<script src=" not in html and "http://localhost" not in html
+    assert len(html) > 500_000
+    assert "set_animation" in html
+
+
+def test_bad_output_exits_2(tmp_path, capsys):
+    assert main(["animate", "--tf", "5", "--out", str(tmp_path / "run.mp4")]) == 2
+    assert "--out" in capsys.readouterr().err
+
+
+def colour_fractions(png):
+    """Fractions of crane red, cylinder grey and path green pixels, and the colour count."""
+    from PIL import Image  # noqa: PLC0415
+
+    a = np.asarray(Image.open(png).convert("RGB")).astype(int)
+    r, g, b = a[..., 0], a[..., 1], a[..., 2]
+    red = (r > 120) & (g < 70) & (b < 70)
+    grey = (abs(r - g) < 12) & (abs(g - b) < 16) & (r > 60) & (r < 215)
+    green = (g > 90) & (g > r + 40) & (g > b + 40)
+    distinct = len(np.unique(a.reshape(-1, 3), axis=0))
+    return red.mean(), grey.mean(), green.mean(), distinct
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
+def test_headless_chromium_renders_the_crane(recording, tmp_path):
+    png = screenshot(recording, tmp_path / "frame.png", size=(960, 540), budget_ms=2000)
+    red, grey, green, distinct = colour_fractions(png)
+    # A blank page, or a scene without the crane, is one or two colours with no red.
+    assert distinct > 200
+    assert red > 0.03  # the booms and pillar (URDF visuals)
+    assert grey > 0.003  # the barrels and rods
+    assert green > 0.0003  # the reference path and the desired-point marker
+
+
+def test_colour_fractions_of_a_blank_frame(tmp_path):
+    """The screenshot check fails on an empty white frame."""
+    from PIL import Image  # noqa: PLC0415
+
+    Image.new("RGB", (64, 48), "white").save(tmp_path / "blank.png")
+    red, grey, green, distinct = colour_fractions(tmp_path / "blank.png")
+    assert (red, grey, green, distinct) == (0.0, 0.0, 0.0, 1)
