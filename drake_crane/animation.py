@@ -175,6 +175,7 @@ def record(config: CraneConfig, meshcat=None, render_2d=False, live=False, progr
     """
     meshcat = meshcat or Meshcat()
     meshcat.Delete()
+    meshcat.DeleteRecording()
 
     def extend(builder, handles):
         v = builder.AddSystem(CylinderVisuals(meshcat, handles.geometry, config))
@@ -229,7 +230,12 @@ def add_arguments(parser):
         "--stop-time", type=float, default=None, help="record only the first S seconds"
     )
     parser.add_argument("--2d", dest="render_2d", action="store_true", help="2D side view")
-    parser.add_argument("--png", type=Path, default=None, help="also save a frame (Chromium)")
+    parser.add_argument(
+        "--png",
+        type=Path,
+        default=None,
+        help="also save the frame ~8 s in, or the last (needs Chromium)",
+    )
 
 
 def run(args) -> int:

@@ -1,10 +1,10 @@
 """``drake-crane diagram``: the closed loop's block diagram as SVG or Graphviz DOT.
 
 The diagram is the one ``build_diagram`` makes, plus the power-flow recorder
-when ``drake_crane.power_flows`` provides its ``extend`` hook. The DOT text is
-Drake's ``Diagram.GetGraphvizString``; SVG goes through Graphviz ``dot``. Every
-system and port carries its own name, and ``default_names`` finds any that
-Drake named by default in the graph.
+(``drake_crane.power_flows.recorder_extension``) when it is installed. The DOT
+text is Drake's ``Diagram.GetGraphvizString``; SVG goes through Graphviz
+``dot``. Every system and port carries its own name, and ``default_names``
+finds any that Drake named by default in the graph.
 """
 
 import importlib
@@ -14,6 +14,8 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+from pydrake.systems.framework import PortDataType
 
 from drake_crane.config import ConfigError
 from drake_crane.diagram import build_diagram
@@ -26,20 +28,20 @@ DEFAULT_SYSTEM_NAME = re.compile(r"^<unnamed |^drake/|@[0-9a-f]{8,}$")
 DEFAULT_PORT_NAME = re.compile(r"^[uy]\d*$")
 
 
-def recorder_extend():
-    """The power-flow recorder's ``extend(builder, handles)`` hook, or ``None`` without one."""
+def recorder_extend(config):
+    """The power-flow recorder's ``extend`` hook for ``config``, or ``None`` without one."""
     try:
         module = importlib.import_module("drake_crane.power_flows")
     except ModuleNotFoundError as e:
         if e.name != "drake_crane.power_flows":
             raise
         return None
-    return getattr(module, "extend", None)
+    return module.recorder_extension(config)
 
 
 def build_full(config):
     """``build_diagram(config)`` with the verification recorder, when there is one."""
-    return build_diagram(config, extend=recorder_extend())
+    return build_diagram(config, extend=recorder_extend(config))
 
 
 def find_system(diagram, name):
@@ -60,16 +62,19 @@ def walk(diagram):
 
 
 def ports(system):
-    """``(direction, name, size)`` of each of ``system``'s ports, inputs first."""
-    rows = [
-        ("in", p.get_name(), p.size())
-        for p in (system.get_input_port(i) for i in range(system.num_input_ports()))
+    """``(direction, name, size)`` of each of ``system``'s ports, inputs first.
+
+    ``size`` is ``None`` for an abstract-valued port.
+    """
+
+    def size(port):
+        return None if port.get_data_type() == PortDataType.kAbstractValued else port.size()
+
+    inputs = [system.get_input_port(i) for i in range(system.num_input_ports())]
+    outputs = [system.get_output_port(i) for i in range(system.num_output_ports())]
+    return [("in", p.get_name(), size(p)) for p in inputs] + [
+        ("out", p.get_name(), size(p)) for p in outputs
     ]
-    rows += [
-        ("out", p.get_name(), p.size())
-        for p in (system.get_output_port(i) for i in range(system.num_output_ports()))
-    ]
-    return rows
 
 
 def graph_names(dot_text: str) -> dict:

@@ -68,11 +68,8 @@ def test_cli_writes_an_svg_with_every_block_named(tmp_path, capsys):
     assert svg.lstrip().startswith("<?xml") and "</svg>" in svg
     for name in REQUIRED + CHAMBERS["smimo"]:
         assert f"name={name}" in svg, name
-    extend = diagram_export.recorder_extend()
-    config = load_config()
-    plain = len(graph_names(diagram_export.build_diagram(config).diagram.GetGraphvizString()))
-    full = len(graph_names(build_full(config).diagram.GetGraphvizString()))
-    assert full > plain if extend is not None else full == plain
+    if diagram_export.recorder_extend(load_config()) is not None:
+        assert "name=power_flow_recorder" in svg and "name=log_power_flows" in svg
     assert str(out) in capsys.readouterr().out
 
 
