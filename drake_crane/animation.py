@@ -134,9 +134,14 @@ def draw_reference_path(meshcat: Meshcat, corners):
 
 
 def frame_bounds(geometry: CraneGeometry, corners, margin=0.8):
-    """A side-view window (xmin, xmax, zmin, zmax) that holds the pillar, booms and path."""
-    xs = [0.0, geometry.lift_pivot[0]] + [c[0] for c in corners]
-    zs = [-0.5, geometry.lift_pivot[1]] + [c[1] for c in corners]
+    """A side-view window (xmin, xmax, zmin, zmax) that holds the pillar, booms and path.
+
+    The booms' extremes are taken at the path's corners, from the cylinder pins.
+    """
+    points = [(0.0, -0.5), geometry.lift_pivot, *corners]
+    for c in corners:
+        points += geometry.pins_world(*geometry.joint_angles(c)).values()
+    xs, zs = [p[0] for p in points], [p[1] for p in points]
     return min(xs) - margin, max(xs) + margin, min(zs) - margin, max(zs) + margin
 
 
@@ -146,9 +151,11 @@ def set_view(meshcat: Meshcat, geometry: CraneGeometry, corners, render_2d=False
     cx, cz = 0.5 * (xmin + xmax), 0.5 * (zmin + zmax)
     if render_2d:
         # The camera looks down its +y at the window's centre; the window is
-        # relative to the camera (Meshcat widens it to the page's aspect ratio).
+        # relative to the camera. Meshcat keeps its left edge and height and sets
+        # the width from the page's aspect ratio: a 16:9 window stays centred.
+        half_w = 0.5 * max(xmax - xmin, 16 / 9 * (zmax - zmin))
         meshcat.Set2dRenderMode(
-            RigidTransform([cx, -10.0, cz]), xmin - cx, xmax - cx, zmin - cz, zmax - cz
+            RigidTransform([cx, -10.0, cz]), -half_w, half_w, zmin - cz, zmax - cz
         )
         meshcat.SetCameraPose([cx, -10.0, cz], [cx, 0.0, cz])
     else:
