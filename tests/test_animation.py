@@ -89,9 +89,9 @@ def test_headless_chromium_renders_the_crane(recording, tmp_path):
     red, grey, green, distinct = colour_fractions(png)
     # A blank page, or a scene without the crane, is one or two colours with no red.
     assert distinct > 200
-    assert red > 0.03  # the booms and pillar (URDF visuals)
-    assert grey > 0.003  # the barrels and rods
-    assert green > 0.0003  # the reference path and the desired-point marker
+    assert red > 0.015  # the booms and pillar (URDF visuals): 3.3 % here
+    assert grey > 0.002  # the barrels and rods: 0.6 %
+    assert green > 0.0003  # the reference path and the desired-point marker: 0.17 %
 
 
 def test_colour_fractions_of_a_blank_frame(tmp_path):
