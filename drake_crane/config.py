@@ -258,6 +258,8 @@ def _check_keys(data, schema, path):
             if not isinstance(value, dict):
                 raise ConfigError(f"{where}: expected a mapping, got {value!r}")
             _check_keys(value, ftype, where)
+        elif not (isinstance(ftype, type) and _schema_fields(ftype)):
+            _check_type(where, _from_yaml(value, ftype), ftype)  # name the field in type errors
 
 
 def load_config(path=None, text=None) -> CraneConfig:
@@ -309,6 +311,19 @@ def _schema_fields(schema):
     if dc.is_dataclass(schema):
         return [(f.name, f.type) for f in dc.fields(schema)]
     return [(f.name, f.type) for f in getattr(schema, "__fields__", ())]
+
+
+def _from_yaml(value, annotation):
+    """PyYAML reads ``1e9`` (no dot) as a string, where Drake's loader reads the number."""
+    if typing.get_origin(annotation) is list and isinstance(value, list):
+        (item,) = typing.get_args(annotation)
+        return [_from_yaml(v, item) for v in value]
+    if float in (typing.get_args(annotation) or (annotation,)) and isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            pass
+    return value
 
 
 def _check_type(where, value, annotation):
