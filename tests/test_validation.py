@@ -1,0 +1,222 @@
+"""Every bad input of issue 7's list gets one clear line: the field, its value, the range.
+
+Each case is checked three ways: ``load_config`` on YAML text, ``validate`` on
+a configuration changed in Python, and the CLI (exit code 2, one line on
+stderr, nothing simulated).
+"""
+
+import subprocess
+import sys
+
+import pytest
+
+from drake_crane.cli import main
+from drake_crane.config import ConfigError, CraneConfig, load_config, validate
+
+# (YAML, a Python change of CraneConfig(), the words the message must contain)
+CASES = {
+    "rod wider than bore": (
+        "hydraulics: {lift: {rod_diameter: 0.09}}",
+        lambda c: setattr(c.hydraulics.lift, "rod_diameter", 0.09),
+        ["hydraulics.lift.rod_diameter", "0.09", "< hydraulics.lift.bore_diameter = 0.08"],
+    ),
+    "rod as wide as bore": (
+        "hydraulics: {tilt: {rod_diameter: 0.08}}",
+        lambda c: setattr(c.hydraulics.tilt, "rod_diameter", 0.08),
+        ["hydraulics.tilt.rod_diameter", "0.08", "< hydraulics.tilt.bore_diameter"],
+    ),
+    "negative dead volume": (
+        "hydraulics: {lift: {dead_volume_b: -1.0e-4}}",
+        lambda c: setattr(c.hydraulics.lift, "dead_volume_b", -1e-4),
+        ["hydraulics.lift.dead_volume_b", "-0.0001", ">= 0"],
+    ),
+    "cavitation above return": (
+        "hydraulics: {cavitation_pressure: 2.0e+6}",
+        lambda c: setattr(c.hydraulics, "cavitation_pressure", 2e6),
+        ["hydraulics.cavitation_pressure", "2000000.0", "< hydraulics.return_pressure = 1e+06"],
+    ),
+    "return above supply": (
+        "hydraulics: {return_pressure: 2.0e+7}",
+        lambda c: setattr(c.hydraulics, "return_pressure", 2e7),
+        ["hydraulics.return_pressure", "20000000.0", "< hydraulics.supply_pressure = 1.9e+07"],
+    ),
+    "supply below return": (
+        "hydraulics: {supply_pressure: 0.5e+6}",
+        lambda c: setattr(c.hydraulics, "supply_pressure", 0.5e6),
+        ["hydraulics.return_pressure", "< hydraulics.supply_pressure = 500000"],
+    ),
+    "zero position gain": (
+        "controller: {lift: {k_x: 0.0}}",
+        lambda c: setattr(c.controller.lift, "k_x", 0.0),
+        ["controller.lift.k_x", "0.0", "> 0"],
+    ),
+    "negative lambda": (
+        "controller: {tilt: {lambda_: -15.0}}",
+        lambda c: setattr(c.controller.tilt, "lambda_", -15.0),
+        ["controller.tilt.lambda_", "-15.0", "> 0"],
+    ),
+    "zero K_A": (
+        "controller: {K_A: 0.0}",
+        lambda c: setattr(c.controller, "K_A", 0.0),
+        ["controller.K_A", "0.0", "> 0"],
+    ),
+    "zero sample period": (
+        "controller: {sample_period: 0.0}",
+        lambda c: setattr(c.controller, "sample_period", 0.0),
+        ["controller.sample_period", "0.0", "> 0"],
+    ),
+    "sample period above log period": (
+        "controller: {sample_period: 2.0e-3}",
+        lambda c: setattr(c.controller, "sample_period", 2e-3),
+        ["controller.sample_period", "0.002", "<= simulation.log_period = 0.001"],
+    ),
+    "payload above rating": (
+        "payload_kg: 500.0",
+        lambda c: setattr(c, "payload_kg", 500.0),
+        ["payload_kg", "500.0", "in [0, 475] kg", "allow_overload"],
+    ),
+    "negative payload": (
+        "payload_kg: -1.0",
+        lambda c: setattr(c, "payload_kg", -1.0),
+        ["payload_kg", "-1.0", "in [0, 475] kg"],
+    ),
+    "controller payload above rating": (
+        "controller: {model_payload_kg: 600.0}",
+        lambda c: setattr(c.controller, "model_payload_kg", 600.0),
+        ["controller.model_payload_kg", "600.0", "in [0, 475] kg"],
+    ),
+    "string for a number": (
+        "payload_kg: heavy",
+        lambda c: setattr(c, "payload_kg", "heavy"),
+        ["payload_kg", "'heavy'", "a finite number"],
+    ),
+    "string for a nested number": (
+        "hydraulics: {lift: {bore_diameter: 80 mm}}",
+        lambda c: setattr(c.hydraulics.lift, "bore_diameter", "80 mm"),
+        ["hydraulics.lift.bore_diameter", "'80 mm'", "a finite number"],
+    ),
+    "NaN gain": (
+        "controller: {lift: {lambda_: .nan}}",
+        lambda c: setattr(c.controller.lift, "lambda_", float("nan")),
+        ["controller.lift.lambda_", "nan", "a finite number"],
+    ),
+    "number for a string": (
+        "valve: 4",
+        lambda c: setattr(c, "valve", 4),
+        ["valve", "4", "a string"],
+    ),
+    "supply drop below return": (
+        "faults: {supply_drop_time: 1.0, supply_drop_fraction: 0.99}",
+        lambda c: (
+            setattr(c.faults, "supply_drop_time", 1.0),
+            setattr(c.faults, "supply_drop_fraction", 0.99),
+        ),
+        ["faults.supply_drop_fraction", "0.99", "above hydraulics.return_pressure"],
+    ),
+    "unknown integrator": (
+        "simulation: {simulator: {integration_scheme: rk45}}",
+        lambda c: setattr(c.simulation.simulator, "integration_scheme", "rk45"),
+        ["simulation.simulator.integration_scheme", "'rk45'", "runge_kutta3"],
+    ),
+}
+
+
+def _cli(tmp_path, yaml_text, capsys):
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml_text)
+    code = main(["simulate", "--tf", "2.5", "--config", str(path), "--json"])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_load_config_names_field_value_and_range(name):
+    text, _, words = CASES[name]
+    with pytest.raises(ConfigError) as err:
+        load_config(text=text)
+    message = str(err.value)
+    assert "\n" not in message
+    for w in words:
+        assert w in message
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_validate_names_field_value_and_range(name):
+    _, change, words = CASES[name]
+    config = CraneConfig()
+    change(config)
+    with pytest.raises(ConfigError) as err:
+        validate(config)
+    for w in words:
+        assert w in str(err.value)
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_cli_exits_2_with_one_line(name, tmp_path, capsys):
+    text, _, words = CASES[name]
+    code, out, err = _cli(tmp_path, text, capsys)
+    assert code == 2
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("drake-crane: error: ")
+    for w in words:
+        assert w in lines[0]
+
+
+def test_payload_override_allows_more_than_the_rating():
+    config = load_config(text="payload_kg: 600.0\nallow_overload: true")
+    assert config.payload_kg == 600.0
+    with pytest.raises(ConfigError, match="payload_kg = -1.0"):
+        load_config(text="payload_kg: -1.0\nallow_overload: true")
+
+
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        # A shorter lift stroke: the upper edge takes the lift piston past 0.35 - 0.02 m.
+        (
+            "hydraulics: {lift: {stroke: 0.35}}",
+            ["trajectory.corners[2]", "lift piston is at 0.3314 m", "[0.0200, 0.3300]"],
+        ),
+        # A longer dead length: the pins' largest distance now allows only 0.24 m of
+        # tilt stroke, and the first corner needs a negative piston position.
+        (
+            "hydraulics: {tilt: {dead_length: 1.2}}",
+            ["trajectory.corners[0]", "tilt piston is at -0.1782 m", "[0.0200, 0.2212]"],
+        ),
+        # A corner far beyond the crane's reach: the lift piston runs out of stroke first.
+        (
+            "trajectory: {corners: [[2.2, 0.2], [9.0, 0.2], [3.3, 1.4], [2.2, 1.4]]}",
+            ["trajectory.corners[0]", "lift piston is at -0.0197 m", "[0.0200, 0.5332]"],
+        ),
+    ],
+)
+def test_trajectory_inconsistent_with_stroke_or_pins_exits_2(text, words, tmp_path, capsys):
+    """Checked when the diagram is built (it needs the pin frames), before any simulation."""
+    code, out, err = _cli(tmp_path, text, capsys)
+    assert code == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1
+    for w in words:
+        assert w in lines[0]
+
+
+def test_cli_flag_out_of_range_exits_2_in_a_fresh_process():
+    """The installed entry point, not only ``main``: exit status 2 and one stderr line."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "drake_crane.cli", "simulate", "--tf", "2.5", "--payload", "476"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    assert proc.stderr.strip().splitlines() == [
+        "drake-crane: error: payload_kg = 476.0: must be in [0, 475] kg (the crane's rated "
+        "payload; allow_overload: true lifts the limit)"
+    ]
+
+
+def test_default_configuration_is_valid():
+    validate(CraneConfig())
+    validate(load_config())
