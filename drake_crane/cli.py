@@ -19,6 +19,7 @@ COMMANDS = {
     "reproduce": ("drake_crane.reproduce", "run the paper's six experiments: Tables II and III"),
     "diagram": ("drake_crane.diagram_export", "export the block diagram as SVG or DOT"),
     "animate": ("drake_crane.animation", "record a run as a self-contained Meshcat HTML animation"),
+    "verify": ("drake_crane.verify", "check the virtual power flows and the stability bound"),
 }
 
 

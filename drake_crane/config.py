@@ -136,15 +136,16 @@ class AdaptationConfig:
     """Inertial adaptation of the tilt boom O2 (Zhu's P-function projection).
 
     ``d theta_i / dt = rho_i s_i kappa_i`` with ``s = Y^T (V_r - V)`` and
-    ``theta = (m, m c_x, m c_z, I_o)``; each ``theta_i`` stays within
-    ``[lower, upper]`` times its nominal value (for ``m c`` the interval is
-    taken on its magnitude).
+    ``theta = (m [kg], m c_x [kg m], m c_z [kg m], I_o [kg m^2])`` in O2's
+    frame; the projection ``kappa`` keeps each ``theta_i`` inside
+    ``[theta_min_i, theta_max_i]``. The default box spans the tilt boom with
+    no payload up to beyond the rated 475 kg at the tool point.
     """
 
     enabled: bool = False
-    rho: list[float] = dc.field(default_factory=lambda: [50.0, 50.0, 50.0, 100.0])
-    lower: float = 0.5
-    upper: float = 10.0
+    rho: list[float] = dc.field(default_factory=lambda: [2.0e3, 4.0e3, 1.5e3, 8.0e3])
+    theta_min: list[float] = dc.field(default_factory=lambda: [30.0, 15.0, 5.0, 20.0])
+    theta_max: list[float] = dc.field(default_factory=lambda: [700.0, 1400.0, 550.0, 3000.0])
 
 
 @dc.dataclass
@@ -475,18 +476,16 @@ def _check_controller(c, h, log_period):
         a.rho,
         "four adaptation gains > 0 (m, m c_x, m c_z, I_o)",
     )
-    _require(
-        0 < a.lower <= 1,
-        "controller.adaptation.lower",
-        a.lower,
-        "in (0, 1] (the nominal parameters lie within the bounds)",
-    )
-    _require(
-        a.upper >= 1,
-        "controller.adaptation.upper",
-        a.upper,
-        ">= 1 (the nominal parameters lie within the bounds)",
-    )
+    for name in ("theta_min", "theta_max"):
+        values = getattr(a, name)
+        _require(len(values) == 4, f"controller.adaptation.{name}", values, "four numbers")
+    for i in range(4):
+        _require(
+            a.theta_min[i] < a.theta_max[i],
+            f"controller.adaptation.theta_min[{i}]",
+            a.theta_min[i],
+            f"< controller.adaptation.theta_max[{i}] = {a.theta_max[i]}",
+        )
 
 
 def _check_trajectory(t):
@@ -584,7 +583,7 @@ def validate(config: CraneConfig) -> None:
     _check_controller(c, h, config.simulation.log_period)
     _non_negative("sensors.encoder_resolution", config.sensors.encoder_resolution)
     _non_negative("sensors.pressure_noise_std", config.sensors.pressure_noise_std)
-    _non_negative("sensors.seed", config.sensors.seed)
+    _require(config.sensors.seed >= 0, "sensors.seed", config.sensors.seed, "an integer >= 0")
     _check_trajectory(config.trajectory)
     _check_simulation(config.simulation)
     _check_faults(config.faults, h, config.valve)

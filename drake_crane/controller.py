@@ -16,7 +16,7 @@ Both output ``valve_command`` (SMIMO: ``[u_1a, u_1b, u_2a, u_2b]``; 4-way:
 import math
 
 import numpy as np
-from pydrake.systems.framework import EventStatus, LeafSystem
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from drake_crane import vdc
 from drake_crane.config import CraneConfig
@@ -33,6 +33,8 @@ class VdcLaw:
         self.splits = splits
         self.limit = config.hydraulics.command_limit
         self.num_commands = 4 if self.valve == "smimo" else 2
+        self.adaptation = config.controller.adaptation
+        self.theta0 = model.tilt_body.theta
 
     def pressure_references(self, k, f_pr, xdot_r):
         """``(p_ar, p_br)`` of the split policy (eq. 17, reconstructed eq. 32)."""
@@ -89,11 +91,23 @@ class IdealVdcController(LeafSystem):
         self.law = law
         _inputs(self)
         n = law.num_commands
+        everything = {self.all_input_ports_ticket(), self.time_ticket()}
+        self.adapting = law.adaptation.enabled
+        if self.adapting:
+            # O2's estimated inertial parameters are continuous states.
+            self.DeclareContinuousState(BasicVector(list(law.theta0)))
+            everything.add(self.xc_ticket())
+            self._rate = self.DeclareVectorOutputPort(
+                "adaptation_rate", 4, self._calc_rate, prerequisites_of_calc=everything
+            )
+            self.DeclareVectorOutputPort(
+                "adapted_parameters",
+                4,
+                lambda c, o: o.SetFromVector(c.get_continuous_state_vector().CopyToVector()),
+                prerequisites_of_calc={self.xc_ticket()},
+            )
         self._log = self.DeclareVectorOutputPort(
-            "control_log",
-            n + 2 * len(LOG_FIELDS),
-            self._calc,
-            prerequisites_of_calc={self.all_input_ports_ticket(), self.time_ticket()},
+            "control_log", n + 2 * len(LOG_FIELDS), self._calc, prerequisites_of_calc=everything
         )
         self.DeclareVectorOutputPort(
             "valve_command",
@@ -102,12 +116,30 @@ class IdealVdcController(LeafSystem):
             prerequisites_of_calc={self._log.cache_entry().ticket()},
         )
 
+    def _theta(self, context):
+        if not self.adapting:
+            return None
+        return tuple(context.get_continuous_state_vector().CopyToVector())
+
+    def _calc_rate(self, context, out):
+        s = self._state.Eval(context)
+        d = self._desired.Eval(context)
+        theta = self._theta(context)
+        req = vdc.required(self.law.model, s[:2], s[2:], d[0:2], d[2:4], d[4:6], theta2=theta)
+        out.SetFromVector(vdc.adaptation_rate(req.chain, theta, self.law.adaptation))
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        if self.adapting:
+            derivatives.get_mutable_vector().SetFromVector(self._rate.Eval(context))
+
     def _calc(self, context, out):
         s = self._state.Eval(context)
         q, qd = (s[0], s[1]), (s[2], s[3])
         p = _read_pressures(self, context)
         d = self._desired.Eval(context)
         model = self.law.model
+        theta = self._theta(context)
+        dtheta = self._rate.Eval(context) if self.adapting else (0.0,) * 4
         xdot = [c.piston(q[k])[1] * qd[k] for k, c in enumerate(model.geometry.cylinders)]
         qdd = vdc.forward_dynamics(model, q, qd, vdc.model_cylinder_forces(model, p, xdot))
 
@@ -119,6 +151,7 @@ class IdealVdcController(LeafSystem):
                 (d[0] + eps * d[2], d[1] + eps * d[3]),
                 (d[2] + eps * d[4], d[3] + eps * d[5]),
                 (d[4] + eps * d[6], d[5] + eps * d[7]),
+                theta2=None if theta is None else [t + eps * r for t, r in zip(theta, dtheta)],
             )
             refs = self.law.references(req.f_pr, req.xdot_r)
             flat = [v for r in refs for v in (r if isinstance(r, tuple) else (r,))]
@@ -160,9 +193,12 @@ class SampledVdcController(LeafSystem):
         n = law.num_commands
         self.n_log = n + 2 * len(LOG_FIELDS)
         self.n_ref = 4 if law.valve == "smimo" else 2
-        # [log row, commands first | x_prev xdot_f | ref_prev | rate_f | started, saturations]
-        self._layout = np.cumsum([self.n_log, 2, 2, self.n_ref, self.n_ref, 1, 1])
-        self._xd = self.DeclareDiscreteState(int(self._layout[-1]))
+        # [log row, commands first | x_prev xdot_f | ref_prev | rate_f | started, saturations
+        #  | theta_hat (O2's adapted inertial parameters)]
+        self._layout = np.cumsum([self.n_log, 2, 2, self.n_ref, self.n_ref, 1, 1, 4])
+        z0 = np.zeros(int(self._layout[-1]))
+        z0[-4:] = law.theta0
+        self._xd = self.DeclareDiscreteState(BasicVector(z0))
         self.DeclarePeriodicDiscreteUpdateEvent(self.T, 0.0, self._update)
         self.DeclareStateOutputPort("controller_state", self._xd)
         self.DeclareVectorOutputPort(
@@ -179,7 +215,7 @@ class SampledVdcController(LeafSystem):
         )
 
     def saturation_count(self, context):
-        return int(context.get_discrete_state(0).value()[-1])
+        return int(context.get_discrete_state(0).value()[self._layout[5]])
 
     def _update(self, context, discrete_state):
         z = context.get_discrete_state(0).value()
@@ -208,7 +244,21 @@ class SampledVdcController(LeafSystem):
             for k, (pa, pb) in enumerate(_read_pressures(self, context))
         ]
         d = self._desired.Eval(context)
-        req = vdc.required(model, q, qd, d[0:2], d[2:4], d[4:6], friction_at_required=True)
+        theta = z[L[6] :]
+        req = vdc.required(
+            model,
+            q,
+            qd,
+            d[0:2],
+            d[2:4],
+            d[4:6],
+            friction_at_required=True,
+            theta2=theta if self.law.adaptation.enabled else None,
+        )
+        if self.law.adaptation.enabled:
+            theta = theta + self.T * np.array(
+                vdc.adaptation_rate(req.chain, theta, self.law.adaptation)
+            )
         refs = self.law.references(req.f_pr, req.xdot_r)
         flat = np.array([v for ref in refs for v in (ref if isinstance(ref, tuple) else (ref,))])
         prev = z[L[2] : L[3]] if started else flat
@@ -221,7 +271,7 @@ class SampledVdcController(LeafSystem):
             req.x, req.xdot, req.xdot_r, req.chain.f_c, req.f_pr, p, refs, rates
         )
         us = self.law.saturate(u)
-        sat = z[-1] + sum(1 for a, b in zip(u, us) if a != b)
-        new = np.concatenate([us, log, x, xdot, flat, rate, [1.0, sat]])
+        sat = z[L[5]] + sum(1 for a, b in zip(u, us) if a != b)
+        new = np.concatenate([us, log, x, xdot, flat, rate, [1.0, sat], theta])
         discrete_state.get_mutable_vector(0).SetFromVector(new)
         return EventStatus.Succeeded()

@@ -196,6 +196,11 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
     log("control", controller.GetOutputPort("control_log"))
     log("valve", valve_out)
     log("cylinder_force", forces.GetOutputPort("cylinder_force"))
+    if config.controller.adaptation.enabled:
+        if config.mode == "ideal":
+            log("adapted_parameters", controller.GetOutputPort("adapted_parameters"))
+        else:
+            log("controller_state", controller.GetOutputPort("controller_state"))
     log("friction_force", forces.GetOutputPort("friction_force"))
     for name, system in zip(CYLINDERS, chambers):
         log(f"{name}_piston", forces.GetOutputPort(f"{name}_piston_state"))

@@ -54,6 +54,11 @@ class BodyParams:
     def scaled(self, s: float) -> "BodyParams":
         return BodyParams(self.mass * s, self.com, self.inertia * s)
 
+    @property
+    def theta(self):
+        """The inertial parameters ``(m, m c_x, m c_z, I_o)``, in which dynamics is linear."""
+        return (self.mass, self.mass * self.com[0], self.mass * self.com[1], self.inertia)
+
 
 def body_params(plant: MultibodyPlant, context, body_names) -> BodyParams:
     """The composite planar inertia of welded bodies, about the first body's origin."""

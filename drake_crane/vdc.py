@@ -66,22 +66,33 @@ def controller_model(config: CraneConfig, geometry, lift_body, tilt_body) -> Con
     )
 
 
-def rigid_body_force(body: BodyParams, w, V_r, dV_r, g_B):
-    """``Y theta = M dV_r/dt + C(w) V_r + G`` of a planar rigid body (Zhu).
+def rigid_body_regressor(w, V_r, dV_r, g_B):
+    """The columns of ``Y`` in ``Y theta = M dV_r/dt + C(w) V_r + G`` (Zhu).
 
+    For a planar rigid body with ``theta = (m, m c_x, m c_z, I_o)``,
     ``M = [[m I, m J c], [m (J c)^T, I_o]]`` and
     ``C(w) = [[m w J, -m w c], [m w c^T, 0]]``, so that ``C + C^T = 0``;
     ``w`` is the actual angular velocity and ``g_B`` gravity in the body frame.
     """
-    m, c, inertia = body.mass, body.com, body.inertia
     (vx, vz), wr = V_r[:2], V_r[2]
     (ax, az), dw = dV_r[:2], dV_r[2]
-    Jc = perp(c)
-    fx = m * ax + m * Jc[0] * dw + m * w * (-vz) - m * w * wr * c[0] - m * g_B[0]
-    fz = m * az + m * Jc[1] * dw + m * w * vx - m * w * wr * c[1] - m * g_B[1]
-    n = m * cross(c, (ax, az)) + inertia * dw + m * w * (c[0] * vx + c[1] * vz)
-    n -= m * cross(c, g_B)
-    return (fx, fz, n)
+    gx, gz = g_B
+    return (
+        (ax - w * vz - gx, az + w * vx - gz, 0.0),
+        (-w * wr, dw, az + w * vx - gz),
+        (-dw, -w * wr, -ax + w * vz + gx),
+        (0.0, 0.0, dw),
+    )
+
+
+def regressor_force(Y, theta):
+    """``Y theta``."""
+    return tuple(sum(Y[j][i] * theta[j] for j in range(4)) for i in range(3))
+
+
+def rigid_body_force(theta, w, V_r, dV_r, g_B):
+    """``Y theta`` of a planar rigid body with parameters ``theta``."""
+    return regressor_force(rigid_body_regressor(w, V_r, dV_r, g_B), theta)
 
 
 def _unit(v):
@@ -94,7 +105,8 @@ class ChainResult:
     """The rigid-body chain at one instant, in each body's own frame.
 
     ``V``/``V_r``: actual and required twists of O1 and O2; ``F_star``: the
-    required net forces; ``f_c``: the required cylinder forces; ``f_T1`` and
+    required net forces; ``Y2``: O2's regressor columns (for adaptation);
+    ``f_c``: the required cylinder forces; ``f_T1`` and
     ``f_T3``: the required joint forces on O1 (O1 frame) and O2 (O2 frame);
     ``n2``/``n4``: cylinder axes in O1's and O2's frames; ``n4_O1``: the tilt
     axis in O1's frame.
@@ -103,6 +115,7 @@ class ChainResult:
     V: tuple
     V_r: tuple
     F_star: tuple
+    Y2: tuple
     f_c: tuple
     f_T1: tuple
     f_T3: tuple
@@ -111,11 +124,12 @@ class ChainResult:
     n4_O1: tuple
 
 
-def rigid_chain(model: ControllerModel, q, qd, w_r, a_r, K):
+def rigid_chain(model: ControllerModel, q, qd, w_r, a_r, K, theta2=None):
     """Required net forces of O1, O2 and their distribution to the cylinders.
 
     ``w_r``/``a_r`` are the required joint rates and accelerations. With
     ``w_r = qd``, ``a_r = qdd`` and ``K = 0`` this is the inverse dynamics.
+    ``theta2`` replaces O2's inertial parameters (adaptation).
     """
     g = model.geometry
     phi1 = g.lift_angle + q[0]
@@ -125,7 +139,7 @@ def rigid_chain(model: ControllerModel, q, qd, w_r, a_r, K):
     V1 = (0.0, 0.0, qd[0])
     V1r = (0.0, 0.0, w_r[0])
     dV1r = (0.0, 0.0, a_r[0])
-    F1 = rigid_body_force(model.lift_body, qd[0], V1r, dV1r, rot(-phi1, grav))
+    F1 = rigid_body_force(model.lift_body.theta, qd[0], V1r, dV1r, rot(-phi1, grav))
     F1 = tuple(F1[i] + K * (V1r[i] - V1[i]) for i in range(3))
     # O2: ^O2 V = U^T ^O1 V + z qdot_2, the same for the required twist.
     Jp = perp(g.tilt_pivot)
@@ -136,7 +150,8 @@ def rigid_chain(model: ControllerModel, q, qd, w_r, a_r, K):
     V2 = (v2[0], v2[1], qd[0] + qd[1])
     V2r = (v2r[0], v2r[1], w_r[0] + w_r[1])
     dV2r = (d[0] - qd[1] * pv[0], d[1] - qd[1] * pv[1], a_r[0] + a_r[1])
-    F2 = rigid_body_force(model.tilt_body, V2[2], V2r, dV2r, rot(-(phi1 + th2), grav))
+    Y2 = rigid_body_regressor(V2[2], V2r, dV2r, rot(-(phi1 + th2), grav))
+    F2 = regressor_force(Y2, model.tilt_body.theta if theta2 is None else theta2)
     F2 = tuple(F2[i] + K * (V2r[i] - V2[i]) for i in range(3))
     # O2's required force: the tilt joint carries no moment about its axis,
     # so the tilt cylinder must supply it.
@@ -164,6 +179,7 @@ def rigid_chain(model: ControllerModel, q, qd, w_r, a_r, K):
         V=(V1, V2),
         V_r=(V1r, V2r),
         F_star=(F1, F2),
+        Y2=Y2,
         f_c=(f_c1, f_c2),
         f_T1=f_T1,
         f_T3=f_T3,
@@ -171,6 +187,26 @@ def rigid_chain(model: ControllerModel, q, qd, w_r, a_r, K):
         n4=n4,
         n4_O1=n4_O1,
     )
+
+
+def adaptation_rate(chain: ChainResult, theta, adaptation):
+    """Zhu's P-function adaptation of O2: ``d theta_i/dt = rho_i s_i kappa_i``.
+
+    ``s = Y^T (V_r - V)``; ``kappa_i = 0`` where ``theta_i`` sits on a bound
+    and ``s_i`` would push it out, else 1. With ``1/2 sum (theta_i -
+    theta_hat_i)^2 / rho_i`` added to O2's accompanying function, the
+    parameter-error terms cancel in its virtual-stability inequality.
+    """
+    dV = [chain.V_r[1][i] - chain.V[1][i] for i in range(3)]
+    rates = []
+    for j in range(4):
+        s = sum(chain.Y2[j][i] * dV[i] for i in range(3))
+        if (theta[j] <= adaptation.theta_min[j] and s < 0) or (
+            theta[j] >= adaptation.theta_max[j] and s > 0
+        ):
+            s = 0.0
+        rates.append(adaptation.rho[j] * s)
+    return rates
 
 
 def inverse_dynamics(model: ControllerModel, q, qd, qdd):
@@ -207,7 +243,9 @@ class Required:
     f_pr: tuple
 
 
-def required(model: ControllerModel, q, qd, x_d, xd_d, xdd_d, friction_at_required=False):
+def required(
+    model: ControllerModel, q, qd, x_d, xd_d, xdd_d, friction_at_required=False, theta2=None
+):
     """Required velocities (piston space, then joints) and forces, eqs. 16 and [9].
 
     Friction is compensated at the actual piston velocity (eq. 16 with eq. 5),
@@ -229,7 +267,7 @@ def required(model: ControllerModel, q, qd, x_d, xd_d, xdd_d, friction_at_requir
         xr.append(xr_dot)
         wr.append(w)
         ar.append((xr_ddot - dJ * qd[k] * w) / J)
-    chain = rigid_chain(model, q, qd, wr, ar, model.K_A)
+    chain = rigid_chain(model, q, qd, wr, ar, model.K_A, theta2)
     v_f = xr if friction_at_required else xdot
     f_pr = tuple(
         chain.f_c[k] + friction.friction_force(v_f[k], model.frictions[k])  # eq. 16

@@ -31,7 +31,7 @@ def test_coriolis_matrix_is_skew(model_and_plant):
     for body in (model.lift_body, model.tilt_body):
         w = 0.7
         C = np.column_stack(
-            [vdc.rigid_body_force(body, w, tuple(e), (0, 0, 0), (0, 0)) for e in np.eye(3)]
+            [vdc.rigid_body_force(body.theta, w, tuple(e), (0, 0, 0), (0, 0)) for e in np.eye(3)]
         )
         np.testing.assert_allclose(C + C.T, 0.0, atol=1e-12)
         assert np.linalg.norm(C) > 1.0
