@@ -78,6 +78,25 @@ def _inputs(system):
     system._desired = system.DeclareVectorInputPort("desired_piston", 8)
 
 
+def _command_outputs(system, law, log_port):
+    """``valve_command`` (all valves) and one port per cylinder, slices of the log row."""
+    n, per = law.num_commands, law.num_commands // 2
+    ticket = {log_port.cache_entry().ticket()}
+    system.DeclareVectorOutputPort(
+        "valve_command",
+        n,
+        lambda c, o: o.SetFromVector(log_port.Eval(c)[:n]),
+        prerequisites_of_calc=ticket,
+    )
+    for k, name in enumerate(("lift", "tilt")):
+        system.DeclareVectorOutputPort(
+            f"{name}_valve_command",
+            per,
+            lambda c, o, k=k: o.SetFromVector(log_port.Eval(c)[k * per : (k + 1) * per]),
+            prerequisites_of_calc=ticket,
+        )
+
+
 def _read_pressures(system, context):
     return [tuple(p.Eval(context)) for p in system._pressures]
 
@@ -109,12 +128,7 @@ class IdealVdcController(LeafSystem):
         self._log = self.DeclareVectorOutputPort(
             "control_log", n + 2 * len(LOG_FIELDS), self._calc, prerequisites_of_calc=everything
         )
-        self.DeclareVectorOutputPort(
-            "valve_command",
-            n,
-            lambda c, o: o.SetFromVector(self._log.Eval(c)[:n]),
-            prerequisites_of_calc={self._log.cache_entry().ticket()},
-        )
+        _command_outputs(self, law, self._log)
 
     def _theta(self, context):
         if not self.adapting:
@@ -201,18 +215,13 @@ class SampledVdcController(LeafSystem):
         self._xd = self.DeclareDiscreteState(BasicVector(z0))
         self.DeclarePeriodicDiscreteUpdateEvent(self.T, 0.0, self._update)
         self.DeclareStateOutputPort("controller_state", self._xd)
-        self.DeclareVectorOutputPort(
+        log = self.DeclareVectorOutputPort(
             "control_log",
             self.n_log,
             lambda ctx, o: o.SetFromVector(ctx.get_discrete_state(0).value()[: self.n_log]),
             prerequisites_of_calc={self.xd_ticket()},
         )
-        self.DeclareVectorOutputPort(
-            "valve_command",
-            n,
-            lambda ctx, o: o.SetFromVector(ctx.get_discrete_state(0).value()[:n]),
-            prerequisites_of_calc={self.xd_ticket()},
-        )
+        _command_outputs(self, law, log)
 
     def saturation_count(self, context):
         return int(context.get_discrete_state(0).value()[self._layout[5]])

@@ -15,11 +15,7 @@ import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import (
-    Demultiplexer,
-    LinearSystem,
     LogVectorOutput,
-    PassThrough,
-    Saturation,
 )
 
 from drake_crane import vdc
@@ -51,30 +47,11 @@ class Handles:
     forces: object
     chambers: list
     controller: object
-    spool: object
     plant_model: vdc.ControllerModel
     controller_model: vdc.ControllerModel
     loggers: dict
     initial_pressures: list
     q0: tuple
-
-
-def _spool_system(num, h):
-    """Second-order spool dynamics ``u_s'' = w^2 (u - u_s) - 2 zeta w u_s'`` per valve."""
-    w = 2 * math.pi * h.spool.natural_frequency_hz
-    z = h.spool.damping
-    A = np.zeros((2 * num, 2 * num))
-    B = np.zeros((2 * num, num))
-    C = np.zeros((num, 2 * num))
-    for i in range(num):
-        A[2 * i, 2 * i + 1] = 1.0
-        A[2 * i + 1, 2 * i] = -w * w
-        A[2 * i + 1, 2 * i + 1] = -2 * z * w
-        B[2 * i + 1, i] = w * w
-        C[i, 2 * i] = 1.0
-    sys = LinearSystem(A, B, C, np.zeros((num, num)))
-    sys.set_name("spool_dynamics")
-    return sys
 
 
 def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
@@ -130,13 +107,21 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
         forces.GetOutputPort("generalized_force"), plant.get_applied_generalized_force_input_port()
     )
     chambers, p0 = [], []
+    n = 4 if config.valve == "smimo" else 2
+    limits = [math.inf] * n
+    if config.faults.stuck_valve != "":
+        limits[int(config.faults.stuck_valve)] = config.faults.stuck_valve_limit
+    spool = h.spool if config.mode == "realistic" else None
     for k, (name, cyl, _, _) in enumerate(config.cylinders()):
+        valve = dict(
+            faults=config.faults, spool=spool, opening_limits=limits[k * n // 2 : (k + 1) * n // 2]
+        )
         if config.valve == "smimo":
             p_init = splits[k].split(f_c0[k], 0.0, cyl)
-            system = SmimoChamberPair(f"{name}_chamber_pair", cyl, h, p_init, config.faults)
+            system = SmimoChamberPair(f"{name}_chamber_pair", cyl, h, p_init, **valve)
         else:
             p_init = held_pressures(f_c0[k], cyl, h)
-            system = FourWayCylinder(f"{name}_four_way_cylinder", cyl, h, p_init, config.faults)
+            system = FourWayCylinder(f"{name}_four_way_cylinder", cyl, h, p_init, **valve)
         system = builder.AddSystem(system)
         chambers.append(system)
         p0.append(p_init)
@@ -161,26 +146,10 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
             system.GetOutputPort("pressures"), controller.GetInputPort(f"{name}_pressures")
         )
 
-    n = law.num_commands
-    if config.mode == "realistic":
-        spool = builder.AddSystem(_spool_system(n, h))
-    else:
-        spool = builder.AddSystem(PassThrough(n))
-        spool.set_name("ideal_valves")
-    builder.Connect(controller.GetOutputPort("valve_command"), spool.get_input_port())
-    demux = builder.AddSystem(Demultiplexer([n // 2, n // 2]))
-    demux.set_name("valve_demux")
-    valve_out = spool.get_output_port()
-    if config.faults.stuck_valve != "":
-        limit = np.full(n, 1e3)
-        limit[int(config.faults.stuck_valve)] = config.faults.stuck_valve_limit
-        stuck = builder.AddSystem(Saturation(-limit, limit))
-        stuck.set_name("stuck_valve_fault")
-        builder.Connect(valve_out, stuck.get_input_port())
-        valve_out = stuck.get_output_port()
-    builder.Connect(valve_out, demux.get_input_port(0))
-    for k, system in enumerate(chambers):
-        builder.Connect(demux.get_output_port(k), system.GetInputPort("valve_command"))
+    for name, system in zip(CYLINDERS, chambers):
+        builder.Connect(
+            controller.GetOutputPort(f"{name}_valve_command"), system.GetInputPort("valve_command")
+        )
 
     period = config.simulation.log_period
     loggers = {}
@@ -194,7 +163,6 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
     log("desired", trajectory.GetOutputPort("desired_piston"))
     log("tool_desired", trajectory.GetOutputPort("desired_tool"))
     log("control", controller.GetOutputPort("control_log"))
-    log("valve", valve_out)
     log("cylinder_force", forces.GetOutputPort("cylinder_force"))
     if config.controller.adaptation.enabled:
         if config.mode == "ideal":
@@ -207,6 +175,7 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
         log(f"{name}_pressures", system.GetOutputPort("pressures"))
         log(f"{name}_flows", system.GetOutputPort("flows"))
         log(f"{name}_energy", system.GetOutputPort("energy"))
+        log(f"{name}_valve", system.GetOutputPort("valve_opening"))
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer  # noqa: PLC0415
 
@@ -222,7 +191,6 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
         forces=forces,
         chambers=chambers,
         controller=controller,
-        spool=spool,
         plant_model=plant_model,
         controller_model=model,
         loggers=loggers,
@@ -315,6 +283,8 @@ def simulate(config: CraneConfig, handles: Handles = None, progress=None) -> Res
         if times is None:
             times = log.sample_times().copy()
         logs[name] = log.data().copy()
+    # All valve openings in the controller's command order.
+    logs["valve"] = np.vstack([logs[f"{name}_valve"] for name in CYLINDERS])
     clips = {}
     for name, system in zip(CYLINDERS, handles.chambers):
         counts = system.GetOutputPort("clip_counts").Eval(system.GetMyContextFromRoot(context))

@@ -85,16 +85,29 @@ def chamber_rates(p_a, p_b, q_a, q_b, x, xdot, cyl: CylinderConfig, beta):
 
 
 class _ChamberPair(LeafSystem):
-    """Shared chamber dynamics; subclasses supply the valve flows.
+    """Shared valve and chamber dynamics; subclasses supply the valve flows.
 
     State: ``p_a, p_b`` [MPa], ``E`` [kJ] (eq. 33: ``p_in Q_in``), ``V_s`` [L]
-    (volume drawn from supply). Discrete state: clip flags and counters
-    ``[low_a, high_a, low_b, high_b]`` each.
+    (volume drawn from supply), then, with ``spool``, each valve's spool
+    position and rate: ``u_s'' = w^2 (u - u_s) - 2 zeta w u_s'``. Without
+    ``spool`` the opening follows the command at once (ideal valves).
+    ``opening_limits`` caps each valve's opening magnitude (a stuck-valve
+    fault). Discrete state: clip flags and counters ``[low_a, high_a, low_b,
+    high_b]`` each.
     """
 
     NUM_COMMANDS = 0
 
-    def __init__(self, name, cyl: CylinderConfig, h: HydraulicsConfig, p0, faults=None):
+    def __init__(
+        self,
+        name,
+        cyl: CylinderConfig,
+        h: HydraulicsConfig,
+        p0,
+        faults=None,
+        spool=None,
+        opening_limits=None,
+    ):
         super().__init__()
         self.set_name(name)
         self.cyl, self.h = cyl, h
@@ -102,10 +115,23 @@ class _ChamberPair(LeafSystem):
         if faults is not None and faults.supply_drop_time >= 0:
             self.drop_time, self.drop = faults.supply_drop_time, faults.supply_drop_fraction
         self.lo, self.hi = h.return_pressure / MPA, h.supply_pressure / MPA
-        self._cmd = self.DeclareVectorInputPort("valve_command", self.NUM_COMMANDS)
+        n = self.NUM_COMMANDS
+        self.limits = opening_limits or (math.inf,) * n
+        self.spool = None
+        if spool is not None:
+            w = 2 * math.pi * spool.natural_frequency_hz
+            self.spool = (w * w, 2 * spool.damping * w)
+        self._cmd = self.DeclareVectorInputPort("valve_command", n)
         self._piston = self.DeclareVectorInputPort("piston_state", 2)
-        self.DeclareContinuousState(BasicVector([p0[0] / MPA, p0[1] / MPA, 0.0, 0.0]))
+        x0 = [p0[0] / MPA, p0[1] / MPA, 0.0, 0.0] + [0.0] * (2 * n if spool else 0)
+        self.DeclareContinuousState(BasicVector(x0))
         self.DeclareDiscreteState(8)
+        self._opening = self.DeclareVectorOutputPort(
+            "valve_opening",
+            n,
+            self._calc_opening,
+            prerequisites_of_calc={self.xc_ticket(), self._cmd.ticket()},
+        )
         self.DeclareVectorOutputPort(
             "pressures", 2, self._calc_pressures, prerequisites_of_calc={self.xc_ticket()}
         )
@@ -116,7 +142,11 @@ class _ChamberPair(LeafSystem):
             "flows",
             4,
             self._calc_flows,
-            prerequisites_of_calc={self.xc_ticket(), self._cmd.ticket(), self._piston.ticket()},
+            prerequisites_of_calc={
+                self._opening.cache_entry().ticket(),
+                self.xc_ticket(),
+                self.time_ticket(),
+            },
         )
         self.DeclareVectorOutputPort(
             "energy", 2, self._calc_energy, prerequisites_of_calc={self.xc_ticket()}
@@ -142,8 +172,13 @@ class _ChamberPair(LeafSystem):
             min(max(x[1], self.lo), self.hi) * MPA,
         )
 
-    def set_initial_pressures(self, context, p_a, p_b):
-        context.SetContinuousState([p_a / MPA, p_b / MPA, 0.0, 0.0])
+    def _calc_opening(self, context, out):
+        """Spool positions (or commands), each within its opening limit."""
+        if self.spool is None:
+            u = self._cmd.Eval(context)
+        else:
+            u = context.get_continuous_state_vector().CopyToVector()[4::2]
+        out.SetFromVector([min(max(v, -lim), lim) for v, lim in zip(u, self.limits)])
 
     def _calc_pressures(self, context, out):
         out.SetFromVector(self._pressures(context))
@@ -155,7 +190,7 @@ class _ChamberPair(LeafSystem):
     def _calc_flows(self, context, out):
         p_a, p_b = self._pressures(context)
         ps = self.supply_pressure(context.get_time())
-        out.SetFromVector(self.flows(self._cmd.Eval(context), p_a, p_b, ps))
+        out.SetFromVector(self.flows(self._opening.Eval(context), p_a, p_b, ps))
 
     def _calc_energy(self, context, out):
         x = context.get_continuous_state_vector()
@@ -168,7 +203,7 @@ class _ChamberPair(LeafSystem):
         p_a, p_b = self._pressures(context)
         x, xdot = self._piston.Eval(context)
         ps = self.supply_pressure(context.get_time())
-        q_a, q_b, qs_a, qs_b = self.flows(self._cmd.Eval(context), p_a, p_b, ps)
+        q_a, q_b, qs_a, qs_b = self.flows(self._opening.Eval(context), p_a, p_b, ps)
         dp_a, dp_b = chamber_rates(p_a, p_b, q_a, q_b, x, xdot, self.cyl, self.h.bulk_modulus)
         raw = context.get_continuous_state_vector()
         # The make-up and relief valves hold a chamber at its bound.
@@ -178,9 +213,13 @@ class _ChamberPair(LeafSystem):
             dp_b = 0.0
         power = p_a * max(qs_a, 0.0) + p_b * max(qs_b, 0.0)  # eq. 33 integrand
         supply = max(qs_a, 0.0) + max(qs_b, 0.0)
-        derivatives.get_mutable_vector().SetFromVector(
-            [dp_a / MPA, dp_b / MPA, power * 1e-3, supply * 1e3]
-        )
+        rates = [dp_a / MPA, dp_b / MPA, power * 1e-3, supply * 1e3]
+        if self.spool is not None:
+            w2, c = self.spool
+            for i, u in enumerate(self._cmd.Eval(context)):
+                pos, vel = raw[4 + 2 * i], raw[5 + 2 * i]
+                rates += [vel, w2 * (u - pos) - c * vel]
+        derivatives.get_mutable_vector().SetFromVector(rates)
 
     def _project(self, context, state):
         """Hold each pressure inside its bounds and count each new clip."""

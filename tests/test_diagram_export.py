@@ -38,11 +38,6 @@ def test_every_system_has_a_meaningful_name(config):
     assert [n for n in names if DEFAULT_SYSTEM_NAME.search(n)] == []
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="diagram.py's spool_dynamics (LinearSystem), valve_demux (Demultiplexer) and "
-    "ideal_valves (PassThrough) keep Drake's port names u/u0/y0/y1",
-)
 @pytest.mark.parametrize("config", setups())
 def test_every_port_has_a_meaningful_name(config):
     assert default_names(build_full(config).diagram.GetGraphvizString()) == []
@@ -97,7 +92,7 @@ def test_max_depth_and_one_system(tmp_path):
     assert name == "vdc_controller" and others == []
     assert sorted(labels) == sorted(
         ["plant_state", "lift_pressures", "tilt_pressures", "desired_piston"]
-        + ["control_log", "valve_command"]
+        + ["control_log", "valve_command", "lift_valve_command", "tilt_valve_command"]
     )
 
 
