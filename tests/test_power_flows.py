@@ -1,0 +1,217 @@
+"""The recorder's pieces against independent derivations: Drake's own forces and inertias,
+and the chamber equations the plant integrates."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+from pydrake.systems.analysis import Simulator
+
+from drake_crane import friction, vdc
+from drake_crane.config import ConfigError, CraneConfig, HydraulicsConfig
+from drake_crane.diagram import build_diagram
+from drake_crane.geometry import rot
+from drake_crane.hydraulics import chamber_rates, four_way_flows, smimo_flows
+from drake_crane.power_flows import (
+    CylinderState,
+    Layout,
+    RecorderOptions,
+    _planar_wrench,
+    cylinder_terms,
+    physical_joint_force,
+    recorder_extension,
+    rigid_body_terms,
+    vpf,
+)
+
+STATES = [((-2.0, -1.0), (0.1, -0.2)), ((-1.3, -0.4), (-0.3, 0.4)), ((-1.75, -1.9), (0.0, 0.0))]
+FORCES = [(5.0e4, -2.0e4), (-3.0e4, 1.5e4)]
+
+
+def _unit(a, b):
+    d = (b[0] - a[0], b[1] - a[1])
+    n = math.hypot(*d)
+    return (d[0] / n, d[1] / n)
+
+
+def _reactions(plant, q, qd, tau=None, spatial=None):
+    """Joint reaction forces (planar, on the child at the joint) and accelerations."""
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, q)
+    plant.SetVelocities(ctx, qd)
+    plant.get_applied_generalized_force_input_port().FixValue(
+        ctx, np.zeros(2) if tau is None else tau
+    )
+    plant.get_applied_spatial_force_input_port().FixValue(ctx, spatial or [])
+    F = plant.get_reaction_forces_output_port().Eval(ctx)
+    joints = [int(plant.GetJointByName(n).index()) for n in ("lift_joint", "tilt_joint")]
+    accel = plant.get_generalized_acceleration_output_port().Eval(ctx)
+    return [_planar_wrench(F[j]) for j in joints], accel
+
+
+def _pin_force(plant, body, point, force_W):
+    """An ExternallyAppliedSpatialForce of a pure planar force at a planar body point."""
+    f = ExternallyAppliedSpatialForce()
+    f.body_index = plant.GetBodyByName(body).index()
+    f.p_BoBq_B = np.array([point[0], 0.0, point[1]])
+    f.F_Bq_W = SpatialForce(np.zeros(3), np.array([force_W[0], 0.0, force_W[1]]))
+    return f
+
+
+@pytest.mark.parametrize("q,qd", STATES)
+@pytest.mark.parametrize("f_c", FORCES)
+def test_reaction_force_trap(plant, geometry, q, qd, f_c):
+    """Generalized-force actuation, corrected, equals equal-and-opposite pin forces.
+
+    With ``tau = J_x^T f_c`` the plant reports each joint as motor driven; after
+    ``physical_joint_force`` the joint wrenches must equal those of a plant
+    driven by ExternallyAppliedSpatialForce pairs at the pins, and carry no
+    moment about the joint axis.
+    """
+    g = geometry
+    pins = g.pins_world(*q)
+    phi1, phi2 = g.body_angles(*q)
+    n2_W = _unit(pins["lift_barrel"], pins["lift_rod"])
+    n4_W = _unit(pins["tilt_barrel"], pins["tilt_rod"])
+    tau = np.array([g.cylinders[k].piston(q[k])[1] * f_c[k] for k in range(2)])
+    generalized, acc_a = _reactions(plant, q, qd, tau=tau)
+    pairs = [
+        _pin_force(plant, "lift_boom", g.lift.rod_pin_child, [f_c[0] * c for c in n2_W]),
+        _pin_force(plant, "base", g.lift.barrel_pin_parent, [-f_c[0] * c for c in n2_W]),
+        _pin_force(plant, "tilt_boom", g.tilt.rod_pin_child, [f_c[1] * c for c in n4_W]),
+        _pin_force(plant, "lift_boom", g.tilt.barrel_pin_parent, [-f_c[1] * c for c in n4_W]),
+    ]
+    physical, acc_b = _reactions(plant, q, qd, spatial=pairs)
+    np.testing.assert_allclose(acc_a, acc_b, rtol=1e-9, atol=1e-9)
+    corrected = [
+        physical_joint_force(generalized[0], f_c[0], rot(-phi1, n2_W), g.lift.rod_pin_child),
+        physical_joint_force(generalized[1], f_c[1], rot(-phi2, n4_W), g.tilt.rod_pin_child),
+    ]
+    for k in range(2):
+        assert abs(generalized[k][2]) > 1e3  # the trap: a motor moment the joint does not carry
+        assert abs(physical[k][2]) < 1e-6 * abs(f_c[k])
+        np.testing.assert_allclose(corrected[k], physical[k], rtol=1e-9, atol=1e-6)
+
+
+def test_rigid_body_terms_match_drake_kinetic_energy(plant):
+    """``1/2 e^T M e`` with the planar M equals Drake's spatial inertia quadratic form."""
+    from drake_crane.plant import body_params, set_payload
+
+    ctx = plant.CreateDefaultContext()
+    set_payload(plant, ctx, 200.0)
+    names = ["tilt_boom", "payload"]
+    body = body_params(plant, ctx, names)
+    M = plant.CalcSpatialInertia(
+        ctx,
+        plant.GetBodyByName(names[0]).body_frame(),
+        [plant.GetBodyByName(n).index() for n in names],
+    ).CopyToFullMatrix6()
+    e = np.array([0.3, -0.2, 0.7])  # (v_x, v_z, w about -y)
+    V3 = np.array([0.0, -e[2], 0.0, e[0], 0.0, e[1]])  # Drake: (w, v)
+    v, diss = rigid_body_terms(body, (0.0, 0.0, 0.0), tuple(e), 500.0)
+    assert v == pytest.approx(0.5 * V3 @ M @ V3, rel=1e-12)
+    assert diss == pytest.approx(500.0 * e @ e, rel=1e-15)
+
+
+def test_vpf_is_eq_1():
+    assert vpf((1, 2, 3), (2, 4, 6), (0, 1, 0), (1, 3, 2)) == pytest.approx(1 * 1 + 2 * 2 + 3 * 2)
+
+
+def _cylinder_case(model, k):
+    cyl, h = model.cylinders[k], HydraulicsConfig()
+    x, xdot, xdot_r = 0.25, 0.04, 0.05
+    p, p_r, dp_r = (9.0e6, 5.0e6), (9.3e6, 4.8e6), (2.0e7, -1.0e7)
+    f_f = friction.friction_force(xdot, model.frictions[k])
+    return cyl, h, x, xdot, xdot_r, p, p_r, dp_r, f_f
+
+
+@pytest.mark.parametrize("k", [0, 1])
+def test_lemma1_identity_smimo(model_and_plant, k):
+    """Eq. 36: with exact inversion, ``dv_fd/dt = -loss - k_x (xdot_r - xdot)(f_pr - f_p)``.
+
+    ``dv_fd/dt`` comes from the plant's chamber rates under the controller's
+    own valve commands (eqs. 10-11, 18-21), independently of ``cylinder_terms``.
+    """
+    model, _ = model_and_plant
+    cyl, h, x, xdot, xdot_r, p, p_r, dp_r, f_f = _cylinder_case(model, k)
+    (u1, u2), _ = vdc.smimo_commands(model, k, x, xdot, xdot_r, p, p_r, dp_r)
+    q_a, q_b, _, _ = smimo_flows(u1, u2, p[0], p[1], cyl, h)
+    dp = chamber_rates(p[0], p[1], q_a, q_b, x, xdot, cyl, h.bulk_modulus)
+    A, beta = (cyl.area_a, cyl.area_b), h.bulk_modulus
+    dv = sum(A[i] ** 2 / beta * (p_r[i] - p[i]) * (dp_r[i] - dp[i]) for i in range(2))
+    f_pr = A[0] * p_r[0] - A[1] * p_r[1]
+    f_p = A[0] * p[0] - A[1] * p[1]
+    state = CylinderState(p, p_r, f_pr, f_pr - f_f, f_p - f_f, xdot, xdot_r)
+    v_fd, loss, coupling, e = cylinder_terms("smimo", state, cyl, model.gains[k], beta)
+    assert v_fd == pytest.approx(
+        sum(A[i] ** 2 / (2 * beta) * (p_r[i] - p[i]) ** 2 for i in range(2))
+    )
+    assert e == pytest.approx((A[0] * (p_r[0] - p[0]), A[1] * (p_r[1] - p[1])))
+    assert dv == pytest.approx(-loss - coupling, rel=1e-9)
+    assert abs(coupling) > 0.1 * abs(loss)
+
+
+@pytest.mark.parametrize("k", [0, 1])
+def test_lemma1_identity_four_way(model_and_plant, k):
+    """The 4-way analogue: ``d/dt (f_pr - f_p)^2/(2 beta) = -k_f e^2 - k_x (xdot_r - xdot) e``."""
+    model, _ = model_and_plant
+    cyl, h, x, xdot, xdot_r, p, _, _, f_f = _cylinder_case(model, k)
+    f_pr, df_pr = cyl.area_a * 9.1e6 - cyl.area_b * 5.0e6, 3.0e4
+    u, _ = vdc.four_way_command(model, k, x, xdot, xdot_r, p, f_pr, df_pr)
+    q_a, q_b, _, _ = four_way_flows(u, p[0], p[1], cyl, h)
+    dp = chamber_rates(p[0], p[1], q_a, q_b, x, xdot, cyl, h.bulk_modulus)
+    f_p = cyl.area_a * p[0] - cyl.area_b * p[1]
+    df_p = cyl.area_a * dp[0] - cyl.area_b * dp[1]
+    dv = (f_pr - f_p) * (df_pr - df_p) / h.bulk_modulus
+    state = CylinderState(p, (0.0, 0.0), f_pr, f_pr - f_f, f_p - f_f, xdot, xdot_r)
+    v_fd, loss, coupling, _ = cylinder_terms("four_way", state, cyl, model.gains[k], h.bulk_modulus)
+    assert v_fd == pytest.approx((f_pr - f_p) ** 2 / (2 * h.bulk_modulus))
+    assert dv == pytest.approx(-loss - coupling, rel=1e-9)
+
+
+def test_realistic_recorder_uses_what_the_sampled_controller_held():
+    """The chain rebuilt from the controller's discrete state reproduces its held ``f_cr``."""
+    c = CraneConfig()
+    c.trajectory.t_f, c.simulation.stop_time = 2.5, 0.05
+    h = build_diagram(c, extend=recorder_extension(c))
+    recorder = h.diagram.GetSubsystemByName("power_flow_recorder")
+    simulator = Simulator(h.diagram)
+    context = simulator.get_mutable_context()
+    h.plant.SetPositions(h.plant.GetMyMutableContextFromRoot(context), h.q0)
+    simulator.Initialize()
+    rc = recorder.GetMyContextFromRoot(context)
+    assert recorder.snapshot(rc) is None  # the t = 0 publish precedes the first sample
+    checked = 0
+    for t in (0.001, 0.0015, 0.002, 0.0102, 0.02, 0.0305):
+        simulator.AdvanceTo(t)
+        state = recorder.GetInputPort("plant_state").Eval(rc)
+        req, rows, _ = recorder._required(rc, tuple(state[:2]), tuple(state[2:]))
+        for k in range(2):
+            assert req.chain.f_c[k] == pytest.approx(rows[k][1], rel=1e-12)
+            assert req.xdot_r[k] == pytest.approx(rows[k][0], rel=1e-12)
+        checked += 1
+    assert checked == 6
+
+
+def test_layout_is_unique_and_complete():
+    layout = Layout()
+    covered = np.zeros(layout.size, dtype=int)
+    for s in layout.slices.values():
+        covered[s] += 1
+    assert np.all(covered == 1)
+    assert "T4.p_driving" in layout.slices and "O2.v" in layout.slices
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        RecorderOptions(flip_transform="B1"),
+        RecorderOptions(wrong_side_joint="x"),
+        RecorderOptions(K_A=-1.0),
+    ],
+)
+def test_bad_recorder_options_are_config_errors(options):
+    with pytest.raises(ConfigError):
+        options.validate()
