@@ -124,11 +124,14 @@ class CylinderGains:
     k_fa: float = 5.0e-8
     k_fb: float = 5.0e-8
     k_f: float = 5.0e-8
+    k_x_four_way: float = 0.02
     alpha: float = 1.0e5 / 460.0
 
 
 def _tilt_gains() -> CylinderGains:
-    return CylinderGains(lambda_=15.0, k_x=0.005, k_fa=4.5e-8, k_fb=7.0e-8, k_f=4.5e-8)
+    return CylinderGains(
+        lambda_=15.0, k_x=0.005, k_fa=4.5e-8, k_fb=7.0e-8, k_f=4.5e-8, k_x_four_way=0.01
+    )
 
 
 @dc.dataclass
@@ -234,11 +237,19 @@ class CraneConfig:
     faults: FaultConfig = dc.field(default_factory=FaultConfig)
 
     def cylinders(self):
-        """The (name, cylinder, gains, model friction) of both cylinders."""
+        """The (name, cylinder, gains, model friction) of both cylinders.
+
+        The gains are those of the configured valve set-up: the 4-way loop
+        uses ``k_x_four_way`` as its ``k_x``.
+        """
         h, c = self.hydraulics, self.controller
+
+        def gains(g):
+            return dc.replace(g, k_x=g.k_x_four_way) if self.valve == "four_way" else g
+
         return (
-            ("lift", h.lift, c.lift, c.model_friction_lift),
-            ("tilt", h.tilt, c.tilt, c.model_friction_tilt),
+            ("lift", h.lift, gains(c.lift), c.model_friction_lift),
+            ("tilt", h.tilt, gains(c.tilt), c.model_friction_tilt),
         )
 
 
@@ -578,7 +589,7 @@ def validate(config: CraneConfig) -> None:
         _check_cylinder(f"hydraulics.{name}", cyl, config.trajectory.stroke_margin)
         _check_friction(f"hydraulics.{name}.friction", cyl.friction)
         _check_friction(f"controller.model_friction_{name}", model_friction)
-        for field in ("lambda_", "k_x", "k_fa", "k_fb", "k_f", "alpha"):
+        for field in ("lambda_", "k_x", "k_x_four_way", "k_fa", "k_fb", "k_f", "alpha"):
             _positive(f"controller.{name}.{field}", getattr(gains, field))
     _check_controller(c, h, config.simulation.log_period)
     _non_negative("sensors.encoder_resolution", config.sensors.encoder_resolution)

@@ -82,6 +82,7 @@ controller:
     k_fa: 5.0e-8              # [P] k_fa1
     k_fb: 5.0e-8              # [P] k_fb1
     k_f: 5.0e-8               # [D] 4-way force gain: k_fa1
+    k_x_four_way: 0.02        # [D] the 4-way loop's k_x: half of Table I's 0.04 (README)
     alpha: 217.39130434782609 # [P] Sec. VI: 1e5 Pa / 460 N
   tilt:
     lambda_: 15.0             # [P] lambda_4
@@ -89,6 +90,7 @@ controller:
     k_fa: 4.5e-8              # [P] k_fa2
     k_fb: 7.0e-8              # [P] k_fb2
     k_f: 4.5e-8               # [D] k_fa2
+    k_x_four_way: 0.01        # [D] half of Table I's 0.02
     alpha: 217.39130434782609 # [P]
   model_friction_lift:        # the controller's friction model: [R], as the plant
     coulomb_pos: 4000.0

@@ -56,7 +56,7 @@ def controller_model(config: CraneConfig, geometry, lift_body, tilt_body) -> Con
         lift_body=lift_body.scaled(c.model_mass_scale),
         tilt_body=tilt_body.scaled(c.model_mass_scale),
         K_A=c.K_A,
-        gains=(c.lift, c.tilt),
+        gains=tuple(g for _, _, g, _ in config.cylinders()),
         cylinders=tuple(cylinders),
         frictions=(c.model_friction_lift, c.model_friction_tilt),
         bulk_modulus=h.bulk_modulus if c.model_bulk_modulus is None else c.model_bulk_modulus,
