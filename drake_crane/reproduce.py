@@ -405,7 +405,7 @@ def add_arguments(parser):
     parser.add_argument(
         "--policy-study",
         action="store_true",
-        help="also run SMIMO under every split policy and compare them",
+        help="also run SMIMO under each split policy and compare (adds policy_study to --json)",
     )
     parser.add_argument("--out", type=Path, default=None, help="write figures and JSON here")
     parser.add_argument("--jobs", type=int, default=None, help="processes (default: all cores)")
