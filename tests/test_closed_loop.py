@@ -12,16 +12,6 @@ from drake_crane.config import CraneConfig, load_config
 from drake_crane.diagram import CYLINDERS, build_diagram, simulate
 from drake_crane.metrics import indicator, summary
 
-# The paper's Table II, |dx_max| / |v_max| in s: (valve, t_f) -> (cylinder 1, cylinder 2).
-TABLE_II = {
-    ("four_way", 2.5): (0.0037, 0.0049),
-    ("four_way", 5.0): (0.0047, 0.0062),
-    ("four_way", 10.0): (0.0098, 0.0088),
-    ("smimo", 2.5): (0.0060, 0.0131),
-    ("smimo", 5.0): (0.0055, 0.0129),
-    ("smimo", 10.0): (0.0114, 0.0251),
-}
-
 
 def _config(valve, mode, t_f, stop_time=0.0):
     c = CraneConfig()
@@ -152,12 +142,15 @@ def test_bad_input_exits_2_with_one_line(yaml_text, field):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("mode", ["realistic", "ideal"])
 @pytest.mark.parametrize("valve", ["smimo", "four_way"])
 @pytest.mark.parametrize("t_f", [2.5, 5.0, 10.0])
-def test_acceptance_matrix(valve, mode, t_f):
-    """Realistic: each indicator no worse than the paper's; ideal: at most 0.002 s."""
-    results = simulate(_config(valve, mode, t_f))
+def test_ideal_acceptance_matrix(valve, t_f):
+    """Ideal mode: every indicator at most 0.002 s over the whole path.
+
+    (Realistic mode's cells, no worse than the paper's Table II, are checked on
+    the six-case reproduction in test_reproduce.py.)
+    """
+    results = simulate(_config(valve, "ideal", t_f))
     _check_physical(results)
     report = summary(results)
     print(
@@ -165,8 +158,7 @@ def test_acceptance_matrix(valve, mode, t_f):
         [(c["indicator_s"], c["energy_kJ"]) for c in report["cylinders"]],
     )
     for k in range(2):
-        limit = TABLE_II[(valve, t_f)][k] if mode == "realistic" else 0.002
-        assert indicator(results, k) <= limit
+        assert indicator(results, k) <= 0.002
 
 
 def test_payload_changes_the_load(config):

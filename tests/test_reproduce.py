@@ -132,7 +132,8 @@ def test_cli_rejects_bad_jobs(capsys):
 
 @pytest.mark.slow
 def test_acceptance_full_reproduction():
-    """Realistic mode, default payload: SMIMO saves >= 30 % at each t_f, tracks within 2x."""
+    """Realistic mode, default payload: SMIMO saves >= 30 % at each t_f, tracks within 2x,
+    and every indicator is no worse than the paper's."""
     rep = reproduce(CraneConfig(), quiet=True, keep_traces=False)
     for t_f in paper_data.T_F:
         assert rep.savings(t_f)[2] >= 30.0, (t_f, rep.savings(t_f))
@@ -140,3 +141,7 @@ def test_acceptance_full_reproduction():
         sm = rep.case("smimo", t_f)["cylinders"]
         for a, b in zip(fw, sm):
             assert b["indicator_s"] <= 2.0 * a["indicator_s"], (t_f, a, b)
+        # The closed-loop acceptance: no cell worse than the paper's measured Table II.
+        for valve, cylinders in (("four_way", fw), ("smimo", sm)):
+            for k, c in enumerate(cylinders):
+                assert c["indicator_s"] <= paper_data.INDICATOR_S[valve][t_f][k], (valve, t_f, c)
