@@ -279,7 +279,7 @@ SOURCES = {
     "command saturation": "the configured command limit",
     "all (realistic default)": "every source at its configured value",
 }
-FAST_SPOOL_HZ = 2000.0
+FAST_SPOOL_HZ = 300.0  # 10x the real spool: its lag drops to 0.5 ms (faster is too stiff)
 NO_LIMIT_V = 1e3
 
 
