@@ -3,12 +3,17 @@
 Each scenario changes the plant or the controller's model away from the
 configuration (the controller is never told about a plant fault) and reports
 its tracking indicator (Table II's ``|dx_max| / |v_max|``), its energy
-(eq. 33) and, where ``drake_crane.verify`` exists, its verification residual,
-each beside the nominal run's. ``SCENARIOS`` states what each one is expected
-to do: stay stable, with the indicator at most ``max_ratio`` times the
-nominal one (the bounds hold measured ratios with a margin; README
-"Robustness" gives the measured table). The scenarios run in parallel
-processes.
+(eq. 33), its final error and, where ``drake_crane.verify`` exists, its
+verification residual, beside the nominal run's. The scenarios run in
+parallel processes.
+
+Every run follows the whole rectangle and then holds its last corner for
+``t_f`` more (``simulation.settle_time``), so that stability is measured, not
+assumed: a scenario is *stable* when both pistons come back within
+``SETTLED_M`` of the path by the end. ``Scenario.max_ratio`` states the
+expected degradation: the worst cylinder's indicator at most that many times
+the nominal one (bounds set from the table measured at ``t_f`` = 2.5 s, with
+a margin; README "Robustness").
 """
 
 import dataclasses as dc
@@ -24,6 +29,7 @@ from drake_crane.simulate_cmd import add_common_arguments, config_from_args
 from drake_crane.sweep import executor_for, run_case
 
 CYLINDERS = ("lift", "tilt")
+SETTLED_M = 1e-3  # m: largest final error of a stable run, after t_f of holding
 
 
 @dc.dataclass(frozen=True)
@@ -31,19 +37,23 @@ class Scenario:
     """One off-nominal case: dotted-path overrides of the base configuration.
 
     ``overrides(config)`` gets the base configuration, so that relative
-    changes (twice the noise, a drop at mid-run) follow it. ``max_ratio`` is
-    the expectation: the run stays stable and its worst cylinder's tracking
-    indicator is at most ``max_ratio`` times the nominal one.
+    changes (twice the noise, a drop at mid-run) follow it. The expectation:
+    the worst cylinder's tracking indicator is at most ``max_ratio`` times the
+    nominal one, and after holding the last corner both pistons are within
+    ``max_final_m`` of the path.
     """
 
     name: str
     what: str
     overrides: Callable[[CraneConfig], dict]
     max_ratio: float
+    max_final_m: float = SETTLED_M
 
 
 def _mid_run(c: CraneConfig) -> float:
-    return 0.5 * c.simulation.duration(c.trajectory.t_f)
+    """The middle of the path (``2 t_f``, the start of its third edge), or of a short horizon."""
+    stop = c.simulation.stop_time
+    return 0.5 * stop if stop > 0 else 2 * c.trajectory.t_f
 
 
 def _unknown_payload(adapt: bool):
@@ -65,6 +75,7 @@ def _bulk(scale: float):
     return overrides
 
 
+# Bounds: the table measured at t_f = 2.5 s (smimo, realistic), with a margin.
 SCENARIOS = (
     Scenario("nominal", "the configuration as given", lambda c: {}, 1.0),
     Scenario(
@@ -83,7 +94,8 @@ SCENARIOS = (
         "payload 475 kg",
         "unknown 475 kg payload, no adaptation",
         _unknown_payload(False),
-        8.0,
+        200.0,
+        15e-3,  # no integral action: the tilt boom sags under the unmodelled load
     ),
     Scenario(
         "payload 475 kg, adaptive",
@@ -95,16 +107,16 @@ SCENARIOS = (
         "flow -20%",
         "controller valve coefficients x0.8",
         lambda c: {"controller.model_flow_scale": 0.8 * c.controller.model_flow_scale},
-        2.0,
+        15.0,
     ),
     Scenario(
         "flow +20%",
         "controller valve coefficients x1.2",
         lambda c: {"controller.model_flow_scale": 1.2 * c.controller.model_flow_scale},
-        2.0,
+        15.0,
     ),
-    Scenario("bulk x0.5", "plant bulk modulus x0.5, controller nominal", _bulk(0.5), 2.0),
-    Scenario("bulk x2", "plant bulk modulus x2, controller nominal", _bulk(2.0), 2.0),
+    Scenario("bulk x0.5", "plant bulk modulus x0.5, controller nominal", _bulk(0.5), 1.5),
+    Scenario("bulk x2", "plant bulk modulus x2, controller nominal", _bulk(2.0), 1.5),
     Scenario(
         "noise x2",
         "encoder resolution and pressure noise x2",
@@ -112,19 +124,19 @@ SCENARIOS = (
             "sensors.encoder_resolution": 2 * c.sensors.encoder_resolution,
             "sensors.pressure_noise_std": 2 * c.sensors.pressure_noise_std,
         },
-        2.0,
+        1.5,
     ),
     Scenario(
         "supply -30%",
         "supply pressure drops by 30 % at mid-run",
         lambda c: {"faults.supply_drop_time": _mid_run(c), "faults.supply_drop_fraction": 0.3},
-        3.0,
+        30.0,
     ),
     Scenario(
         "stuck valve",
         "valve 0 (lift, chamber a) saturates at 3 V",
         lambda c: {"faults.stuck_valve": "0", "faults.stuck_valve_limit": 3.0},
-        3.0,
+        60.0,
     ),
 )
 NAMES = tuple(s.name for s in SCENARIOS)
@@ -140,6 +152,10 @@ def _worst_indicator(row):
     return max(row[f"{name}_indicator_s"] for name in CYLINDERS)
 
 
+def _final_error(row):
+    return max(row[f"{name}_final_abs_error_m"] for name in CYLINDERS)
+
+
 def _energy(row):
     return sum(row[f"{name}_energy_kJ"] for name in CYLINDERS)
 
@@ -147,14 +163,22 @@ def _energy(row):
 def run_scenarios(config: CraneConfig, names=NAMES, jobs=None) -> list:
     """Run the nominal case and the named scenarios in parallel; one dict per scenario.
 
-    ``outcome`` is ``stable`` (within the expectation), ``degraded`` (stable
-    but worse than ``max_ratio``), ``diverged`` (stopped by the runtime
-    guard) or ``not run`` (the configuration lacks a field the scenario needs).
+    ``outcome`` is ``stable`` (within both bounds of its expectation),
+    ``degraded`` (back on its path, but a larger indicator than expected),
+    ``lost tracking`` (a piston ends more than ``max_final_m`` off its path), ``diverged`` (stopped
+    by the runtime guard) or ``not run`` (a value the scenario sets is
+    invalid). A short horizon (``stop_time``) ends mid-path: it is not held
+    and not judged on settling.
     """
+    short = config.simulation.stop_time > 0
+    hold = {} if short else {"simulation.settle_time": config.trajectory.t_f}
     base_text = yaml_dump_typed(config)
     chosen = [s for s in SCENARIOS if s.name == "nominal" or s.name in names]
     with executor_for(jobs) as executor:
-        futures = [executor.submit(run_scenario, base_text, s.overrides(config)) for s in chosen]
+        futures = [
+            executor.submit(run_scenario, base_text, {**hold, **s.overrides(config)})
+            for s in chosen
+        ]
         rows = [f.result() for f in futures]
     nominal = rows[0]
     if nominal["status"] != "ok":
@@ -166,7 +190,10 @@ def run_scenarios(config: CraneConfig, names=NAMES, jobs=None) -> list:
             ratio = _worst_indicator(row) / _worst_indicator(nominal)
             entry["indicator_ratio"] = ratio
             entry["energy_ratio"] = _energy(row) / _energy(nominal)
-            entry["outcome"] = "stable" if ratio <= s.max_ratio else "degraded"
+            if not short and _final_error(row) > s.max_final_m:
+                entry["outcome"] = "lost tracking"
+            else:
+                entry["outcome"] = "stable" if ratio <= s.max_ratio else "degraded"
         else:
             entry["outcome"] = {"simulation_error": "diverged", "config_error": "not run"}[
                 row["status"]
@@ -186,15 +213,14 @@ def adaptation_gain(table) -> float:
 
 def format_table(table, config) -> str:
     """The scenario table as fixed-width text."""
-    duration = config.simulation.duration(config.trajectory.t_f)
     has_residual = any("residual" in r for r in table)
     head = (
         f"{'scenario':<26} {'lift ind. [ms]':>14} {'tilt ind. [ms]':>14} {'x nominal':>9} "
-        f"{'expected':>9} {'energy [kJ]':>11} {'x nominal':>9}"
+        f"{'expected':>9} {'final [mm]':>10} {'energy [kJ]':>11} {'x nominal':>9}"
     )
     lines = [
         f"{config.valve} / {config.mode} / t_f = {config.trajectory.t_f:g} s, "
-        f"{duration:g} s simulated per scenario",
+        f"{table[0]['sim_time_s']:g} s simulated per scenario",
         head + (f" {'residual':>9} {'checks':>6}" if has_residual else "") + "  outcome",
     ]
     for r in table:
@@ -204,8 +230,8 @@ def format_table(table, config) -> str:
         line = (
             f"{r['scenario']:<26} {r['lift_indicator_s'] * 1e3:>14.3f} "
             f"{r['tilt_indicator_s'] * 1e3:>14.3f} {r['indicator_ratio']:>9.2f} "
-            f"{'<= ' + format(r['max_ratio'], 'g'):>9} {_energy(r):>11.2f} "
-            f"{r['energy_ratio']:>9.2f}"
+            f"{'<= ' + format(r['max_ratio'], 'g'):>9} {_final_error(r) * 1e3:>10.4f} "
+            f"{_energy(r):>11.2f} {r['energy_ratio']:>9.2f}"
         )
         if has_residual:
             line += f" {r['residual']:>9.2e} {r['checks_passed']:>6}"
@@ -246,7 +272,7 @@ def run(args) -> int:
             "valve": config.valve,
             "mode": config.mode,
             "t_f": config.trajectory.t_f,
-            "duration_s": config.simulation.duration(config.trajectory.t_f),
+            "duration_s": table[0]["sim_time_s"],
             "adaptation_gain": None if math.isnan(gain) else gain,
             "scenarios": table,
         }

@@ -44,7 +44,7 @@ from drake_crane.config import DEFAULT_YAML, ConfigError, CraneConfig, load_conf
 
 DISTRIBUTIONS = ("uniform", "normal", "choice")
 CONNECT_TIMEOUT_S = 10
-CYLINDER_METRICS = ("indicator_s", "max_abs_error_m", "energy_kJ")
+CYLINDER_METRICS = ("indicator_s", "max_abs_error_m", "final_abs_error_m", "energy_kJ")
 RUN_METRICS = ("pressure_clips", "command_saturations", "sim_time_s", "wall_time_s")
 METRIC_COLUMNS = (
     tuple(f"{name}_{m}" for name in ("lift", "tilt") for m in CYLINDER_METRICS) + RUN_METRICS
@@ -79,8 +79,17 @@ def check_field(path: str) -> None:
         node = getattr(node, key)
 
 
-def flat_metrics(report: dict) -> dict:
-    """The ``METRIC_COLUMNS`` of a ``metrics.summary`` report."""
+def flat_metrics(results) -> dict:
+    """The ``METRIC_COLUMNS`` of a run: its ``metrics.summary`` and its final errors.
+
+    The final error (at the last sample, after the settle time) shows whether
+    the loop came back to its path after a disturbance.
+    """
+    from drake_crane.metrics import summary, tracking_error  # noqa: PLC0415
+
+    report = summary(results)
+    for k, c in enumerate(report["cylinders"]):
+        c["final_abs_error_m"] = float(abs(tracking_error(results, k)[-1]))
     row = {f"{c['name']}_{m}": c[m] for c in report["cylinders"] for m in CYLINDER_METRICS}
     row.update({m: report[m] for m in RUN_METRICS})
     return row
@@ -94,7 +103,6 @@ def run_case(base_text: str, overrides: dict, verified=False) -> dict:
     eq. 31 (relative to the run's energy budget) and the number of checks passed.
     """
     from drake_crane.diagram import SimulationError, simulate  # noqa: PLC0415
-    from drake_crane.metrics import summary  # noqa: PLC0415
 
     extra = {}
     try:
@@ -111,12 +119,12 @@ def run_case(base_text: str, overrides: dict, verified=False) -> dict:
             }
         else:
             results = simulate(config)
-        report = summary(results)
+        row = flat_metrics(results)
     except ConfigError as e:
         return {"status": "config_error", "message": str(e)}
     except SimulationError as e:
         return {"status": "simulation_error", "message": str(e)}
-    return {"status": "ok", "message": "", **flat_metrics(report), **extra}
+    return {"status": "ok", "message": "", **row, **extra}
 
 
 def case_key(base_text: str, overrides: dict) -> str:

@@ -80,6 +80,7 @@ def test_short_run_of_two_scenarios_through_the_cli(capsys):
         assert rows[name]["indicator_ratio"] != 1.0  # the scenario did change the run
         assert 0.8 < rows[name]["indicator_ratio"] < 1.25
         assert 0.9 < rows[name]["energy_ratio"] < 1.1
+        assert 0 < rows[name]["lift_final_abs_error_m"] < 1e-3
 
 
 @pytest.mark.slow
@@ -87,4 +88,5 @@ def test_full_table_is_stable_and_adaptation_helps(base):
     table = run_scenarios(base)
     bad = [(r["scenario"], r["outcome"], r.get("indicator_ratio")) for r in table]
     assert all(r["outcome"] == "stable" for r in table), bad
-    assert adaptation_gain(table) > 0.2
+    # Measured: 97 % (the indicator from 135x to 3.9x nominal at t_f = 2.5 s).
+    assert adaptation_gain(table) > 0.9

@@ -109,6 +109,7 @@ def test_resume_skips_finished_cases_and_records_bad_ones(tmp_path):
     rows = {r["controller.lift.k_x"]: r for r in read_results(out)}
     assert rows["0.01"]["status"] == "ok"
     assert float(rows["0.01"]["lift_indicator_s"]) > 0
+    assert 0 < float(rows["0.01"]["tilt_final_abs_error_m"]) < 1e-3
     assert rows["-1.0"]["status"] == "config_error"
     assert "controller.lift.k_x = -1.0: must be a finite number > 0" in rows["-1.0"]["message"]
     three = load_spec(text=SHORT + "grid: {controller.lift.k_x: [0.01, -1.0, 0.02]}")
