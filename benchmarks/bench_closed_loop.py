@@ -64,9 +64,9 @@ def controller_step_us(n):
     def step():
         d = path.piston(3.3)
         req = vdc.required(law.model, q, qd, d[0], d[1], d[2], friction_at_required=True)
-        refs = law.references(req.f_pr, req.xdot_r)
+        refs = law.references(req.f_pr, req.xdot_r, 19e6)
         law.commands(
-            req.x, req.xdot, req.xdot_r, req.chain.f_c, req.f_pr, p, refs, [(0.0, 0.0), (0.0, 0.0)]
+            req.x, req.xdot, req.xdot_r, req.chain.f_c, req.f_pr, p, refs, [(0.0, 0.0)] * 2, 19e6
         )
 
     return _median_us(step, n)

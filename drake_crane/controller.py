@@ -36,11 +36,11 @@ class VdcLaw:
         self.adaptation = config.controller.adaptation
         self.theta0 = model.tilt_body.theta
 
-    def pressure_references(self, k, f_pr, xdot_r):
+    def pressure_references(self, k, f_pr, xdot_r, ps):
         """``(p_ar, p_br)`` of the split policy (eq. 17, reconstructed eq. 32)."""
-        return self.splits[k].split(f_pr, xdot_r, self.model.cylinders[k])
+        return self.splits[k].split(f_pr, xdot_r, self.model.cylinders[k], ps)
 
-    def commands(self, x, xdot, xdot_r, f_cr, f_pr, pressures, refs, rates):
+    def commands(self, x, xdot, xdot_r, f_cr, f_pr, pressures, refs, rates, ps):
         """Unsaturated valve commands and the log row.
 
         ``refs``/``rates``: per cylinder ``(p_ar, p_br)`` and their rates for
@@ -50,20 +50,20 @@ class VdcLaw:
         for k in range(2):
             args = (self.model, k, x[k], xdot[k], xdot_r[k], pressures[k])
             if self.valve == "smimo":
-                (u1, u2), _ = vdc.smimo_commands(*args, refs[k], rates[k])
+                (u1, u2), _ = vdc.smimo_commands(*args, refs[k], rates[k], ps)
                 u += [u1, u2]
                 row = (f_pr[k], 0.0, *refs[k], *rates[k])
             else:
-                u1, _ = vdc.four_way_command(*args, refs[k], rates[k])
+                u1, _ = vdc.four_way_command(*args, refs[k], rates[k], ps)
                 u.append(u1)
                 row = (refs[k], rates[k], 0.0, 0.0, 0.0, 0.0)
             log += [xdot_r[k], f_cr[k], *row]
         return u, log
 
-    def references(self, f_pr, xdot_r):
-        """Per cylinder: ``(p_ar, p_br)`` (SMIMO) or ``f_pr`` (4-way)."""
+    def references(self, f_pr, xdot_r, ps):
+        """Per cylinder: ``(p_ar, p_br)`` (SMIMO) or ``f_pr`` (4-way), under supply ``ps``."""
         if self.valve == "smimo":
-            return [self.pressure_references(k, f_pr[k], xdot_r[k]) for k in range(2)]
+            return [self.pressure_references(k, f_pr[k], xdot_r[k], ps) for k in range(2)]
         return list(f_pr)
 
     def saturate(self, u):
@@ -76,6 +76,8 @@ def _inputs(system):
         system.DeclareVectorInputPort(f"{name}_pressures", 2) for name in ("lift", "tilt")
     ]
     system._desired = system.DeclareVectorInputPort("desired_piston", 8)
+    # A supply-line pressure transducer: the inversions and the split use it.
+    system._supply = system.DeclareVectorInputPort("supply_pressure", 1)
 
 
 def _command_outputs(system, law, log_port):
@@ -150,6 +152,7 @@ class IdealVdcController(LeafSystem):
         s = self._state.Eval(context)
         q, qd = (s[0], s[1]), (s[2], s[3])
         p = _read_pressures(self, context)
+        ps = self._supply.Eval(context)[0]
         d = self._desired.Eval(context)
         model = self.law.model
         theta = self._theta(context)
@@ -167,7 +170,7 @@ class IdealVdcController(LeafSystem):
                 (d[4] + eps * d[6], d[5] + eps * d[7]),
                 theta2=None if theta is None else [t + eps * r for t, r in zip(theta, dtheta)],
             )
-            refs = self.law.references(req.f_pr, req.xdot_r)
+            refs = self.law.references(req.f_pr, req.xdot_r, ps)
             flat = [v for r in refs for v in (r if isinstance(r, tuple) else (r,))]
             return (*flat, *req.x, *req.xdot, *req.xdot_r, *req.chain.f_c, *req.f_pr)
 
@@ -179,7 +182,7 @@ class IdealVdcController(LeafSystem):
         else:
             refs, rates = list(value[0:2]), list(rate[0:2])
         kin = [value[m + 2 * i : m + 2 * i + 2] for i in range(5)]  # x, xdot, xdot_r, f_cr, f_pr
-        u, log = self.law.commands(*kin, p, refs, rates)
+        u, log = self.law.commands(*kin, p, refs, rates, ps)
         out.SetFromVector(self.law.saturate(u) + log)
 
 
@@ -252,6 +255,7 @@ class SampledVdcController(LeafSystem):
             (pa + n[2 * k], pb + n[2 * k + 1])
             for k, (pa, pb) in enumerate(_read_pressures(self, context))
         ]
+        ps = self._supply.Eval(context)[0]
         d = self._desired.Eval(context)
         theta = z[L[6] :]
         req = vdc.required(
@@ -268,7 +272,7 @@ class SampledVdcController(LeafSystem):
             theta = theta + self.T * np.array(
                 vdc.adaptation_rate(req.chain, theta, self.law.adaptation)
             )
-        refs = self.law.references(req.f_pr, req.xdot_r)
+        refs = self.law.references(req.f_pr, req.xdot_r, ps)
         flat = np.array([v for ref in refs for v in (ref if isinstance(ref, tuple) else (ref,))])
         prev = z[L[2] : L[3]] if started else flat
         rate = z[L[3] : L[4]] + self.filter * ((flat - prev) / self.T - z[L[3] : L[4]])
@@ -277,7 +281,7 @@ class SampledVdcController(LeafSystem):
         else:
             rates = list(rate)
         u, log = self.law.commands(
-            req.x, req.xdot, req.xdot_r, req.chain.f_c, req.f_pr, p, refs, rates
+            req.x, req.xdot, req.xdot_r, req.chain.f_c, req.f_pr, p, refs, rates, ps
         )
         us = self.law.saturate(u)
         sat = z[L[5]] + sum(1 for a, b in zip(u, us) if a != b)

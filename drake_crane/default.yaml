@@ -11,6 +11,7 @@
 valve: smimo                  # smimo | four_way
 mode: realistic               # ideal | realistic
 payload_kg: 0.0               # [P] Sec. I: rated payload 475 kg; the experiments' payload is not stated
+allow_overload: false         # [D] true accepts payload_kg above the rated 475 kg
 
 hydraulics:
   bulk_modulus: 8.0e+8        # [R] 800 MPa (oil with hoses)

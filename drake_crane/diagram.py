@@ -150,6 +150,9 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
         builder.Connect(
             controller.GetOutputPort(f"{name}_valve_command"), system.GetInputPort("valve_command")
         )
+    builder.Connect(
+        chambers[0].GetOutputPort("supply_pressure"), controller.GetInputPort("supply_pressure")
+    )
 
     period = config.simulation.log_period
     loggers = {}

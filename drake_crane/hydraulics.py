@@ -152,6 +152,12 @@ class _ChamberPair(LeafSystem):
             "energy", 2, self._calc_energy, prerequisites_of_calc={self.xc_ticket()}
         )
         self.DeclareVectorOutputPort(
+            "supply_pressure",
+            1,
+            lambda c, o: o.SetAtIndex(0, self.supply_pressure(c.get_time())),
+            prerequisites_of_calc={self.time_ticket()},
+        )
+        self.DeclareVectorOutputPort(
             "clip_counts", 4, self._calc_counts, prerequisites_of_calc={self.xd_ticket()}
         )
         self.DeclarePerStepUnrestrictedUpdateEvent(self._project)

@@ -497,6 +497,7 @@ class PowerFlowRecorder(LeafSystem):
         self.truth = handles.plant_model  # the plant's own bodies give M
         self.model = handles.controller_model
         self.law = handles.controller.law
+        self.supply = handles.chambers[0].supply_pressure  # what the controller measures
         self.path = handles.path
         self.controller = handles.controller
         self.K_A = config.controller.K_A if options.K_A is None else options.K_A
@@ -553,7 +554,7 @@ class PowerFlowRecorder(LeafSystem):
             theta = None if self._theta is None else tuple(self._theta.Eval(context))
             d = self._desired.Eval(context)
             req = vdc.required(self.model, q, qd, d[0:2], d[2:4], d[4:6], theta2=theta)
-            refs = self.law.references(req.f_pr, req.xdot_r)
+            refs = self.law.references(req.f_pr, req.xdot_r, self.supply(context.get_time()))
             rows = []
             for k in range(2):
                 p_r = refs[k] if self.config.valve == "smimo" else (0.0, 0.0)

@@ -254,7 +254,8 @@ def add_arguments(parser):
         choices=NAMES,
         default=NAMES,
         metavar="NAME",
-        help=f"run only these scenarios (and the nominal one): {', '.join(NAMES)}",
+        help="run only these scenarios (and the nominal one): "
+        + ", ".join(NAMES).replace("%", "%%"),
     )
 
 

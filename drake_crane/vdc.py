@@ -295,8 +295,17 @@ def _re(z):
 
 @dc.dataclass(frozen=True)
 class Bounds:
+    """Required pressures stay in ``[low, high]``; ``high`` is ``margin`` below supply."""
+
     low: float
     high: float
+    margin: float = 0.0
+
+    def under(self, p_supply):
+        """These bounds, capped ``margin`` below a measured supply pressure."""
+        if p_supply is None or p_supply - self.margin >= self.high:
+            return self
+        return Bounds(self.low, max(self.low, p_supply - self.margin), self.margin)
 
     def clip(self, p):
         if _re(p) < self.low:
@@ -346,11 +355,12 @@ class MinPressureSplit:
             _larger(self.floor, self.return_pressure + out_b * out_b),
         )
 
-    def split(self, f_pr, xdot_r, cyl: CylinderConfig):
+    def split(self, f_pr, xdot_r, cyl: CylinderConfig, p_supply=None):
+        bounds = self.bounds.under(p_supply)
         floor_a, floor_b = self.floors(xdot_r, cyl)
         if _re(f_pr) >= _re(cyl.area_a * floor_a - cyl.area_b * floor_b):
-            return _hold_b(floor_b, f_pr, cyl, self.bounds)
-        return _hold_a(floor_a, f_pr, cyl, self.bounds)
+            return _hold_b(floor_b, f_pr, cyl, bounds)
+        return _hold_a(floor_a, f_pr, cyl, bounds)
 
 
 @dc.dataclass(frozen=True)
@@ -368,13 +378,14 @@ class Eq32Split:
     bounds: Bounds
     name: str = "eq32"
 
-    def split(self, f_pr, xdot_r, cyl: CylinderConfig):
-        p_ar = self.bounds.clip(self.p_a0 + self.alpha * (f_pr - self.f_pr0))
+    def split(self, f_pr, xdot_r, cyl: CylinderConfig, p_supply=None):
+        bounds = self.bounds.under(p_supply)
+        p_ar = bounds.clip(self.p_a0 + self.alpha * (f_pr - self.f_pr0))
         p_br = (cyl.area_a * p_ar - f_pr) / cyl.area_b
-        if _re(p_br) < self.bounds.low:
-            return _hold_b(self.bounds.low, f_pr, cyl, self.bounds)
-        if _re(p_br) > self.bounds.high:
-            return _hold_b(self.bounds.high, f_pr, cyl, self.bounds)
+        if _re(p_br) < bounds.low:
+            return _hold_b(bounds.low, f_pr, cyl, bounds)
+        if _re(p_br) > bounds.high:
+            return _hold_b(bounds.high, f_pr, cyl, bounds)
         return p_ar, p_br
 
 
@@ -384,7 +395,11 @@ OUTFLOW_HEADROOM = 0.7  # meter-out valves plan for 70 % of full opening
 def make_split(config: CraneConfig, k: int, f_pr0: float):
     """The configured split policy for cylinder ``k``, anchored at ``f_pr0``."""
     c, h = config.controller, config.hydraulics
-    bounds = Bounds(h.return_pressure + c.pressure_margin, h.supply_pressure - c.pressure_margin)
+    bounds = Bounds(
+        h.return_pressure + c.pressure_margin,
+        h.supply_pressure - c.pressure_margin,
+        c.pressure_margin,
+    )
     cyl = config.cylinders()[k][1]
     u_lim = OUTFLOW_HEADROOM * h.command_limit * c.model_flow_scale
     floor = MinPressureSplit(
@@ -405,14 +420,16 @@ def _inv_root(dp, model: ControllerModel):
     return max(orifice_root(dp, model.laminar_pressure), 0.1)
 
 
-def smimo_commands(model: ControllerModel, k, x, xdot, xdot_r, p, p_r, dp_r):
+def smimo_commands(model: ControllerModel, k, x, xdot, xdot_r, p, p_r, dp_r, ps=None):
     """Valve voltages ``u_1, u_2`` from eqs. 18-21 (with dead volumes and leakage).
 
     ``u_fa = A_a Q_a / V_a`` generalises eq. 12's ``Q_a / x`` to
     ``V_a = V0a + A_a x``; eq. 10 is then ``A_a/beta dp_a = u_fa - A_a^2 xdot/V_a``.
+    ``ps``: the measured supply pressure (default: the model's).
     """
     cyl, gains = model.cylinders[k], model.gains[k]
-    beta, ps, pr = model.bulk_modulus, model.supply_pressure, model.return_pressure
+    beta, pr = model.bulk_modulus, model.return_pressure
+    ps = model.supply_pressure if ps is None else ps
     A_a, A_b = cyl.area_a, cyl.area_b
     V_a, V_b = chamber_volumes(x, cyl)
     q_leak = cyl.leakage * (p[0] - p[1])
@@ -446,7 +463,7 @@ def smimo_commands(model: ControllerModel, k, x, xdot, xdot_r, p, p_r, dp_r):
     return (u1, u2), (u_fad, u_fbd)
 
 
-def four_way_command(model: ControllerModel, k, x, xdot, xdot_r, p, f_pr, df_pr):
+def four_way_command(model: ControllerModel, k, x, xdot, xdot_r, p, f_pr, df_pr, ps=None):
     """The 4-way valve voltage from the load-pressure law of Zhu & Piedboeuf.
 
     ``u_f = A_a Q_a/V_a - A_b Q_b/V_b`` must equal
@@ -455,7 +472,8 @@ def four_way_command(model: ControllerModel, k, x, xdot, xdot_r, p, f_pr, df_pr)
     orifice law for the sign of ``u_f``.
     """
     cyl, gains = model.cylinders[k], model.gains[k]
-    beta, ps, pr = model.bulk_modulus, model.supply_pressure, model.return_pressure
+    beta, pr = model.bulk_modulus, model.return_pressure
+    ps = model.supply_pressure if ps is None else ps
     A_a, A_b = cyl.area_a, cyl.area_b
     V_a, V_b = chamber_volumes(x, cyl)
     q_leak = cyl.leakage * (p[0] - p[1])

@@ -166,3 +166,13 @@ def test_payload_changes_the_load(config):
     heavy_cfg = dataclasses.replace(_config("smimo", "ideal", 5.0, stop_time=0.1), payload_kg=475.0)
     heavy = simulate(heavy_cfg)
     assert heavy.logs["cylinder_force"][0, 0] > light.logs["cylinder_force"][0, 0] + 20e3
+
+
+@pytest.mark.parametrize(
+    "command", ["simulate", "verify", "reproduce", "diagram", "animate", "robustness", "sweep"]
+)
+def test_every_subcommand_has_help(command):
+    out = subprocess.run(
+        [sys.executable, "-m", "drake_crane.cli", command, "--help"], capture_output=True, text=True
+    )
+    assert out.returncode == 0 and "usage: drake-crane" in out.stdout and not out.stderr
