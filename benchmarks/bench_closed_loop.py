@@ -17,17 +17,10 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_crane import vdc
 from drake_crane.config import CraneConfig
+from drake_crane.config import run_config as _config
 from drake_crane.diagram import build_diagram, simulate
 from drake_crane.hydraulics import SmimoChamberPair
 from drake_crane.reproduce import reproduce
-
-
-def _config(valve, mode, t_f, stop_time=0.0):
-    c = CraneConfig()
-    c.valve, c.mode = valve, mode
-    c.trajectory.t_f = t_f
-    c.simulation.stop_time = stop_time
-    return c
 
 
 def closed_loop(valve, mode, t_f, stop_time, repeats):

@@ -253,6 +253,17 @@ class CraneConfig:
         )
 
 
+def run_config(valve="smimo", mode="realistic", t_f=5.0, stop_time=0.0) -> CraneConfig:
+    """The default configuration for one valve set-up, mode and ``t_f``.
+
+    ``stop_time > 0`` stops the run early (a short horizon).
+    """
+    config = CraneConfig(valve=valve, mode=mode)
+    config.trajectory.t_f = t_f
+    config.simulation.stop_time = stop_time
+    return config
+
+
 def _check_keys(data, schema, path):
     """Name the full path of any key the schema does not know."""
     if not isinstance(data, dict):

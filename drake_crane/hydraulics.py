@@ -39,18 +39,16 @@ def smimo_flows(u_a, u_b, p_a, p_b, cyl: CylinderConfig, h: HydraulicsConfig, ps
     """
     ps = h.supply_pressure if ps is None else ps
     pr, dl, v = h.return_pressure, h.laminar_pressure, cyl.valve
-    if u_a >= 0:
-        q_a = v.c_pa * orifice_root(ps - p_a, dl) * u_a
-        qs_a = q_a
-    else:
-        q_a = v.c_na * orifice_root(p_a - pr, dl) * u_a
-        qs_a = 0.0
-    if u_b >= 0:
-        q_b = v.c_pb * orifice_root(ps - p_b, dl) * u_b
-        qs_b = q_b
-    else:
-        q_b = v.c_nb * orifice_root(p_b - pr, dl) * u_b
-        qs_b = 0.0
+
+    def three_way(u, p, c_p, c_n):
+        """One chamber's 3-way valve: to supply for ``u >= 0``, to return below."""
+        if u >= 0:
+            q = c_p * orifice_root(ps - p, dl) * u
+            return q, q
+        return c_n * orifice_root(p - pr, dl) * u, 0.0
+
+    q_a, qs_a = three_way(u_a, p_a, v.c_pa, v.c_na)  # eq. 7
+    q_b, qs_b = three_way(u_b, p_b, v.c_pb, v.c_nb)  # eq. 8
     return q_a, q_b, qs_a, qs_b
 
 

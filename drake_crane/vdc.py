@@ -420,6 +420,12 @@ def _inv_root(dp, model: ControllerModel):
     return max(orifice_root(dp, model.laminar_pressure), 0.1)
 
 
+def _valve_law_terms(model: ControllerModel, k, ps):
+    """Cylinder ``k``'s model, gains, bulk modulus, return and (measured) supply pressure."""
+    ps = model.supply_pressure if ps is None else ps
+    return model.cylinders[k], model.gains[k], model.bulk_modulus, model.return_pressure, ps
+
+
 def smimo_commands(model: ControllerModel, k, x, xdot, xdot_r, p, p_r, dp_r, ps=None):
     """Valve voltages ``u_1, u_2`` from eqs. 18-21 (with dead volumes and leakage).
 
@@ -427,9 +433,7 @@ def smimo_commands(model: ControllerModel, k, x, xdot, xdot_r, p, p_r, dp_r, ps=
     ``V_a = V0a + A_a x``; eq. 10 is then ``A_a/beta dp_a = u_fa - A_a^2 xdot/V_a``.
     ``ps``: the measured supply pressure (default: the model's).
     """
-    cyl, gains = model.cylinders[k], model.gains[k]
-    beta, pr = model.bulk_modulus, model.return_pressure
-    ps = model.supply_pressure if ps is None else ps
+    cyl, gains, beta, pr, ps = _valve_law_terms(model, k, ps)
     A_a, A_b = cyl.area_a, cyl.area_b
     V_a, V_b = chamber_volumes(x, cyl)
     q_leak = cyl.leakage * (p[0] - p[1])
@@ -471,9 +475,7 @@ def four_way_command(model: ControllerModel, k, x, xdot, xdot_r, p, f_pr, df_pr,
     + k_f (f_pr - f_p) + k_x (xdot_r - xdot)``; it is inverted through the
     orifice law for the sign of ``u_f``.
     """
-    cyl, gains = model.cylinders[k], model.gains[k]
-    beta, pr = model.bulk_modulus, model.return_pressure
-    ps = model.supply_pressure if ps is None else ps
+    cyl, gains, beta, pr, ps = _valve_law_terms(model, k, ps)
     A_a, A_b = cyl.area_a, cyl.area_b
     V_a, V_b = chamber_volumes(x, cyl)
     q_leak = cyl.leakage * (p[0] - p[1])

@@ -9,16 +9,9 @@ import numpy as np
 import pytest
 
 from drake_crane.config import CraneConfig, load_config
+from drake_crane.config import run_config as _config
 from drake_crane.diagram import CYLINDERS, build_diagram, simulate
 from drake_crane.metrics import indicator, summary
-
-
-def _config(valve, mode, t_f, stop_time=0.0):
-    c = CraneConfig()
-    c.valve, c.mode = valve, mode
-    c.trajectory.t_f = t_f
-    c.simulation.stop_time = stop_time
-    return c
 
 
 def _check_physical(results):

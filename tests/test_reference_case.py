@@ -8,7 +8,7 @@ stated tolerance.
 
 import pytest
 
-from drake_crane.config import CraneConfig
+from drake_crane.config import CraneConfig, run_config
 from drake_crane.diagram import simulate
 from drake_crane.metrics import summary
 
@@ -18,10 +18,7 @@ ERROR_RTOL, ENERGY_RTOL = 0.02, 2e-3
 
 
 def _reference(accuracy):
-    c = CraneConfig()
-    c.valve, c.mode = "smimo", "realistic"
-    c.trajectory.t_f = 2.5
-    c.simulation.stop_time = 1.0
+    c = run_config("smimo", "realistic", 2.5, stop_time=1.0)
     c.simulation.simulator.accuracy = accuracy
     return {x["name"]: x for x in summary(simulate(c))["cylinders"]}
 
