@@ -226,22 +226,35 @@ class Results:
 
 
 def _monitor(handles):
-    """Stop a diverging run with the time, the bad state and a hint."""
-    diagram = handles.diagram
+    """Stop a diverging run with the time, the state that went bad and a hint."""
+    diagram, plant = handles.diagram, handles.plant
+    watched = [plant, *handles.chambers, handles.controller]
+    cache = {}
+
+    def bad_state(context):
+        for system in watched:
+            sub = system.GetMyContextFromRoot(context).get_continuous_state_vector()
+            values = sub.CopyToVector()
+            for i, value in enumerate(values):
+                if not math.isfinite(value):
+                    return f"continuous state {i} of {system.get_name()} became {value}"
+        return "a state became NaN or infinite"
 
     def monitor(context):
-        x = context.get_continuous_state_vector().CopyToVector()
-        if not np.all(np.isfinite(x)):
+        if not math.isfinite(context.get_continuous_state_vector().CopyToVector().sum()):
             return EventStatus.Failed(
                 diagram,
-                "a state became NaN or infinite; try a smaller simulation.simulator.max_step_size",
+                f"{bad_state(context)}; try a smaller simulation.simulator.max_step_size",
             )
-        v = handles.plant.GetVelocities(handles.plant.GetMyContextFromRoot(context))
-        if np.max(np.abs(v)) > 20.0:
+        if "plant" not in cache:  # the root context lives as long as the simulator
+            cache["plant"] = plant.GetMyContextFromRoot(context)
+        v = plant.GetVelocities(cache["plant"])
+        speed = max(abs(v[0]), abs(v[1]))
+        if speed > 20.0:
             return EventStatus.Failed(
                 diagram,
-                f"joint speed {np.max(np.abs(v)):.1f} rad/s exceeds 20 rad/s; "
-                "the loop is unstable (check gains and valve coefficients)",
+                f"joint speed {speed:.1f} rad/s exceeds 20 rad/s; the loop is unstable "
+                "(check gains and valve coefficients)",
             )
         return EventStatus.Succeeded()
 

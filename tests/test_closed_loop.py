@@ -169,3 +169,26 @@ def test_every_subcommand_has_help(command):
         [sys.executable, "-m", "drake_crane.cli", command, "--help"], capture_output=True, text=True
     )
     assert out.returncode == 0 and "usage: drake-crane" in out.stdout and not out.stderr
+
+
+def test_divergence_guard_names_the_bad_state_and_a_hint():
+    """The run monitor stops on a non-finite state (naming it) or a runaway joint speed."""
+    from pydrake.systems.framework import EventStatus
+
+    from drake_crane.diagram import _monitor
+
+    h = build_diagram(_config("smimo", "realistic", 2.5, stop_time=0.1))
+    monitor = _monitor(h)
+    context = h.diagram.CreateDefaultContext()
+    failed = EventStatus.Severity.kFailed
+    assert monitor(context).severity() != failed
+    chamber = h.chambers[1].GetMyMutableContextFromRoot(context)
+    chamber.get_mutable_continuous_state_vector().SetAtIndex(1, float("nan"))
+    status = monitor(context)
+    assert status.severity() == failed
+    assert "continuous state 1 of tilt_chamber_pair became nan" in status.message()
+    assert "max_step_size" in status.message()
+    context = h.diagram.CreateDefaultContext()
+    h.plant.SetVelocities(h.plant.GetMyMutableContextFromRoot(context), [0.0, -30.0])
+    status = _monitor(h)(context)
+    assert status.severity() == failed and "joint speed 30.0 rad/s" in status.message()
