@@ -161,15 +161,7 @@ class IdealVdcController(LeafSystem):
         qdd = vdc.forward_dynamics(model, q, qd, vdc.model_cylinder_forces(model, p, xdot))
 
         def along(eps):
-            req = vdc.required(
-                model,
-                (q[0] + eps * qd[0], q[1] + eps * qd[1]),
-                (qd[0] + eps * qdd[0], qd[1] + eps * qdd[1]),
-                (d[0] + eps * d[2], d[1] + eps * d[3]),
-                (d[2] + eps * d[4], d[3] + eps * d[5]),
-                (d[4] + eps * d[6], d[5] + eps * d[7]),
-                theta2=None if theta is None else [t + eps * r for t, r in zip(theta, dtheta)],
-            )
+            req = vdc.required_along(model, eps, q, qd, qdd, d, theta, dtheta)
             refs = self.law.references(req.f_pr, req.xdot_r, ps)
             flat = [v for r in refs for v in (r if isinstance(r, tuple) else (r,))]
             return (*flat, *req.x, *req.xdot, *req.xdot_r, *req.chain.f_c, *req.f_pr)

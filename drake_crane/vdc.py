@@ -276,6 +276,25 @@ def required(
     return Required(tuple(x), tuple(xdot), tuple(xr), tuple(wr), chain, f_pr)
 
 
+def required_along(model: ControllerModel, eps, q, qd, qdd, desired, theta2=None, dtheta2=None):
+    """``required`` at the state moved by ``eps`` along its time derivative.
+
+    ``desired`` is ``[x_d, xdot_d, xddot_d, xdddot_d]`` (8 values), so each
+    reference moves along the next derivative; with ``eps = i h`` this is the
+    complex step of the ideal controller.
+    """
+    d = desired
+    return required(
+        model,
+        (q[0] + eps * qd[0], q[1] + eps * qd[1]),
+        (qd[0] + eps * qdd[0], qd[1] + eps * qdd[1]),
+        (d[0] + eps * d[2], d[1] + eps * d[3]),
+        (d[2] + eps * d[4], d[3] + eps * d[5]),
+        (d[4] + eps * d[6], d[5] + eps * d[7]),
+        theta2=None if theta2 is None else [t + eps * r for t, r in zip(theta2, dtheta2)],
+    )
+
+
 def model_cylinder_forces(model: ControllerModel, pressures, xdot):
     """``f_c = A_a p_a - A_b p_b - Y_f theta_f`` (eqs. 5-6) in the model."""
     return tuple(

@@ -141,15 +141,7 @@ def test_complex_step_matches_finite_differences(model_and_plant):
     d = (0.2, 0.3, 0.05, -0.04, 0.01, 0.02, 0.3, -0.2)
 
     def f(eps):
-        r = vdc.required(
-            model,
-            (q[0] + eps * qd[0], q[1] + eps * qd[1]),
-            (qd[0] + eps * qdd[0], qd[1] + eps * qdd[1]),
-            (d[0] + eps * d[2], d[1] + eps * d[3]),
-            (d[2] + eps * d[4], d[3] + eps * d[5]),
-            (d[4] + eps * d[6], d[5] + eps * d[7]),
-        )
-        return r.f_pr
+        return vdc.required_along(model, eps, q, qd, qdd, d).f_pr
 
     value, rate = vdc.complex_step(f)
     h = 1e-6
