@@ -6,6 +6,7 @@ generalized forces ``tau = J_x(q)^T f_c`` (see ``cylinders.py``).
 """
 
 import dataclasses as dc
+import logging
 from pathlib import Path
 
 from pydrake.multibody.parsing import Parser
@@ -27,6 +28,17 @@ def set_payload(plant: MultibodyPlant, context, mass_kg: float):
     plant.GetBodyByName("payload").SetMass(context, mass_kg)
 
 
+class _JointLimitNotice(logging.Filter):
+    """Drops Drake's notice that a continuous plant ignores joint limits.
+
+    The URDF's limits only document the joints' range and pick the closed-form
+    kinematics' branch; the cylinders' end stops bound the motion.
+    """
+
+    def filter(self, record):
+        return "does not handle joint limits" not in record.getMessage()
+
+
 def make_plant(builder=None):
     """A finalized continuous-time crane plant (alone, or added to ``builder``)."""
     if builder is None:
@@ -36,7 +48,12 @@ def make_plant(builder=None):
         plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
     plant.set_name("crane_plant")
     add_crane(plant)
-    plant.Finalize()
+    drake_log, notice = logging.getLogger("drake"), _JointLimitNotice()
+    drake_log.addFilter(notice)
+    try:
+        plant.Finalize()
+    finally:
+        drake_log.removeFilter(notice)
     return plant, scene_graph
 
 

@@ -81,3 +81,14 @@ def test_joint_rates_from_tool_rates(geometry):
     np.testing.assert_allclose(ddq, (qs[3] - 2 * qs[2] + qs[1]) / h**2, rtol=1e-4, atol=1e-6)
     jerk = (qs[4] - 2 * qs[3] + 2 * qs[1] - qs[0]) / (2 * h**3)
     np.testing.assert_allclose(dddq, jerk, rtol=1e-2, atol=1e-3)
+
+
+def test_urdf_parses_and_finalizes_without_warnings(caplog):
+    """Drake's parser and Finalize stay silent (the joint-limit notice is explained and filtered)."""
+    import logging
+
+    from drake_crane.plant import make_plant
+
+    with caplog.at_level(logging.INFO, logger="drake"):
+        make_plant()
+    assert [r.getMessage() for r in caplog.records if r.name == "drake"] == []

@@ -29,10 +29,11 @@
       lift barrel pin is on the fixed base, so that mass carries no dynamics.
       The lumped point masses are included in the inertials below (combined
       with the parallel-axis theorem about each body's COM).
-    * Parser warnings: none. Building the continuous-time plant, Drake warns once
+    * Parser warnings: none. Finalizing a continuous-time plant, Drake notes
       that it does not enforce the joint limits below. That is expected: the
       limits only document the joints' range (and pick the law-of-cosines
-      branch); the cylinders' end stops bound the motion (cylinders.py).
+      branch); the cylinders' end stops bound the motion (cylinders.py), and
+      plant.py filters that one notice.
 -->
 <robot name="hiab_xs031">
   <material name="crane_red"><color rgba="0.80 0.12 0.10 1"/></material>
