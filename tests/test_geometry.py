@@ -84,7 +84,7 @@ def test_joint_rates_from_tool_rates(geometry):
 
 
 def test_urdf_parses_and_finalizes_without_warnings(caplog):
-    """Drake's parser and Finalize stay silent (the joint-limit notice is explained and filtered)."""
+    """Parsing and Finalize stay silent (the joint-limit notice is explained and filtered)."""
     import logging
 
     from drake_crane.plant import make_plant
