@@ -81,12 +81,13 @@ def chamber_eval_us(n):
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     pair_context = pair.GetMyContextFromRoot(context)
-    state = pair_context.get_mutable_continuous_state_vector()
     toggle = [6.0, 6.000001]
 
     def evaluate():
         toggle.reverse()
-        state.SetAtIndex(0, toggle[0])  # a new state, as each integrator stage brings
+        # A new state, as each integrator stage brings (fetching it mutable
+        # invalidates the cached derivatives).
+        pair_context.get_mutable_continuous_state_vector().SetAtIndex(0, toggle[0])
         pair.EvalTimeDerivatives(pair_context)
 
     return _median_us(evaluate, n)
