@@ -91,7 +91,7 @@ def test_max_depth_and_one_system(tmp_path):
     (name, labels), *others = graph_names(ctrl.read_text()).items()
     assert name == "vdc_controller" and others == []
     assert sorted(labels) == sorted(
-        ["plant_state", "lift_pressures", "tilt_pressures", "desired_piston"]
+        ["plant_state", "lift_pressures", "tilt_pressures", "desired_piston", "supply_pressure"]
         + ["control_log", "valve_command", "lift_valve_command", "tilt_valve_command"]
     )
 
