@@ -50,7 +50,6 @@ class Handles:
     plant_model: vdc.ControllerModel
     controller_model: vdc.ControllerModel
     loggers: dict
-    initial_pressures: list
     q0: tuple
 
 
@@ -106,7 +105,7 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
     builder.Connect(
         forces.GetOutputPort("generalized_force"), plant.get_applied_generalized_force_input_port()
     )
-    chambers, p0 = [], []
+    chambers = []
     n = 4 if config.valve == "smimo" else 2
     limits = [math.inf] * n
     if config.faults.stuck_valve != "":
@@ -124,7 +123,6 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
             system = FourWayCylinder(f"{name}_four_way_cylinder", cyl, h, p_init, **valve)
         system = builder.AddSystem(system)
         chambers.append(system)
-        p0.append(p_init)
         builder.Connect(
             forces.GetOutputPort(f"{name}_piston_state"), system.GetInputPort("piston_state")
         )
@@ -197,7 +195,6 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
         plant_model=plant_model,
         controller_model=model,
         loggers=loggers,
-        initial_pressures=p0,
         q0=q0,
     )
     if extend is not None:

@@ -29,23 +29,17 @@ def test_default_yaml_is_the_dataclass_defaults():
     assert repr(load_config()) == repr(CraneConfig())
 
 
+@pytest.mark.parametrize("mode,max_error", [("ideal", 1e-6), ("realistic", 2e-3)])
 @pytest.mark.parametrize("valve", ["smimo", "four_way"])
-def test_ideal_mode_tracks_exactly(valve):
-    results = simulate(_config(valve, "ideal", 2.5, stop_time=1.5))
+def test_short_run_tracks(valve, mode, max_error):
+    """Ideal mode tracks exactly; realistic mode is stable and within 2 mm."""
+    results = simulate(_config(valve, mode, 2.5, stop_time=1.5))
     _check_physical(results)
     for k in range(2):
         err = results.logs["desired"][k] - results.logs[f"{CYLINDERS[k]}_piston"][0]
-        assert np.max(np.abs(err)) < 1e-6
-    assert sum(sum(v.values()) for v in results.pressure_clips.values()) == 0
-
-
-@pytest.mark.parametrize("valve", ["smimo", "four_way"])
-def test_realistic_mode_is_stable_and_accurate(valve):
-    results = simulate(_config(valve, "realistic", 2.5, stop_time=1.5))
-    _check_physical(results)
-    for k in range(2):
-        err = results.logs["desired"][k] - results.logs[f"{CYLINDERS[k]}_piston"][0]
-        assert np.max(np.abs(err)) < 2e-3
+        assert np.max(np.abs(err)) < max_error
+    if mode == "ideal":
+        assert sum(sum(v.values()) for v in results.pressure_clips.values()) == 0
 
 
 def test_starts_in_static_equilibrium():
