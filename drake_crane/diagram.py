@@ -8,6 +8,7 @@ configured period. ``simulate(config)`` runs it and returns ``Results``.
 """
 
 import dataclasses as dc
+import gc
 import math
 import time
 
@@ -28,6 +29,7 @@ from drake_crane.plant import body_params, make_plant, set_payload
 from drake_crane.trajectory import RectanglePath, RectangleTrajectory
 
 CYLINDERS = ("lift", "tilt")
+MONITOR_PERIOD = 0.1  # [s] simulated time between divergence checks
 
 
 class SimulationError(RuntimeError):
@@ -171,12 +173,15 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
         else:
             log("controller_state", controller.GetOutputPort("controller_state"))
     log("friction_force", forces.GetOutputPort("friction_force"))
+    log("friction_work", forces.GetOutputPort("friction_work"))
     for name, system in zip(CYLINDERS, chambers):
         log(f"{name}_piston", forces.GetOutputPort(f"{name}_piston_state"))
         log(f"{name}_pressures", system.GetOutputPort("pressures"))
         log(f"{name}_flows", system.GetOutputPort("flows"))
         log(f"{name}_energy", system.GetOutputPort("energy"))
         log(f"{name}_valve", system.GetOutputPort("valve_opening"))
+        log(f"{name}_held", system.GetOutputPort("held_time"))
+        log(f"{name}_throttling", system.GetOutputPort("throttling_loss"))
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer  # noqa: PLC0415
 
@@ -222,8 +227,22 @@ class Results:
         return self.logs[name]
 
 
+def held_episodes(held_time):
+    """How many times each make-up or relief valve started to act, from logged held times.
+
+    ``held_time`` is a ``held_time`` log (4 x samples); an episode is a log
+    interval in which a held time grows after one in which it did not.
+    """
+    grows = np.diff(held_time, axis=1, prepend=0.0) > 0.0
+    starts = grows & ~np.pad(grows, ((0, 0), (1, 0)))[:, :-1]
+    return dict(zip(("a_low", "a_high", "b_low", "b_high"), map(int, starts.sum(axis=1))))
+
+
 def _monitor(handles):
-    """Stop a diverging run with the time, the state that went bad and a hint."""
+    """Check a context between run chunks: a state that went bad, or a runaway joint.
+
+    A failed ``EventStatus`` names the cause and gives a hint.
+    """
     diagram, plant = handles.diagram, handles.plant
     watched = [plant, *handles.chambers, handles.controller]
     cache = {}
@@ -272,22 +291,34 @@ def simulate(config: CraneConfig, handles: Handles = None, progress=None) -> Res
     plant_context = plant.GetMyMutableContextFromRoot(context)
     set_payload(plant, plant_context, config.payload_kg)
     plant.SetPositions(plant_context, handles.q0)
-    simulator.set_monitor(_monitor(handles))
+    monitor = _monitor(handles)
     duration = config.simulation.duration(config.trajectory.t_f)
     start = time.perf_counter()
     simulator.Initialize()
+    # The monitor runs between chunks rather than at every step, so that the
+    # integrator's steps stay inside C++; garbage collection waits for the
+    # end of the run, so that it does not interrupt the controller's callbacks.
+    chunks = max(1, int(round(duration / MONITOR_PERIOD)))
+    collecting = gc.isenabled()
+    gc.disable()
     try:
-        if progress is None:
-            simulator.AdvanceTo(duration)
-        else:
-            chunks = max(1, int(duration / 0.5))
-            for i in range(1, chunks + 1):
+        for i in range(1, chunks + 1):
+            try:
                 simulator.AdvanceTo(duration * i / chunks)
+            except RuntimeError as e:
+                raise SimulationError(
+                    f"simulation stopped at t = {context.get_time():.4f} s: {e}"
+                ) from None
+            status = monitor(context)
+            if status.severity() == EventStatus.Severity.kFailed:
+                raise SimulationError(
+                    f"simulation stopped at t = {context.get_time():.4f} s: {status.message()}"
+                )
+            if progress is not None:
                 progress(context.get_time())
-    except RuntimeError as e:
-        raise SimulationError(
-            f"simulation stopped at t = {context.get_time():.4f} s: {e}"
-        ) from None
+    finally:
+        if collecting:
+            gc.enable()
     wall = time.perf_counter() - start
     logs = {}
     times = None
@@ -298,15 +329,7 @@ def simulate(config: CraneConfig, handles: Handles = None, progress=None) -> Res
         logs[name] = log.data().copy()
     # All valve openings in the controller's command order.
     logs["valve"] = np.vstack([logs[f"{name}_valve"] for name in CYLINDERS])
-    clips = {}
-    for name, system in zip(CYLINDERS, handles.chambers):
-        counts = system.GetOutputPort("clip_counts").Eval(system.GetMyContextFromRoot(context))
-        clips[name] = {
-            "a_low": int(counts[0]),
-            "a_high": int(counts[1]),
-            "b_low": int(counts[2]),
-            "b_high": int(counts[3]),
-        }
+    clips = {name: held_episodes(logs[f"{name}_held"]) for name in CYLINDERS}
     saturations = 0
     if isinstance(handles.controller, SampledVdcController):
         saturations = handles.controller.saturation_count(

@@ -3,8 +3,10 @@
 The diagram is the one ``build_diagram`` makes, plus the power-flow recorder
 (``drake_crane.power_flows.recorder_extension``) when it is installed. The DOT
 text is Drake's ``Diagram.GetGraphvizString``; SVG goes through Graphviz
-``dot``. Every system and port carries its own name, and ``default_names``
-finds any that Drake named by default in the graph.
+``dot``. Every system and every port of the closed loop's blocks carries its
+own name, and ``default_names`` finds any that Drake named by default in the
+graph. Inside the compiled cylinder and chamber blocks, Drake's multiplexers
+and symbolic systems keep their positional port names.
 """
 
 import importlib
@@ -140,7 +142,11 @@ def add_arguments(parser):
     add_common_arguments(parser, tf_required=False)
     parser.add_argument("--out", type=Path, required=True, help="FILE.svg or FILE.dot")
     parser.add_argument(
-        "--max-depth", type=int, default=None, help="expand nested diagrams this deep"
+        "--max-depth",
+        type=int,
+        default=1,
+        help="expand nested diagrams this deep (default 1: the closed loop's blocks; "
+        "2 shows the C++ systems inside the cylinders and chambers)",
     )
     parser.add_argument("--system", default=None, help="export only this named subsystem")
 

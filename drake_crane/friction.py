@@ -7,18 +7,8 @@ smooth sign ``s(v) = tanh(delta1 v)``. The reference's presliding stiffness
 ``k0`` is zero, so the presliding state drops out.
 """
 
-import cmath
-import math
-
 from drake_crane.config import FrictionConfig
-
-
-def _tanh(z):
-    return cmath.tanh(z) if isinstance(z, complex) else math.tanh(z)
-
-
-def _exp(z):
-    return cmath.exp(z) if isinstance(z, complex) else math.exp(z)
+from drake_crane.scalar import exp, tanh
 
 
 def regressor(v, fc: FrictionConfig):
@@ -26,10 +16,10 @@ def regressor(v, fc: FrictionConfig):
 
     Parameter order: Coulomb +/-, Stribeck +/-, viscous +/-.
     """
-    s = _tanh(fc.smoothing * v)
+    s = tanh(fc.smoothing * v)
     wp, wn = 0.5 * (1 + s), 0.5 * (1 - s)
     # |v| without a kink: v s(v) is smooth and equals |v| away from zero.
-    decay = _exp(-fc.stribeck_decay * v * s)
+    decay = exp(-fc.stribeck_decay * v * s)
     return (wp * s, wn * s, wp * s * decay, wn * s * decay, wp * v, wn * v)
 
 
@@ -46,5 +36,22 @@ def parameters(fc: FrictionConfig):
 
 
 def friction_force(v, fc: FrictionConfig):
-    """``Y_f(v) theta_f``: the force the seals take from the pressure force."""
-    return sum(y * t for y, t in zip(regressor(v, fc), parameters(fc)))
+    """``Y_f(v) theta_f``: the force the seals take from the pressure force.
+
+    The regressor's sum regrouped by ``s(v)``: with ``w_+- = (1 +- s) / 2``,
+    ``Y_f theta_f = s (C + dC s) + s e (S + dS s) + v (B + dB s)``, ``C, S, B``
+    the means of the +/- levels and ``dC, dS, dB`` half their differences.
+    Symmetric parameters then need ``s`` once, which keeps the compiled
+    expression small.
+    """
+    s = tanh(fc.smoothing * v)
+
+    def level(pos, neg):
+        mean, half = 0.5 * (pos + neg), 0.5 * (pos - neg)
+        return mean + half * s if half else mean
+
+    force = s * level(fc.coulomb_pos, fc.coulomb_neg) + v * level(fc.viscous_pos, fc.viscous_neg)
+    if fc.stribeck_pos or fc.stribeck_neg:
+        decay = exp(-fc.stribeck_decay * v * s)
+        force = force + s * decay * level(fc.stribeck_pos, fc.stribeck_neg)
+    return force

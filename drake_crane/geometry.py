@@ -11,27 +11,16 @@ the pin-to-pin length ``l(q)^2 = L_b^2 + L_r^2 - 2 L_b L_r cos(gamma)`` (the
 reference's ``sqrt(L1^2 + L11^2 + 2 L1 L11 cos q1)``), and the piston position
 is ``x = l - l0``. ``J_x = dx/dq`` and its derivatives are exact.
 
-All functions accept real or complex arguments, so that the ideal-mode
-controller can differentiate them by complex step.
+All functions accept real, complex or symbolic arguments (``scalar``): the
+ideal-mode controller differentiates them by complex step, and the cylinder
+systems compile them to C++.
 """
 
-import cmath
 import dataclasses as dc
 import math
 
 from drake_crane.config import ConfigError
-
-
-def cos(z):
-    return cmath.cos(z) if isinstance(z, complex) else math.cos(z)
-
-
-def sin(z):
-    return cmath.sin(z) if isinstance(z, complex) else math.sin(z)
-
-
-def sqrt(z):
-    return cmath.sqrt(z) if isinstance(z, complex) else math.sqrt(z)
+from drake_crane.scalar import cos, sin, sqrt
 
 
 def rot(phi, v):

@@ -1,19 +1,24 @@
-"""Valve orifices and chamber pressure dynamics (paper eqs. 6-13).
+"""Valve orifices and chamber pressure dynamics (paper eqs. 6-13), compiled to C++.
 
-Two plant systems share the chamber model: ``SmimoChamberPair`` (two 3-way
-valves, eqs. 7-8) and ``FourWayCylinder`` (one 4-way valve). Pressures are
-states in MPa, so that Drake's error control weighs them like the mechanical
-states. Each chamber is kept inside ``[p_return, p_supply]``: below, an
-anti-cavitation make-up check valve from the return line holds it; above, a
-port relief valve set at supply pressure. Every time either acts it is
-counted, never silently.
+The model functions are written once over any scalar type (``scalar``).
+``SmimoChamberPair`` (two 3-way valves, eqs. 7-8) and ``FourWayCylinder``
+(one 4-way valve) evaluate them once on Drake symbolic variables and wrap the
+expressions in C++ ``SymbolicVectorSystem`` s, so the integrator never calls
+back into Python. Pressure states are in MPa, so that Drake's absolute error
+control weighs them like the mechanical states. Each chamber is held inside
+``[p_return, p_supply]``: below, an anti-cavitation make-up check valve from
+the return line holds it; above, a port relief valve set at supply pressure.
+The time each spends acting is integrated, never silently dropped.
 """
 
 import math
 
-from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+from pydrake import symbolic as sym
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer, Multiplexer, SymbolicVectorSystem
 
 from drake_crane.config import CylinderConfig, HydraulicsConfig
+from drake_crane.scalar import clamp, maximum, minimum, sqrt, where
 
 MPA = 1e6
 
@@ -25,10 +30,10 @@ def orifice_root(dp, dp_laminar):
     cubic that matches its value and slope replaces eq. 9's ``v(0) = 0.1``
     patch, so that the flow is C1 and the ODE stays well posed at ``dp = 0``.
     """
-    if abs(dp) >= dp_laminar:
-        return math.copysign(math.sqrt(abs(dp)), dp)
     u = dp / dp_laminar
-    return math.sqrt(dp_laminar) * (1.25 * u - 0.25 * u * u * u)
+    laminar = math.sqrt(dp_laminar) * (1.25 * u - 0.25 * u * u * u)
+    root = sqrt(abs(dp))
+    return where(abs(dp) >= dp_laminar, where(dp >= 0, root, -root), laminar)
 
 
 def smimo_flows(u_a, u_b, p_a, p_b, cyl: CylinderConfig, h: HydraulicsConfig, ps=None):
@@ -42,10 +47,8 @@ def smimo_flows(u_a, u_b, p_a, p_b, cyl: CylinderConfig, h: HydraulicsConfig, ps
 
     def three_way(u, p, c_p, c_n):
         """One chamber's 3-way valve: to supply for ``u >= 0``, to return below."""
-        if u >= 0:
-            q = c_p * orifice_root(ps - p, dl) * u
-            return q, q
-        return c_n * orifice_root(p - pr, dl) * u, 0.0
+        q = where(u >= 0, c_p * orifice_root(ps - p, dl) * u, c_n * orifice_root(p - pr, dl) * u)
+        return q, where(u >= 0, q, 0.0)
 
     q_a, qs_a = three_way(u_a, p_a, v.c_pa, v.c_na)  # eq. 7
     q_b, qs_b = three_way(u_b, p_b, v.c_pb, v.c_nb)  # eq. 8
@@ -56,13 +59,14 @@ def four_way_flows(u, p_a, p_b, cyl: CylinderConfig, h: HydraulicsConfig, ps=Non
     """Chamber inflows of one 4-way valve: ``u > 0`` is P->A, B->T; ``u < 0`` P->B, A->T."""
     ps = h.supply_pressure if ps is None else ps
     pr, dl, v = h.return_pressure, h.laminar_pressure, cyl.valve
-    if u >= 0:
-        q_a = v.c_pa * orifice_root(ps - p_a, dl) * u
-        q_b = -v.c_nb * orifice_root(p_b - pr, dl) * u
-        return q_a, q_b, q_a, 0.0
-    q_a = v.c_na * orifice_root(p_a - pr, dl) * u
-    q_b = -v.c_pb * orifice_root(ps - p_b, dl) * u
-    return q_a, q_b, 0.0, q_b
+    extend = u >= 0
+    q_a = where(
+        extend, v.c_pa * orifice_root(ps - p_a, dl) * u, v.c_na * orifice_root(p_a - pr, dl) * u
+    )
+    q_b = where(
+        extend, -v.c_nb * orifice_root(p_b - pr, dl) * u, -v.c_pb * orifice_root(ps - p_b, dl) * u
+    )
+    return q_a, q_b, where(extend, q_a, 0.0), where(extend, 0.0, q_b)
 
 
 def chamber_volumes(x, cyl: CylinderConfig):
@@ -82,16 +86,49 @@ def chamber_rates(p_a, p_b, q_a, q_b, x, xdot, cyl: CylinderConfig, beta):
     return dp_a, dp_b
 
 
-class _ChamberPair(LeafSystem):
+def throttling_power(p_a, p_b, flows, ps, pr):
+    """Power lost across the valve orifices [W], ``>= 0``: ``sum (p_src - p) Q``.
+
+    Each chamber's inflow splits into its part from supply (source ``ps``)
+    and its part from, or to, return (source ``pr``).
+    """
+    q_a, q_b, qs_a, qs_b = flows
+    return (
+        (ps - p_a) * qs_a + (pr - p_a) * (q_a - qs_a),
+        (ps - p_b) * qs_b + (pr - p_b) * (q_b - qs_b),
+    )
+
+
+def held_rate(raw, rate, lo, hi):
+    """A chamber's pressure rate with the make-up (at ``lo``) and relief (at ``hi``) valves."""
+    return where(raw <= lo, maximum(rate, 0.0), where(raw >= hi, minimum(rate, 0.0), rate))
+
+
+def _named(builder, system, name):
+    system.set_name(name)
+    return builder.AddSystem(system)
+
+
+class _ChamberPair(Diagram):
     """Shared valve and chamber dynamics; subclasses supply the valve flows.
 
-    State: ``p_a, p_b`` [MPa], ``E`` [kJ] (eq. 33: ``p_in Q_in``), ``V_s`` [L]
-    (volume drawn from supply), then, with ``spool``, each valve's spool
-    position and rate: ``u_s'' = w^2 (u - u_s) - 2 zeta w u_s'``. Without
-    ``spool`` the opening follows the command at once (ideal valves).
-    ``opening_limits`` caps each valve's opening magnitude (a stuck-valve
-    fault). Discrete state: clip flags and counters ``[low_a, high_a, low_b,
-    high_b]`` each.
+    Inputs: ``valve_command`` [V] and ``piston_state`` ``[x, xdot]``.
+    Outputs: ``pressures`` [Pa], ``supply_pressure`` [Pa], ``pressure_force``
+    (eq. 6) [N], ``energy`` ``[E (eq. 33) J, supply volume m^3]``,
+    ``held_time`` (seconds at ``[a return, a supply, b return, b supply]``),
+    ``flows`` ``[Q_a, Q_b, Q_sa, Q_sb]``, ``valve_opening`` [V] and
+    ``throttling_loss`` (energy lost across chamber a's and b's valve
+    orifices) [J].
+
+    Inside, the C++ system ``chamber`` holds the state: ``p_a, p_b`` as MPa
+    offsets from ``p0``, ``E`` [kJ], the supply volume [L], the four held
+    times, then, with ``spool``, each valve's spool position ``s`` and scaled
+    rate ``r = s'/w``: ``s' = w r``, ``r' = w (u - s) - 2 zeta w r`` (both in
+    V, so that error control sees them on one scale). Without ``spool`` the
+    opening follows the command at once (ideal valves). ``opening_limits``
+    caps each valve's opening magnitude (a stuck-valve fault). The stateless
+    C++ system ``valve_flows`` gives the flows, only when they are asked for,
+    and integrates the throttling losses [kJ].
     """
 
     NUM_COMMANDS = 0
@@ -107,141 +144,99 @@ class _ChamberPair(LeafSystem):
         opening_limits=None,
     ):
         super().__init__()
-        self.set_name(name)
         self.cyl, self.h = cyl, h
         self.drop_time, self.drop = -1.0, 0.0
         if faults is not None and faults.supply_drop_time >= 0:
             self.drop_time, self.drop = faults.supply_drop_time, faults.supply_drop_fraction
-        self.lo, self.hi = h.return_pressure / MPA, h.supply_pressure / MPA
         n = self.NUM_COMMANDS
-        self.limits = opening_limits or (math.inf,) * n
-        self.spool = None
-        if spool is not None:
-            w = 2 * math.pi * spool.natural_frequency_hz
-            self.spool = (w * w, 2 * spool.damping * w)
-        self._cmd = self.DeclareVectorInputPort("valve_command", n)
-        self._piston = self.DeclareVectorInputPort("piston_state", 2)
-        x0 = [p0[0] / MPA, p0[1] / MPA, 0.0, 0.0] + [0.0] * (2 * n if spool else 0)
-        self.DeclareContinuousState(BasicVector(x0))
-        self.DeclareDiscreteState(8)
-        self._opening = self.DeclareVectorOutputPort(
-            "valve_opening",
-            n,
-            self._calc_opening,
-            prerequisites_of_calc={self.xc_ticket(), self._cmd.ticket()},
+        limits = opening_limits or (math.inf,) * n
+        lo, hi = h.return_pressure / MPA, h.supply_pressure / MPA
+
+        def opening(u):
+            return [v if math.isinf(lim) else clamp(v, -lim, lim) for v, lim in zip(u, limits)]
+
+        t = sym.Variable("t")
+        z = sym.MakeVectorVariable(8 + (2 * n if spool else 0), "z")
+        w = sym.MakeVectorVariable(n + 2, "w")
+        u, (x, xdot) = [sym.Expression(v) for v in w[:n]], w[n:]
+        raw = [p0[0] / MPA + z[0], p0[1] / MPA + z[1]]
+        p_a, p_b = (clamp(r, lo, hi) * MPA for r in raw)
+        ps = self.supply_pressure(sym.Expression(t))
+        spools = [sym.Expression(z[8 + 2 * i]) for i in range(n)] if spool else u
+        q_a, q_b, qs_a, qs_b = self.flows(opening(spools), p_a, p_b, ps)
+        dp = chamber_rates(p_a, p_b, q_a, q_b, x, xdot, cyl, h.bulk_modulus)
+        rates = [held_rate(r, d / MPA, lo, hi) for r, d in zip(raw, dp)]
+        power = p_a * maximum(qs_a, 0.0) + p_b * maximum(qs_b, 0.0)  # eq. 33 integrand
+        rates += [power * 1e-3, (maximum(qs_a, 0.0) + maximum(qs_b, 0.0)) * 1e3]
+        rates += [where(b, 1.0, 0.0) for r in raw for b in (r <= lo, r >= hi)]
+        if spool:
+            om = 2 * math.pi * spool.natural_frequency_hz
+            for i in range(n):
+                s, r = z[8 + 2 * i], z[9 + 2 * i]
+                rates += [om * r, om * (u[i] - s) - 2 * spool.damping * om * r]
+        force = cyl.area_a * p_a - cyl.area_b * p_b  # eq. 6
+        outputs = [p_a, p_b, ps, force, z[2] * 1e3, z[3] * 1e-3, *z[4:8]]
+        if spool:
+            outputs += opening(spools)
+
+        builder = DiagramBuilder()
+        inputs = _named(builder, Multiplexer([n, 2]), "chamber_inputs")
+        chamber = _named(
+            builder,
+            SymbolicVectorSystem(time=t, state=z, input=w, dynamics=rates, output=outputs),
+            "chamber",
         )
-        self.DeclareVectorOutputPort(
-            "pressures", 2, self._calc_pressures, prerequisites_of_calc={self.xc_ticket()}
+        sizes = [2, 1, 1, 2, 4] + ([n] if spool else [])
+        split = _named(builder, Demultiplexer(sizes), "chamber_outputs")
+        builder.Connect(inputs.get_output_port(), chamber.get_input_port())
+        builder.Connect(chamber.get_output_port(), split.get_input_port())
+        builder.ExportInput(inputs.get_input_port(0), "valve_command")
+        builder.ExportInput(inputs.get_input_port(1), "piston_state")
+        for i, port in enumerate(
+            ("pressures", "supply_pressure", "pressure_force", "energy", "held_time")
+        ):
+            builder.ExportOutput(split.get_output_port(i), port)
+
+        # Flows and openings, from [p_a, p_b, ps, opening or command].
+        f = sym.MakeVectorVariable(3 + n, "f")
+        loss = sym.MakeVectorVariable(2, "loss")
+        open_ = opening([sym.Expression(v) for v in f[3:]])
+        flows = self.flows(open_, f[0], f[1], f[2])
+        lost = throttling_power(f[0], f[1], flows, f[2], h.return_pressure)
+        valves = _named(
+            builder,
+            SymbolicVectorSystem(
+                state=loss,
+                input=f,
+                dynamics=[power * 1e-3 for power in lost],
+                output=[*flows, *open_, loss[0] * 1e3, loss[1] * 1e3],
+            ),
+            "valve_flows",
         )
-        self.DeclareVectorOutputPort(
-            "pressure_force", 1, self._calc_force, prerequisites_of_calc={self.xc_ticket()}
-        )
-        self.DeclareVectorOutputPort(
-            "flows",
-            4,
-            self._calc_flows,
-            prerequisites_of_calc={
-                self._opening.cache_entry().ticket(),
-                self.xc_ticket(),
-                self.time_ticket(),
-            },
-        )
-        self.DeclareVectorOutputPort(
-            "energy", 2, self._calc_energy, prerequisites_of_calc={self.xc_ticket()}
-        )
-        self.DeclareVectorOutputPort(
-            "supply_pressure",
-            1,
-            lambda c, o: o.SetAtIndex(0, self.supply_pressure(c.get_time())),
-            prerequisites_of_calc={self.time_ticket()},
-        )
-        self.DeclareVectorOutputPort(
-            "clip_counts", 4, self._calc_counts, prerequisites_of_calc={self.xd_ticket()}
-        )
-        self.DeclarePerStepUnrestrictedUpdateEvent(self._project)
+        gather = _named(builder, Multiplexer([2, 1, n]), "valve_flow_inputs")
+        builder.Connect(split.get_output_port(0), gather.get_input_port(0))
+        builder.Connect(split.get_output_port(1), gather.get_input_port(1))
+        if spool:
+            builder.Connect(split.get_output_port(5), gather.get_input_port(2))
+        else:
+            builder.ConnectInput("valve_command", gather.get_input_port(2))
+        builder.Connect(gather.get_output_port(), valves.get_input_port())
+        scatter = _named(builder, Demultiplexer([4, n, 2]), "valve_flow_outputs")
+        builder.Connect(valves.get_output_port(), scatter.get_input_port())
+        for i, port in enumerate(("flows", "valve_opening", "throttling_loss")):
+            builder.ExportOutput(scatter.get_output_port(i), port)
+        builder.BuildInto(self)
+        self.set_name(name)
 
     def flows(self, command, p_a, p_b, ps):
         raise NotImplementedError
 
     def supply_pressure(self, t):
-        """The plant's supply pressure, with the configured drop fault."""
-        if 0 <= self.drop_time <= t:
-            return (1.0 - self.drop) * self.h.supply_pressure
-        return self.h.supply_pressure
-
-    def _pressures(self, context):
-        x = context.get_continuous_state_vector()
-        return (
-            min(max(x[0], self.lo), self.hi) * MPA,
-            min(max(x[1], self.lo), self.hi) * MPA,
-        )
-
-    def _calc_opening(self, context, out):
-        """Spool positions (or commands), each within its opening limit."""
-        if self.spool is None:
-            u = self._cmd.Eval(context)
-        else:
-            u = context.get_continuous_state_vector().CopyToVector()[4::2]
-        out.SetFromVector([min(max(v, -lim), lim) for v, lim in zip(u, self.limits)])
-
-    def _calc_pressures(self, context, out):
-        out.SetFromVector(self._pressures(context))
-
-    def _calc_force(self, context, out):
-        p_a, p_b = self._pressures(context)
-        out.SetAtIndex(0, self.cyl.area_a * p_a - self.cyl.area_b * p_b)  # eq. 6
-
-    def _calc_flows(self, context, out):
-        p_a, p_b = self._pressures(context)
-        ps = self.supply_pressure(context.get_time())
-        out.SetFromVector(self.flows(self._opening.Eval(context), p_a, p_b, ps))
-
-    def _calc_energy(self, context, out):
-        x = context.get_continuous_state_vector()
-        out.SetFromVector([x[2] * 1e3, x[3] * 1e-3])
-
-    def _calc_counts(self, context, out):
-        out.SetFromVector(context.get_discrete_state_vector().value()[4:])
-
-    def DoCalcTimeDerivatives(self, context, derivatives):
-        p_a, p_b = self._pressures(context)
-        x, xdot = self._piston.Eval(context)
-        ps = self.supply_pressure(context.get_time())
-        q_a, q_b, qs_a, qs_b = self.flows(self._opening.Eval(context), p_a, p_b, ps)
-        dp_a, dp_b = chamber_rates(p_a, p_b, q_a, q_b, x, xdot, self.cyl, self.h.bulk_modulus)
-        raw = context.get_continuous_state_vector()
-        # The make-up and relief valves hold a chamber at its bound.
-        if (raw[0] <= self.lo and dp_a < 0) or (raw[0] >= self.hi and dp_a > 0):
-            dp_a = 0.0
-        if (raw[1] <= self.lo and dp_b < 0) or (raw[1] >= self.hi and dp_b > 0):
-            dp_b = 0.0
-        power = p_a * max(qs_a, 0.0) + p_b * max(qs_b, 0.0)  # eq. 33 integrand
-        supply = max(qs_a, 0.0) + max(qs_b, 0.0)
-        rates = [dp_a / MPA, dp_b / MPA, power * 1e-3, supply * 1e3]
-        if self.spool is not None:
-            w2, c = self.spool
-            for i, u in enumerate(self._cmd.Eval(context)):
-                pos, vel = raw[4 + 2 * i], raw[5 + 2 * i]
-                rates += [vel, w2 * (u - pos) - c * vel]
-        derivatives.get_mutable_vector().SetFromVector(rates)
-
-    def _project(self, context, state):
-        """Hold each pressure inside its bounds and count each new clip."""
-        xc = state.get_mutable_continuous_state().get_mutable_vector()
-        flags = state.get_mutable_discrete_state().get_mutable_vector(0)
-        f = flags.get_value().copy()
-        for i, k in ((0, 0), (1, 2)):
-            p = xc.GetAtIndex(i)
-            low, high = p <= self.lo, p >= self.hi
-            if low and not f[k]:
-                f[k + 4] += 1
-            if high and not f[k + 1]:
-                f[k + 5] += 1
-            f[k], f[k + 1] = float(low), float(high)
-            if low or high:
-                xc.SetAtIndex(i, min(max(p, self.lo), self.hi))
-        flags.set_value(f)
-        return EventStatus.Succeeded()
+        """The plant's supply pressure at time ``t``, with the configured drop fault."""
+        ps = self.h.supply_pressure
+        if self.drop_time < 0:
+            return ps
+        return where(t >= self.drop_time, (1.0 - self.drop) * ps, ps)
 
 
 class SmimoChamberPair(_ChamberPair):

@@ -40,7 +40,14 @@ def test_every_system_has_a_meaningful_name(config):
 
 @pytest.mark.parametrize("config", setups())
 def test_every_port_has_a_meaningful_name(config):
-    assert default_names(build_full(config).diagram.GetGraphvizString()) == []
+    """Every block of the closed loop names its ports; inside the compiled
+    hydraulics only Drake's own primitives keep their positional names."""
+    diagram = build_full(config).diagram
+    assert default_names(diagram.GetGraphvizString(max_depth=1)) == []
+    inner = {type(s).__name__ for s in diagram_export.walk(diagram)} - {
+        type(s).__name__ for s in diagram.GetSystems()
+    }
+    assert inner == {"Multiplexer", "Demultiplexer", "SymbolicVectorSystem"}
 
 
 def test_default_names_are_found():

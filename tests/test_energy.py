@@ -63,6 +63,10 @@ def test_constant_flow_at_constant_pressure_gives_pQT(valve):
         system.GetOutputPort("pressures").Eval(context), [P_A, p_b], rtol=1e-9
     )
     energy, volume = system.GetOutputPort("energy").Eval(context)
+    # Throttling: (p_S - p_a) Q_in T across the meter-in orifice, (p_b - p_R) Q_out T
+    # across the meter-out one (on the 4-way valve, both lands of one spool).
+    loss = system.GetOutputPort("throttling_loss").Eval(context)
+    np.testing.assert_allclose(loss, [(P_S - P_A) * q_in * T, (p_b - P_R) * q_out * T], rtol=1e-9)
     assert q_in == pytest.approx(3.9e-4)
     assert energy == pytest.approx(P_A * q_in * T, rel=1e-9)  # 7.8 kJ
     assert energy == pytest.approx(7800.0, rel=1e-9)
@@ -122,6 +126,12 @@ def _check_balance(results, handles, closed):
         q, p = results.logs[f"{name}_flows"], results.logs[f"{name}_pressures"]
         logged = np.trapezoid((p * np.maximum(q[2:4], 0.0)).sum(axis=0), results.times)
         assert results.logs[f"{name}_energy"][0, -1] == pytest.approx(logged, rel=2e-3)
+    # The compiled systems' exact integrals against the logs' trapezoids.
+    for k, (name, terms) in enumerate(balance.items()):
+        throttling = results.logs[f"{name}_throttling"][:, -1].sum()
+        assert throttling == pytest.approx(terms["orifice"], rel=2e-3)
+        friction = results.logs["friction_work"][k, -1]
+        assert friction == pytest.approx(terms["friction"], rel=2e-3, abs=1e-3 * terms["supply_in"])
     # The cylinders' work is the crane's change of mechanical energy.
     s = results.logs["plant_state"]
     d_mech = _mechanical_energy(handles, results.config, s[:, -1]) - _mechanical_energy(

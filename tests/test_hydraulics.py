@@ -10,6 +10,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_crane.config import HydraulicsConfig
+from drake_crane.diagram import held_episodes
 from drake_crane.hydraulics import (
     FourWayCylinder,
     SmimoChamberPair,
@@ -99,10 +100,23 @@ def test_closed_valves_hold_pressure(system_cls, command):
     assert pair.GetOutputPort("pressures").Eval(ctx)[0] == pytest.approx(9e6 - drop, rel=1e-6)
 
 
-def test_make_up_valve_clips_and_counts():
+def test_make_up_valve_holds_and_is_timed():
     """Opening chamber a to return while the piston extends drives it to return pressure."""
     pair, ctx = _run_chamber(SmimoChamberPair, [-5.0, 0.0], (3e6, 6e6), [0.3, 0.02], 0.5)
     p = pair.GetOutputPort("pressures").Eval(ctx)
     assert p[0] == pytest.approx(H.return_pressure)
-    counts = pair.GetOutputPort("clip_counts").Eval(ctx)
-    assert counts[0] >= 1 and counts[1] == 0
+    held = pair.GetOutputPort("held_time").Eval(ctx)
+    # From 3 MPa it reaches return in V_a dp / (beta Q), with Q = A_a xdot + |Q_a| falling
+    # from 6.3e-4 m^3/s: between 8 ms (Q constant) and 30 ms; held for the rest of 0.5 s.
+    assert 0.47 < held[0] < 0.492 and held[1] == held[2] == 0.0
+    # Closed chamber b is compressed at A_b xdot into its constant volume (x is held):
+    # it reaches the relief setting after V_b (p_S - 6 MPa) / (beta A_b xdot) = 0.354 s.
+    v_b = LIFT.dead_volume_b + LIFT.area_b * (LIFT.stroke - 0.3)
+    t_relief = v_b * (H.supply_pressure - 6e6) / (H.bulk_modulus * LIFT.area_b * 0.02)
+    assert held[3] == pytest.approx(0.5 - t_relief, rel=1e-3)
+    assert p[1] == H.supply_pressure
+
+
+def test_held_episodes_count_each_start():
+    held = np.array([[0.0, 0.0, 1e-3, 2e-3, 2e-3, 3e-3], [0.0] * 6, [1e-3] * 6, [0, 1, 2, 3, 4, 5]])
+    assert held_episodes(held) == {"a_low": 2, "a_high": 0, "b_low": 1, "b_high": 1}
