@@ -193,7 +193,7 @@ class SimulationConfig:
     simulator: SimulatorConfig = dc.field(
         default_factory=lambda: SimulatorConfig(
             integration_scheme="runge_kutta3",
-            max_step_size=1e-3,
+            max_step_size=1e-2,
             accuracy=1e-3,
             use_error_control=True,
         )

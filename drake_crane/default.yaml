@@ -131,8 +131,9 @@ trajectory:
 simulation:
   simulator:                  # Drake SimulatorConfig
     integration_scheme: runge_kutta3
-    max_step_size: 1.0e-3
-    accuracy: 1.0e-3
+    max_step_size: 1.0e-2     # [D] the 1 kHz sampling and logging bound the steps; a bound at
+                              #     the period itself splits steps at event times (10 % more)
+    accuracy: 1.0e-3          # [D] 10x tighter changes the pinned figures < 1e-4 (tests)
     use_error_control: true
   log_period: 1.0e-3
   settle_time: 0.0
