@@ -10,18 +10,178 @@ pivot, O2 at the tilt pivot). The out-of-plane components are identically
 zero for this mechanism, so they add nothing to any virtual power flow.
 
 Every function takes real or complex numbers: the ideal-mode controller
-differentiates the required pressures along the state by complex step.
+differentiates the required pressures along the state by complex step. The
+controllers run these at every sample or integrator stage, so the chain is
+straight-line scalar code on constants precomputed once per model
+(``ControllerModel.lean``), with ``math`` or ``cmath`` chosen once per call.
 """
 
+import cmath
 import dataclasses as dc
+import math
 
-from drake_crane import friction
 from drake_crane.config import CraneConfig, CylinderConfig
-from drake_crane.geometry import CraneGeometry, cross, perp, rot, sqrt
-from drake_crane.hydraulics import chamber_volumes, orifice_root
+from drake_crane.geometry import CraneGeometry, cross  # noqa: F401 (vdc.cross)
 from drake_crane.plant import BodyParams
 
 GRAVITY = 9.81
+
+
+class _Cylinder:
+    """One cylinder's constants in the controller's model, and its scalar laws.
+
+    The kinematics is ``CylinderLinkage.length_derivatives`` (law of cosines),
+    the friction ``friction.friction_force`` (eq. 5) and the orifice root
+    ``hydraulics.orifice_root`` (eq. 9), each on precomputed constants.
+    """
+
+    def __init__(self, linkage, cyl: CylinderConfig, gains, fc, model):
+        a, b = linkage.barrel_length, linkage.rod_length
+        self.offset, self.dead, self.branch = linkage.offset, linkage.dead_length, linkage.branch
+        self.ab2, self.ll = 2.0 * a * b, a**2 + b**2
+        self.lam = gains.lambda_
+        self.smoothing, self.decay = fc.smoothing, -fc.stribeck_decay
+        self.theta_f = (
+            fc.coulomb_pos,
+            fc.coulomb_neg,
+            fc.stribeck_pos,
+            fc.stribeck_neg,
+            fc.viscous_pos,
+            fc.viscous_neg,
+        )
+        beta = model.bulk_modulus
+        self.area_a, self.area_b = A_a, A_b = cyl.area_a, cyl.area_b
+        self.A_a_beta, self.A_b_beta = A_a / beta, A_b / beta
+        self.A_aa, self.A_bb = A_a * A_a, A_b * A_b
+        self.V0a, self.V0b, self.stroke, self.leakage = (
+            cyl.dead_volume_a,
+            cyl.dead_volume_b,
+            cyl.stroke,
+            cyl.leakage,
+        )
+        v = cyl.valve
+        self.c_pa, self.c_na, self.c_pb, self.c_nb = v.c_pa, v.c_na, v.c_pb, v.c_nb
+        self.k_fa, self.k_fb, self.k_f, self.k_x = gains.k_fa, gains.k_fb, gains.k_f, gains.k_x
+        self.pr, self.dl = model.return_pressure, model.laminar_pressure
+        self.root_dl = math.sqrt(self.dl)
+
+    def piston(self, fn, q):
+        """``x, J_x, dJ_x/dq`` at joint angle ``q``."""
+        g = q + self.offset
+        cg = fn.cos(g)
+        ab2 = self.ab2
+        ell = fn.sqrt(self.ll - ab2 * cg)
+        l1 = ab2 * fn.sin(g) / (2 * ell)
+        return ell - self.dead, l1, (ab2 * cg - 2 * l1 * l1) / (2 * ell)
+
+    def friction(self, fn, v):
+        """``Y_f(v) theta_f`` (eq. 5)."""
+        s = fn.tanh(self.smoothing * v)
+        wp, wn = 0.5 * (1 + s), 0.5 * (1 - s)
+        decay = fn.exp(self.decay * v * s)
+        cp, cn, sp, sn, bp, bn = self.theta_f
+        wps, wns = wp * s, wn * s
+        return wps * cp + wns * cn + wps * decay * sp + wns * decay * sn + wp * v * bp + wn * v * bn
+
+    def rates(self, kin, qd, x_d, xd_d, xdd_d):
+        """``xdot, xdot_r, qdot_r, qddot_r``: required piston and joint rates (section 3)."""
+        x, J, dJ = kin
+        v = J * qd
+        lam = self.lam
+        xr_dot = xd_d + lam * (x_d - x)
+        xr_ddot = xdd_d + lam * (xd_d - v)
+        w = xr_dot / J  # qdot_r = xdot_r / J_x(q)
+        return v, xr_dot, w, (xr_ddot - dJ * qd * w) / J
+
+    def inv_root(self, dp):
+        """``v(dp)`` for the inversions, kept >= 0.1 as eq. 9 does at ``dp = 0``."""
+        if abs(dp) >= self.dl:
+            r = math.copysign(math.sqrt(abs(dp)), dp)
+        else:
+            u = dp / self.dl
+            r = self.root_dl * (1.25 * u - 0.25 * u * u * u)
+        return 0.1 if r < 0.1 else r
+
+    def volumes(self, x):
+        """``V_a = V0a + A_a x`` and ``V_b = V0b + A_b (l - x)``."""
+        return self.V0a + self.area_a * x, self.V0b + self.area_b * (self.stroke - x)
+
+    def smimo(self, x, xdot, xdot_r, p_a, p_b, p_ar, p_br, dp_ar, dp_br, ps):
+        """``u_1, u_2, u_fad, u_fbd`` of eqs. 18-21 (see ``smimo_commands``)."""
+        A_a, A_b = self.area_a, self.area_b
+        V_a, V_b = self.volumes(x)
+        q_leak = self.leakage * (p_a - p_b)
+        dv = xdot_r - xdot
+        k_x = self.k_x
+        u_fad = (
+            self.A_a_beta * dp_ar
+            + self.A_aa * xdot / V_a
+            + A_a * q_leak / V_a
+            + self.k_fa * (A_a * p_ar - A_a * p_a)
+            + k_x * dv
+        )  # eq. 18
+        u_fbd = (
+            self.A_b_beta * dp_br
+            - self.A_bb * xdot / V_b
+            - A_b * q_leak / V_b
+            + self.k_fb * (A_b * p_br - A_b * p_b)
+            - k_x * dv
+        )  # eq. 19
+        q_a, q_b = u_fad * V_a / A_a, u_fbd * V_b / A_b
+        if q_a >= 0:
+            u1 = q_a / (self.c_pa * self.inv_root(ps - p_a))  # eq. 20
+        else:
+            u1 = q_a / (self.c_na * self.inv_root(p_a - self.pr))
+        if q_b >= 0:
+            u2 = q_b / (self.c_pb * self.inv_root(ps - p_b))  # eq. 21
+        else:
+            u2 = q_b / (self.c_nb * self.inv_root(p_b - self.pr))
+        return u1, u2, u_fad, u_fbd
+
+    def four_way(self, x, xdot, xdot_r, p_a, p_b, f_pr, df_pr, ps, beta):
+        """``u, u_f`` of the 4-way load-pressure law (see ``four_way_command``)."""
+        A_a, A_b = self.area_a, self.area_b
+        V_a, V_b = self.volumes(x)
+        q_leak = self.leakage * (p_a - p_b)
+        u_f = (
+            df_pr / beta
+            + xdot * (self.A_aa / V_a + self.A_bb / V_b)
+            + q_leak * (A_a / V_a + A_b / V_b)
+            + self.k_f * (f_pr - (A_a * p_a - A_b * p_b))
+            + self.k_x * (xdot_r - xdot)
+        )
+        if u_f >= 0:
+            gain = A_a * self.c_pa * self.inv_root(ps - p_a) / V_a + (
+                A_b * self.c_nb * self.inv_root(p_b - self.pr) / V_b
+            )
+        else:
+            gain = A_a * self.c_na * self.inv_root(p_a - self.pr) / V_a + (
+                A_b * self.c_pb * self.inv_root(ps - p_b) / V_b
+            )
+        return u_f / gain, u_f
+
+
+class _Lean:
+    """The model's constants, unpacked for the scalar chain."""
+
+    def __init__(self, model):
+        g = model.geometry
+        self.cylinders = tuple(
+            _Cylinder(link, cyl, gains, fc, model)
+            for link, cyl, gains, fc in zip(
+                g.cylinders, model.cylinders, model.gains, model.frictions
+            )
+        )
+        self.lift_angle, self.tilt_angle = g.lift_angle, g.tilt_angle
+        self.tilt_pivot = g.tilt_pivot
+        self.lift_rod = g.lift.rod_pin_child
+        self.lift_barrel = (
+            g.lift.barrel_pin_parent[0] - g.lift_pivot[0],
+            g.lift.barrel_pin_parent[1] - g.lift_pivot[1],
+        )  # in the lift joint's parent frame, from the pivot
+        self.tilt_rod, self.tilt_barrel = g.tilt.rod_pin_child, g.tilt.barrel_pin_parent
+        self.theta1, self.theta2 = model.lift_body.theta, model.tilt_body.theta
+        self.gravity, self.K_A = model.gravity, model.K_A
 
 
 @dc.dataclass(frozen=True)
@@ -40,6 +200,10 @@ class ControllerModel:
     return_pressure: float
     laminar_pressure: float
     gravity: float = GRAVITY
+    lean: _Lean = dc.field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "lean", _Lean(self))
 
 
 def controller_model(config: CraneConfig, geometry, lift_body, tilt_body) -> ControllerModel:
@@ -74,12 +238,14 @@ def rigid_body_regressor(w, V_r, dV_r, g_B):
     ``C(w) = [[m w J, -m w c], [m w c^T, 0]]``, so that ``C + C^T = 0``;
     ``w`` is the actual angular velocity and ``g_B`` gravity in the body frame.
     """
-    (vx, vz), wr = V_r[:2], V_r[2]
-    (ax, az), dw = dV_r[:2], dV_r[2]
+    vx, vz, wr = V_r
+    ax, az, dw = dV_r
     gx, gz = g_B
+    fx = ax - w * vz - gx
+    fz = az + w * vx - gz
     return (
-        (ax - w * vz - gx, az + w * vx - gz, 0.0),
-        (-w * wr, dw, az + w * vx - gz),
+        (fx, fz, 0.0),
+        (-w * wr, dw, fz),
         (-dw, -w * wr, -ax + w * vz + gx),
         (0.0, 0.0, dw),
     )
@@ -87,7 +253,13 @@ def rigid_body_regressor(w, V_r, dV_r, g_B):
 
 def regressor_force(Y, theta):
     """``Y theta``."""
-    return tuple(sum(Y[j][i] * theta[j] for j in range(4)) for i in range(3))
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2), (d0, d1, d2) = Y
+    t0, t1, t2, t3 = theta
+    return (
+        a0 * t0 + b0 * t1 + c0 * t2 + d0 * t3,
+        a1 * t0 + b1 * t1 + c1 * t2 + d1 * t3,
+        a2 * t0 + b2 * t1 + c2 * t2 + d2 * t3,
+    )
 
 
 def rigid_body_force(theta, w, V_r, dV_r, g_B):
@@ -95,9 +267,9 @@ def rigid_body_force(theta, w, V_r, dV_r, g_B):
     return regressor_force(rigid_body_regressor(w, V_r, dV_r, g_B), theta)
 
 
-def _unit(v):
-    norm = sqrt(v[0] * v[0] + v[1] * v[1])
-    return (v[0] / norm, v[1] / norm)
+def _unit(fn, x, z):
+    norm = fn.sqrt(x * x + z * z)
+    return (x / norm, z / norm)
 
 
 @dc.dataclass
@@ -124,6 +296,70 @@ class ChainResult:
     n4_O1: tuple
 
 
+def _module(*values):
+    """``cmath`` if any value is complex, else ``math``."""
+    return cmath if any(isinstance(v, complex) for v in values) else math
+
+
+def _chain(m: _Lean, fn, q, qd, w_r, a_r, K, theta2):
+    """``rigid_chain`` on the lean constants: ``ChainResult``'s fields, in order."""
+    cos, sin = fn.cos, fn.sin
+    q1, q2 = q
+    w1, w2 = qd
+    r1, r2 = w_r
+    a1, a2 = a_r
+    G = m.gravity
+    phi1 = m.lift_angle + q1
+    th2 = m.tilt_angle + q2
+    # O1: the lift boom turns about its fixed pivot; gravity R(-phi1) (0, -G).
+    c1, s1 = cos(-phi1), sin(-phi1)
+    V1, V1r = (0.0, 0.0, w1), (0.0, 0.0, r1)
+    F1 = rigid_body_force(m.theta1, w1, V1r, (0.0, 0.0, a1), (s1 * G, -c1 * G))
+    F1 = (F1[0], F1[1], F1[2] + K * (r1 - w1))
+    # O2: ^O2 V = U^T ^O1 V + z qdot_2, the same for the required twist.
+    px, pz = m.tilt_pivot
+    c2, s2 = cos(-th2), sin(-th2)
+    ux, uz = -pz * w1, px * w1
+    V2 = (c2 * ux - s2 * uz, s2 * ux + c2 * uz, w1 + w2)
+    ux, uz = -pz * r1, px * r1
+    v2rx, v2rz = c2 * ux - s2 * uz, s2 * ux + c2 * uz
+    V2r = (v2rx, v2rz, r1 + r2)
+    ux, uz = -pz * a1, px * a1
+    dx, dz = c2 * ux - s2 * uz, s2 * ux + c2 * uz
+    # d/dt R^T = -qdot_2 J R^T, with the actual qdot_2.
+    dV2r = (dx - w2 * -v2rz, dz - w2 * v2rx, a1 + a2)
+    c12, s12 = cos(-(phi1 + th2)), sin(-(phi1 + th2))
+    Y2 = rigid_body_regressor(V2[2], V2r, dV2r, (s12 * G, -c12 * G))
+    F2 = regressor_force(Y2, m.theta2 if theta2 is None else theta2)
+    F2 = (
+        F2[0] + K * (v2rx - V2[0]),
+        F2[1] + K * (v2rz - V2[1]),
+        F2[2] + K * (V2r[2] - V2[2]),
+    )
+    # O2's required force: the tilt joint carries no moment about its axis,
+    # so the tilt cylinder must supply it.
+    ct, st = cos(th2), sin(th2)
+    r4x, r4z = m.tilt_rod
+    b4x, b4z = m.tilt_barrel
+    n4_O1 = _unit(fn, px + (ct * r4x - st * r4z) - b4x, pz + (st * r4x + ct * r4z) - b4z)
+    n4 = (c2 * n4_O1[0] - s2 * n4_O1[1], s2 * n4_O1[0] + c2 * n4_O1[1])
+    f_c2 = F2[2] / (r4x * n4[1] - r4z * n4[0])
+    f_T3 = (F2[0] - f_c2 * n4[0], F2[1] - f_c2 * n4[1])
+    # O1 must deliver what O2 needs through B3 and B4, plus its own F*.
+    r2x, r2z = m.lift_rod
+    bx, bz = m.lift_barrel
+    n2 = _unit(fn, r2x - (c1 * bx - s1 * bz), r2z - (s1 * bx + c1 * bz))
+    F_B3 = (ct * f_T3[0] - st * f_T3[1], st * f_T3[0] + ct * f_T3[1])
+    f_c1 = (F1[2] + (px * F_B3[1] - pz * F_B3[0]) + f_c2 * (b4x * n4_O1[1] - b4z * n4_O1[0])) / (
+        r2x * n2[1] - r2z * n2[0]
+    )
+    f_T1 = (
+        F1[0] - f_c1 * n2[0] + F_B3[0] + f_c2 * n4_O1[0],
+        F1[1] - f_c1 * n2[1] + F_B3[1] + f_c2 * n4_O1[1],
+    )
+    return (V1, V2), (V1r, V2r), (F1, F2), Y2, (f_c1, f_c2), f_T1, f_T3, n2, n4, n4_O1
+
+
 def rigid_chain(model: ControllerModel, q, qd, w_r, a_r, K, theta2=None):
     """Required net forces of O1, O2 and their distribution to the cylinders.
 
@@ -131,62 +367,8 @@ def rigid_chain(model: ControllerModel, q, qd, w_r, a_r, K, theta2=None):
     ``w_r = qd``, ``a_r = qdd`` and ``K = 0`` this is the inverse dynamics.
     ``theta2`` replaces O2's inertial parameters (adaptation).
     """
-    g = model.geometry
-    phi1 = g.lift_angle + q[0]
-    th2 = g.tilt_angle + q[1]
-    grav = (0.0, -model.gravity)
-    # O1: the lift boom turns about its fixed pivot.
-    V1 = (0.0, 0.0, qd[0])
-    V1r = (0.0, 0.0, w_r[0])
-    dV1r = (0.0, 0.0, a_r[0])
-    F1 = rigid_body_force(model.lift_body.theta, qd[0], V1r, dV1r, rot(-phi1, grav))
-    F1 = tuple(F1[i] + K * (V1r[i] - V1[i]) for i in range(3))
-    # O2: ^O2 V = U^T ^O1 V + z qdot_2, the same for the required twist.
-    Jp = perp(g.tilt_pivot)
-    v2 = rot(-th2, (Jp[0] * qd[0], Jp[1] * qd[0]))
-    v2r = rot(-th2, (Jp[0] * w_r[0], Jp[1] * w_r[0]))
-    d = rot(-th2, (Jp[0] * a_r[0], Jp[1] * a_r[0]))
-    pv = perp(v2r)  # d/dt R^T = -qdot_2 J R^T, with the actual qdot_2
-    V2 = (v2[0], v2[1], qd[0] + qd[1])
-    V2r = (v2r[0], v2r[1], w_r[0] + w_r[1])
-    dV2r = (d[0] - qd[1] * pv[0], d[1] - qd[1] * pv[1], a_r[0] + a_r[1])
-    Y2 = rigid_body_regressor(V2[2], V2r, dV2r, rot(-(phi1 + th2), grav))
-    F2 = regressor_force(Y2, model.tilt_body.theta if theta2 is None else theta2)
-    F2 = tuple(F2[i] + K * (V2r[i] - V2[i]) for i in range(3))
-    # O2's required force: the tilt joint carries no moment about its axis,
-    # so the tilt cylinder must supply it.
-    r4 = g.tilt.rod_pin_child
-    rod4_O1 = tuple(g.tilt_pivot[i] + rot(th2, r4)[i] for i in range(2))
-    b4 = g.tilt.barrel_pin_parent
-    n4_O1 = _unit((rod4_O1[0] - b4[0], rod4_O1[1] - b4[1]))
-    n4 = rot(-th2, n4_O1)
-    f_c2 = F2[2] / cross(r4, n4)
-    f_T3 = (F2[0] - f_c2 * n4[0], F2[1] - f_c2 * n4[1])
-    # O1 must deliver what O2 needs through B3 and B4, plus its own F*.
-    r2 = g.lift.rod_pin_child
-    b2 = rot(
-        -phi1,
-        (
-            g.lift.barrel_pin_parent[0] - g.lift_pivot[0],
-            g.lift.barrel_pin_parent[1] - g.lift_pivot[1],
-        ),
-    )
-    n2 = _unit((r2[0] - b2[0], r2[1] - b2[1]))
-    F_B3 = rot(th2, f_T3)
-    f_c1 = (F1[2] + cross(g.tilt_pivot, F_B3) + f_c2 * cross(b4, n4_O1)) / cross(r2, n2)
-    f_T1 = tuple(F1[i] - f_c1 * n2[i] + F_B3[i] + f_c2 * n4_O1[i] for i in range(2))
-    return ChainResult(
-        V=(V1, V2),
-        V_r=(V1r, V2r),
-        F_star=(F1, F2),
-        Y2=Y2,
-        f_c=(f_c1, f_c2),
-        f_T1=f_T1,
-        f_T3=f_T3,
-        n2=n2,
-        n4=n4,
-        n4_O1=n4_O1,
-    )
+    fn = _module(*q, *qd, *w_r, *a_r)
+    return ChainResult(*_chain(model.lean, fn, q, qd, w_r, a_r, K, theta2))
 
 
 def adaptation_rate(chain: ChainResult, theta, adaptation):
@@ -211,7 +393,7 @@ def adaptation_rate(chain: ChainResult, theta, adaptation):
 
 def inverse_dynamics(model: ControllerModel, q, qd, qdd):
     """Cylinder forces that give joint accelerations ``qdd`` (no control terms)."""
-    return rigid_chain(model, q, qd, qd, qdd, 0.0).f_c
+    return _chain(model.lean, _module(*q, *qd, *qdd), q, qd, qd, qdd, 0.0, None)[4]
 
 
 def forward_dynamics(model: ControllerModel, q, qd, f_c):
@@ -219,16 +401,14 @@ def forward_dynamics(model: ControllerModel, q, qd, f_c):
 
     The inverse dynamics is affine in ``qdd``: ``f = A qdd + b``.
     """
-    b = inverse_dynamics(model, q, qd, (0.0, 0.0))
-    a1 = inverse_dynamics(model, q, qd, (1.0, 0.0))
-    a2 = inverse_dynamics(model, q, qd, (0.0, 1.0))
-    A = ((a1[0] - b[0], a2[0] - b[0]), (a1[1] - b[1], a2[1] - b[1]))
-    r = (f_c[0] - b[0], f_c[1] - b[1])
-    det = A[0][0] * A[1][1] - A[0][1] * A[1][0]
-    return (
-        (r[0] * A[1][1] - A[0][1] * r[1]) / det,
-        (A[0][0] * r[1] - r[0] * A[1][0]) / det,
-    )
+    m, fn = model.lean, _module(*q, *qd)
+    b = _chain(m, fn, q, qd, qd, (0.0, 0.0), 0.0, None)[4]
+    a1 = _chain(m, fn, q, qd, qd, (1.0, 0.0), 0.0, None)[4]
+    a2 = _chain(m, fn, q, qd, qd, (0.0, 1.0), 0.0, None)[4]
+    A00, A01, A10, A11 = a1[0] - b[0], a2[0] - b[0], a1[1] - b[1], a2[1] - b[1]
+    r0, r1 = f_c[0] - b[0], f_c[1] - b[1]
+    det = A00 * A11 - A01 * A10
+    return (r0 * A11 - A01 * r1) / det, (A00 * r1 - r0 * A10) / det
 
 
 @dc.dataclass
@@ -243,6 +423,24 @@ class Required:
     f_pr: tuple
 
 
+def _required(m: _Lean, fn, kin, q, qd, d, friction_at_required, theta2):
+    """``required`` on the lean constants, given each cylinder's ``piston(q)``.
+
+    ``d``: ``x_d, xdot_d, xddot_d`` (6 values, lift then tilt). Returns
+    ``Required``'s fields, in order, with the chain as ``_chain``'s tuple.
+    """
+    c1, c2 = m.cylinders
+    v1, xr1, w1, a1 = c1.rates(kin[0], qd[0], d[0], d[2], d[4])
+    v2, xr2, w2, a2 = c2.rates(kin[1], qd[1], d[1], d[3], d[5])
+    chain = _chain(m, fn, q, qd, (w1, w2), (a1, a2), m.K_A, theta2)
+    f_c1, f_c2 = chain[4]
+    if friction_at_required:
+        f_pr = (f_c1 + c1.friction(fn, xr1), f_c2 + c2.friction(fn, xr2))  # eq. 16
+    else:
+        f_pr = (f_c1 + c1.friction(fn, v1), f_c2 + c2.friction(fn, v2))
+    return (kin[0][0], kin[1][0]), (v1, v2), (xr1, xr2), (w1, w2), chain, f_pr
+
+
 def required(
     model: ControllerModel, q, qd, x_d, xd_d, xdd_d, friction_at_required=False, theta2=None
 ):
@@ -254,26 +452,21 @@ def required(
     monotone in velocity, so ``(xdot_r - xdot)(Y_f(xdot_r) - Y_f(xdot)) theta_f >= 0``
     only adds dissipation to eq. 27.
     """
-    x, xdot, xr, wr, ar = [], [], [], [], []
-    for k, cyl in enumerate(model.geometry.cylinders):
-        xk, J, dJ = cyl.piston(q[k])
-        vk = J * qd[k]
-        lam = model.gains[k].lambda_
-        xr_dot = xd_d[k] + lam * (x_d[k] - xk)
-        xr_ddot = xdd_d[k] + lam * (xd_d[k] - vk)
-        w = xr_dot / J  # qdot_r = xdot_r / J_x(q)
-        x.append(xk)
-        xdot.append(vk)
-        xr.append(xr_dot)
-        wr.append(w)
-        ar.append((xr_ddot - dJ * qd[k] * w) / J)
-    chain = rigid_chain(model, q, qd, wr, ar, model.K_A, theta2)
-    v_f = xr if friction_at_required else xdot
-    f_pr = tuple(
-        chain.f_c[k] + friction.friction_force(v_f[k], model.frictions[k])  # eq. 16
-        for k in range(2)
+    m = model.lean
+    d = (*x_d, *xd_d, *xdd_d)
+    fn = _module(*q, *qd, *d)
+    kin = (m.cylinders[0].piston(fn, q[0]), m.cylinders[1].piston(fn, q[1]))
+    x, xdot, xr, wr, chain, f_pr = _required(m, fn, kin, q, qd, d, friction_at_required, theta2)
+    return Required(x, xdot, xr, wr, ChainResult(*chain), f_pr)
+
+
+def _moved(eps, q, qd, qdd, d):
+    """``q, qd, (x_d, xdot_d, xddot_d)`` moved by ``eps`` along their time derivatives."""
+    return (
+        (q[0] + eps * qd[0], q[1] + eps * qd[1]),
+        (qd[0] + eps * qdd[0], qd[1] + eps * qdd[1]),
+        tuple(d[i] + eps * d[i + 2] for i in range(6)),
     )
-    return Required(tuple(x), tuple(xdot), tuple(xr), tuple(wr), chain, f_pr)
 
 
 def required_along(model: ControllerModel, eps, q, qd, qdd, desired, theta2=None, dtheta2=None):
@@ -283,33 +476,28 @@ def required_along(model: ControllerModel, eps, q, qd, qdd, desired, theta2=None
     reference moves along the next derivative; with ``eps = i h`` this is the
     complex step of the ideal controller.
     """
-    d = desired
+    q, qd, d = _moved(eps, q, qd, qdd, desired)
     return required(
         model,
-        (q[0] + eps * qd[0], q[1] + eps * qd[1]),
-        (qd[0] + eps * qdd[0], qd[1] + eps * qdd[1]),
-        (d[0] + eps * d[2], d[1] + eps * d[3]),
-        (d[2] + eps * d[4], d[3] + eps * d[5]),
-        (d[4] + eps * d[6], d[5] + eps * d[7]),
+        q,
+        qd,
+        d[0:2],
+        d[2:4],
+        d[4:6],
         theta2=None if theta2 is None else [t + eps * r for t, r in zip(theta2, dtheta2)],
     )
 
 
 def model_cylinder_forces(model: ControllerModel, pressures, xdot):
     """``f_c = A_a p_a - A_b p_b - Y_f theta_f`` (eqs. 5-6) in the model."""
+    fn = _module(*xdot)
     return tuple(
-        model.cylinders[k].area_a * pressures[k][0]
-        - model.cylinders[k].area_b * pressures[k][1]
-        - friction.friction_force(xdot[k], model.frictions[k])
-        for k in range(2)
+        c.area_a * p[0] - c.area_b * p[1] - c.friction(fn, v)
+        for c, p, v in zip(model.lean.cylinders, pressures, xdot)
     )
 
 
 # Pressure split policies: f_pr -> (p_ar, p_br) with A_a p_ar - A_b p_br = f_pr (eq. 17).
-
-
-def _re(z):
-    return z.real if isinstance(z, complex) else z
 
 
 @dc.dataclass(frozen=True)
@@ -321,30 +509,32 @@ class Bounds:
     margin: float = 0.0
 
     def under(self, p_supply):
-        """These bounds, capped ``margin`` below a measured supply pressure."""
+        """The upper bound, capped ``margin`` below a measured supply pressure."""
         if p_supply is None or p_supply - self.margin >= self.high:
-            return self
-        return Bounds(self.low, max(self.low, p_supply - self.margin), self.margin)
-
-    def clip(self, p):
-        if _re(p) < self.low:
-            return self.low
-        if _re(p) > self.high:
             return self.high
-        return p
+        return max(self.low, p_supply - self.margin)
 
 
-def _hold_b(p_b, f_pr, cyl: CylinderConfig, bounds: Bounds):
+def _clip(p, low, high):
+    """``p`` held in ``[low, high]``, compared by its real part."""
+    if p.real < low:
+        return low
+    if p.real > high:
+        return high
+    return p
+
+
+def _hold_b(p_b, f_pr, cyl, low, high):
     """Hold chamber b at ``p_b`` and meet the force with chamber a."""
-    return bounds.clip((f_pr + cyl.area_b * p_b) / cyl.area_a), p_b
+    return _clip((f_pr + cyl.area_b * p_b) / cyl.area_a, low, high), p_b
 
 
-def _hold_a(p_a, f_pr, cyl: CylinderConfig, bounds: Bounds):
-    return p_a, bounds.clip((cyl.area_a * p_a - f_pr) / cyl.area_b)
+def _hold_a(p_a, f_pr, cyl, low, high):
+    return p_a, _clip((cyl.area_a * p_a - f_pr) / cyl.area_b, low, high)
 
 
 def _larger(a, b):
-    return a if _re(a) >= _re(b) else b
+    return a if a.real >= b.real else b
 
 
 @dc.dataclass(frozen=True)
@@ -357,6 +547,8 @@ class MinPressureSplit:
     ``f_pr >= A_a floor_a - A_b floor_b`` chamber b sits at its floor and a
     carries the load; otherwise a sits at its floor. Continuous in ``f_pr``
     and ``xdot_r``.
+
+    ``cyl`` (here and in ``Eq32Split``): anything with ``area_a`` and ``area_b``.
     """
 
     floor: float
@@ -366,20 +558,21 @@ class MinPressureSplit:
     outflow_b: float
     name: str = "min_pressure"
 
-    def floors(self, xdot_r, cyl: CylinderConfig):
-        out_a = cyl.area_a * _larger(-xdot_r, 0.0) / self.outflow_a
-        out_b = cyl.area_b * _larger(xdot_r, 0.0) / self.outflow_b
+    def floors(self, xdot_r, cyl):
+        A_a, A_b = cyl.area_a, cyl.area_b
+        out_a = A_a * _larger(-xdot_r, 0.0) / self.outflow_a
+        out_b = A_b * _larger(xdot_r, 0.0) / self.outflow_b
         return (
             _larger(self.floor, self.return_pressure + out_a * out_a),
             _larger(self.floor, self.return_pressure + out_b * out_b),
         )
 
-    def split(self, f_pr, xdot_r, cyl: CylinderConfig, p_supply=None):
-        bounds = self.bounds.under(p_supply)
+    def split(self, f_pr, xdot_r, cyl, p_supply=None):
+        low, high = self.bounds.low, self.bounds.under(p_supply)
         floor_a, floor_b = self.floors(xdot_r, cyl)
-        if _re(f_pr) >= _re(cyl.area_a * floor_a - cyl.area_b * floor_b):
-            return _hold_b(floor_b, f_pr, cyl, bounds)
-        return _hold_a(floor_a, f_pr, cyl, bounds)
+        if f_pr.real >= (cyl.area_a * floor_a - cyl.area_b * floor_b).real:
+            return _hold_b(floor_b, f_pr, cyl, low, high)
+        return _hold_a(floor_a, f_pr, cyl, low, high)
 
 
 @dc.dataclass(frozen=True)
@@ -397,14 +590,14 @@ class Eq32Split:
     bounds: Bounds
     name: str = "eq32"
 
-    def split(self, f_pr, xdot_r, cyl: CylinderConfig, p_supply=None):
-        bounds = self.bounds.under(p_supply)
-        p_ar = bounds.clip(self.p_a0 + self.alpha * (f_pr - self.f_pr0))
+    def split(self, f_pr, xdot_r, cyl, p_supply=None):
+        low, high = self.bounds.low, self.bounds.under(p_supply)
+        p_ar = _clip(self.p_a0 + self.alpha * (f_pr - self.f_pr0), low, high)
         p_br = (cyl.area_a * p_ar - f_pr) / cyl.area_b
-        if _re(p_br) < bounds.low:
-            return _hold_b(bounds.low, f_pr, cyl, bounds)
-        if _re(p_br) > bounds.high:
-            return _hold_b(bounds.high, f_pr, cyl, bounds)
+        if p_br.real < low:
+            return _hold_b(low, f_pr, cyl, low, high)
+        if p_br.real > high:
+            return _hold_b(high, f_pr, cyl, low, high)
         return p_ar, p_br
 
 
@@ -434,17 +627,6 @@ def make_split(config: CraneConfig, k: int, f_pr0: float):
     return Eq32Split(config.cylinders()[k][2].alpha, f_pr0, p_a0, bounds)
 
 
-def _inv_root(dp, model: ControllerModel):
-    """``v(dp)`` for the inversions, kept >= 0.1 as eq. 9 does at ``dp = 0``."""
-    return max(orifice_root(dp, model.laminar_pressure), 0.1)
-
-
-def _valve_law_terms(model: ControllerModel, k, ps):
-    """Cylinder ``k``'s model, gains, bulk modulus, return and (measured) supply pressure."""
-    ps = model.supply_pressure if ps is None else ps
-    return model.cylinders[k], model.gains[k], model.bulk_modulus, model.return_pressure, ps
-
-
 def smimo_commands(model: ControllerModel, k, x, xdot, xdot_r, p, p_r, dp_r, ps=None):
     """Valve voltages ``u_1, u_2`` from eqs. 18-21 (with dead volumes and leakage).
 
@@ -452,37 +634,10 @@ def smimo_commands(model: ControllerModel, k, x, xdot, xdot_r, p, p_r, dp_r, ps=
     ``V_a = V0a + A_a x``; eq. 10 is then ``A_a/beta dp_a = u_fa - A_a^2 xdot/V_a``.
     ``ps``: the measured supply pressure (default: the model's).
     """
-    cyl, gains, beta, pr, ps = _valve_law_terms(model, k, ps)
-    A_a, A_b = cyl.area_a, cyl.area_b
-    V_a, V_b = chamber_volumes(x, cyl)
-    q_leak = cyl.leakage * (p[0] - p[1])
-    dv = xdot_r - xdot
-    u_fad = (
-        A_a / beta * dp_r[0]
-        + A_a * A_a * xdot / V_a
-        + A_a * q_leak / V_a
-        + gains.k_fa * (A_a * p_r[0] - A_a * p[0])
-        + gains.k_x * dv
-    )  # eq. 18
-    u_fbd = (
-        A_b / beta * dp_r[1]
-        - A_b * A_b * xdot / V_b
-        - A_b * q_leak / V_b
-        + gains.k_fb * (A_b * p_r[1] - A_b * p[1])
-        - gains.k_x * dv
-    )  # eq. 19
-    v = cyl.valve
-    q_a, q_b = u_fad * V_a / A_a, u_fbd * V_b / A_b
-    u1 = (
-        q_a / (v.c_pa * _inv_root(ps - p[0], model))
-        if q_a >= 0
-        else (q_a / (v.c_na * _inv_root(p[0] - pr, model)))
-    )  # eq. 20
-    u2 = (
-        q_b / (v.c_pb * _inv_root(ps - p[1], model))
-        if q_b >= 0
-        else (q_b / (v.c_nb * _inv_root(p[1] - pr, model)))
-    )  # eq. 21
+    ps = model.supply_pressure if ps is None else ps
+    u1, u2, u_fad, u_fbd = model.lean.cylinders[k].smimo(
+        x, xdot, xdot_r, p[0], p[1], p_r[0], p_r[1], dp_r[0], dp_r[1], ps
+    )
     return (u1, u2), (u_fad, u_fbd)
 
 
@@ -494,37 +649,15 @@ def four_way_command(model: ControllerModel, k, x, xdot, xdot_r, p, f_pr, df_pr,
     + k_f (f_pr - f_p) + k_x (xdot_r - xdot)``; it is inverted through the
     orifice law for the sign of ``u_f``.
     """
-    cyl, gains, beta, pr, ps = _valve_law_terms(model, k, ps)
-    A_a, A_b = cyl.area_a, cyl.area_b
-    V_a, V_b = chamber_volumes(x, cyl)
-    q_leak = cyl.leakage * (p[0] - p[1])
-    f_p = A_a * p[0] - A_b * p[1]
-    u_f = (
-        df_pr / beta
-        + xdot * (A_a * A_a / V_a + A_b * A_b / V_b)
-        + q_leak * (A_a / V_a + A_b / V_b)
-        + gains.k_f * (f_pr - f_p)
-        + gains.k_x * (xdot_r - xdot)
+    ps = model.supply_pressure if ps is None else ps
+    return model.lean.cylinders[k].four_way(
+        x, xdot, xdot_r, p[0], p[1], f_pr, df_pr, ps, model.bulk_modulus
     )
-    v = cyl.valve
-    if u_f >= 0:
-        gain = A_a * v.c_pa * _inv_root(ps - p[0], model) / V_a + (
-            A_b * v.c_nb * _inv_root(p[1] - pr, model) / V_b
-        )
-    else:
-        gain = A_a * v.c_na * _inv_root(p[0] - pr, model) / V_a + (
-            A_b * v.c_pb * _inv_root(ps - p[1], model) / V_b
-        )
-    return u_f / gain, u_f
 
 
 def complex_step(f, h=1e-30):
     """Value and exact derivative of the real-analytic ``f(i h)`` parts (Squire & Trapp 1998)."""
     z = f(complex(0.0, h))
     if type(z) is tuple:
-        return tuple(_re(v) for v in z), tuple(_im(v) / h for v in z)
-    return _re(z), _im(z) / h
-
-
-def _im(z):
-    return z.imag if isinstance(z, complex) else 0.0
+        return tuple(v.real for v in z), tuple(v.imag / h for v in z)
+    return z.real, z.imag / h
