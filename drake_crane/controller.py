@@ -38,7 +38,7 @@ class VdcLaw:
 
     def pressure_references(self, k, f_pr, xdot_r, ps):
         """``(p_ar, p_br)`` of the split policy (eq. 17, reconstructed eq. 32)."""
-        return self.splits[k].split(f_pr, xdot_r, self.model.cylinders[k], ps)
+        return self.splits[k].split(f_pr, xdot_r, self.model.lean.cylinders[k], ps)
 
     def commands(self, x, xdot, xdot_r, f_cr, f_pr, pressures, refs, rates, ps):
         """Unsaturated valve commands and the log row.
@@ -47,27 +47,41 @@ class VdcLaw:
         SMIMO, or ``f_pr`` and its rate for 4-way.
         """
         u, log = [], []
-        for k in range(2):
-            args = (self.model, k, x[k], xdot[k], xdot_r[k], pressures[k])
+        cylinders = self.model.lean.cylinders
+        for k in (0, 1):
+            p_a, p_b = pressures[k]
             if self.valve == "smimo":
-                (u1, u2), _ = vdc.smimo_commands(*args, refs[k], rates[k], ps)
-                u += [u1, u2]
-                row = (f_pr[k], 0.0, *refs[k], *rates[k])
+                (p_ar, p_br), (dp_ar, dp_br) = refs[k], rates[k]
+                u1, u2, _, _ = cylinders[k].smimo(
+                    x[k], xdot[k], xdot_r[k], p_a, p_b, p_ar, p_br, dp_ar, dp_br, ps
+                )
+                u += (u1, u2)
+                log += (xdot_r[k], f_cr[k], f_pr[k], 0.0, p_ar, p_br, dp_ar, dp_br)
             else:
-                u1, _ = vdc.four_way_command(*args, refs[k], rates[k], ps)
+                u1, _ = cylinders[k].four_way(
+                    x[k],
+                    xdot[k],
+                    xdot_r[k],
+                    p_a,
+                    p_b,
+                    refs[k],
+                    rates[k],
+                    ps,
+                    self.model.bulk_modulus,
+                )
                 u.append(u1)
-                row = (refs[k], rates[k], 0.0, 0.0, 0.0, 0.0)
-            log += [xdot_r[k], f_cr[k], *row]
+                log += (xdot_r[k], f_cr[k], refs[k], rates[k], 0.0, 0.0, 0.0, 0.0)
         return u, log
 
     def references(self, f_pr, xdot_r, ps):
         """Per cylinder: ``(p_ar, p_br)`` (SMIMO) or ``f_pr`` (4-way), under supply ``ps``."""
         if self.valve == "smimo":
-            return [self.pressure_references(k, f_pr[k], xdot_r[k], ps) for k in range(2)]
+            return [self.pressure_references(k, f_pr[k], xdot_r[k], ps) for k in (0, 1)]
         return list(f_pr)
 
     def saturate(self, u):
-        return [min(max(v, -self.limit), self.limit) for v in u]
+        lim = self.limit
+        return [-lim if v < -lim else lim if v > lim else v for v in u]
 
 
 def _inputs(system):
@@ -100,7 +114,7 @@ def _command_outputs(system, law, log_port):
 
 
 def _read_pressures(system, context):
-    return [tuple(p.Eval(context)) for p in system._pressures]
+    return [tuple(p.Eval(context).tolist()) for p in system._pressures]
 
 
 class IdealVdcController(LeafSystem):
@@ -149,33 +163,37 @@ class IdealVdcController(LeafSystem):
             derivatives.get_mutable_vector().SetFromVector(self._rate.Eval(context))
 
     def _calc(self, context, out):
-        s = self._state.Eval(context)
-        q, qd = (s[0], s[1]), (s[2], s[3])
+        q1, q2, w1, w2 = self._state.Eval(context).tolist()
+        q, qd = (q1, q2), (w1, w2)
         p = _read_pressures(self, context)
-        ps = self._supply.Eval(context)[0]
-        d = self._desired.Eval(context)
-        model = self.law.model
+        ps = float(self._supply.Eval(context)[0])
+        d = self._desired.Eval(context).tolist()
+        law = self.law
+        model = law.model
         theta = self._theta(context)
-        dtheta = self._rate.Eval(context) if self.adapting else (0.0,) * 4
-        xdot = [c.piston(q[k])[1] * qd[k] for k, c in enumerate(model.geometry.cylinders)]
+        dtheta = self._rate.Eval(context).tolist() if self.adapting else None
+        c1, c2 = model.lean.cylinders
+        xdot = (c1.piston(math, q1)[1] * w1, c2.piston(math, q2)[1] * w2)
         qdd = vdc.forward_dynamics(model, q, qd, vdc.model_cylinder_forces(model, p, xdot))
 
         def along(eps):
-            req = vdc.required_along(model, eps, q, qd, qdd, d, theta, dtheta)
-            refs = self.law.references(req.f_pr, req.xdot_r, ps)
-            flat = [v for r in refs for v in (r if isinstance(r, tuple) else (r,))]
-            return (*flat, *req.x, *req.xdot, *req.xdot_r, *req.chain.f_c, *req.f_pr)
+            x, xdot, xdot_r, _, chain, f_pr = vdc.required_along_fields(
+                model, eps, q, qd, qdd, d, theta, dtheta
+            )
+            refs = law.references(f_pr, xdot_r, ps)
+            flat = (*refs[0], *refs[1]) if law.valve == "smimo" else tuple(refs)
+            return (*flat, *x, *xdot, *xdot_r, *chain[4], *f_pr)
 
         value, rate = vdc.complex_step(along)
-        m = 4 if self.law.valve == "smimo" else 2
+        m = 4 if law.valve == "smimo" else 2
         if m == 4:
             refs = [value[0:2], value[2:4]]
             rates = [rate[0:2], rate[2:4]]
         else:
             refs, rates = list(value[0:2]), list(rate[0:2])
         kin = [value[m + 2 * i : m + 2 * i + 2] for i in range(5)]  # x, xdot, xdot_r, f_cr, f_pr
-        u, log = self.law.commands(*kin, p, refs, rates, ps)
-        out.SetFromVector(self.law.saturate(u) + log)
+        u, log = law.commands(*kin, p, refs, rates, ps)
+        out.SetFromVector(law.saturate(u) + log)
 
 
 class SampledVdcController(LeafSystem):
@@ -197,7 +215,8 @@ class SampledVdcController(LeafSystem):
         self.filter = 1.0 - math.exp(-2 * math.pi * c.rate_filter_hz * self.T)
         steps = int(math.ceil(duration / self.T)) + 2
         rng = np.random.default_rng(config.sensors.seed)
-        self.noise = rng.normal(0.0, config.sensors.pressure_noise_std, size=(steps, 4))
+        noise = rng.normal(0.0, config.sensors.pressure_noise_std, size=(steps, 4))
+        self.noise = [tuple(row) for row in noise.tolist()]
         _inputs(self)
         n = law.num_commands
         self.n_log = n + 2 * len(LOG_FIELDS)
@@ -205,6 +224,7 @@ class SampledVdcController(LeafSystem):
         # [log row, commands first | x_prev xdot_f | ref_prev | rate_f | started, saturations
         #  | theta_hat (O2's adapted inertial parameters)]
         self._layout = np.cumsum([self.n_log, 2, 2, self.n_ref, self.n_ref, 1, 1, 4])
+        self._offsets = [int(i) for i in self._layout]
         z0 = np.zeros(int(self._layout[-1]))
         z0[-4:] = law.theta0
         self._xd = self.DeclareDiscreteState(BasicVector(z0))
@@ -222,61 +242,45 @@ class SampledVdcController(LeafSystem):
         return int(context.get_discrete_state(0).value()[self._layout[5]])
 
     def _update(self, context, discrete_state):
-        z = context.get_discrete_state(0).value()
-        L = self._layout
-        s = self._state.Eval(context)
-        model = self.law.model
-        cyls = model.geometry.cylinders
+        z = context.get_discrete_state(0).value().tolist()
+        L0, L1, L2, L3, L4, L5, L6, _ = self._offsets
+        law = self.law
+        lean = law.model.lean
+        cylinders = lean.cylinders
+        T, a = self.T, self.filter
         # Encoders: piston position quantized; joint angle by the closed-form inverse.
         r = self.resolution
-        x = [
-            round(cyls[k].piston(s[k])[0] / r) * r if r > 0 else cyls[k].piston(s[k])[0]
-            for k in range(2)
-        ]
-        q = [cyls[k].joint_angle(x[k]) for k in range(2)]
-        started = z[L[4]] > 0
-        x_prev = z[L[0] : L[1]] if started else x
-        xdot = [
-            z[L[1] + k] + self.filter * ((x[k] - x_prev[k]) / self.T - z[L[1] + k])
-            for k in range(2)
-        ]
-        qd = [xdot[k] / cyls[k].piston(q[k])[1] for k in range(2)]
-        i = min(int(round(context.get_time() / self.T)), len(self.noise) - 1)
-        n = self.noise[i]
-        p = [
-            (pa + n[2 * k], pb + n[2 * k + 1])
-            for k, (pa, pb) in enumerate(_read_pressures(self, context))
-        ]
-        ps = self._supply.Eval(context)[0]
-        d = self._desired.Eval(context)
-        theta = z[L[6] :]
-        req = vdc.required(
-            model,
-            q,
-            qd,
-            d[0:2],
-            d[2:4],
-            d[4:6],
-            friction_at_required=True,
-            theta2=theta if self.law.adaptation.enabled else None,
+        x = [c.piston(math, s)[0] for c, s in zip(cylinders, self._state.Eval(context).tolist())]
+        if r > 0:
+            x = [round(v / r) * r for v in x]
+        links = law.model.geometry.cylinders
+        q = (links[0].joint_angle(x[0]), links[1].joint_angle(x[1]))
+        started = z[L4] > 0
+        x_prev = z[L0:L1] if started else x
+        xdot = [z[L1 + k] + a * ((x[k] - x_prev[k]) / T - z[L1 + k]) for k in (0, 1)]
+        kin = (cylinders[0].piston(math, q[0]), cylinders[1].piston(math, q[1]))
+        qd = (xdot[0] / kin[0][1], xdot[1] / kin[1][1])
+        n = self.noise[min(int(round(context.get_time() / T)), len(self.noise) - 1)]
+        (pa1, pb1), (pa2, pb2) = _read_pressures(self, context)
+        p = [(pa1 + n[0], pb1 + n[1]), (pa2 + n[2], pb2 + n[3])]
+        ps = float(self._supply.Eval(context)[0])
+        d = self._desired.Eval(context).tolist()
+        adapting = law.adaptation.enabled
+        theta = z[L6:]
+        x_r, xdot_r, vr, _, chain, f_pr = vdc.required_fields(
+            lean, math, kin, q, qd, d, True, theta if adapting else None
         )
-        if self.law.adaptation.enabled:
-            theta = theta + self.T * np.array(
-                vdc.adaptation_rate(req.chain, theta, self.law.adaptation)
-            )
-        refs = self.law.references(req.f_pr, req.xdot_r, ps)
-        flat = np.array([v for ref in refs for v in (ref if isinstance(ref, tuple) else (ref,))])
-        prev = z[L[2] : L[3]] if started else flat
-        rate = z[L[3] : L[4]] + self.filter * ((flat - prev) / self.T - z[L[3] : L[4]])
-        if self.law.valve == "smimo":
-            rates = [tuple(rate[0:2]), tuple(rate[2:4])]
-        else:
-            rates = list(rate)
-        u, log = self.law.commands(
-            req.x, req.xdot, req.xdot_r, req.chain.f_c, req.f_pr, p, refs, rates, ps
-        )
-        us = self.law.saturate(u)
-        sat = z[L[5]] + sum(1 for a, b in zip(u, us) if a != b)
-        new = np.concatenate([us, log, x, xdot, flat, rate, [1.0, sat], theta])
+        if adapting:
+            rates = vdc.adaptation_rate(vdc.ChainResult(*chain), theta, law.adaptation)
+            theta = [t + T * v for t, v in zip(theta, rates)]
+        refs = law.references(f_pr, vr, ps)
+        flat = [*refs[0], *refs[1]] if law.valve == "smimo" else refs
+        prev = z[L2:L3] if started else flat
+        rate = [f + a * ((v - w) / T - f) for f, v, w in zip(z[L3:L4], flat, prev)]
+        rates = [rate[0:2], rate[2:4]] if law.valve == "smimo" else rate
+        u, log = law.commands(x_r, xdot_r, vr, chain[4], f_pr, p, refs, rates, ps)
+        us = law.saturate(u)
+        sat = z[L5] + sum(1 for v, w in zip(u, us) if v != w)
+        new = us + log + x + xdot + flat + rate + [1.0, sat] + theta
         discrete_state.get_mutable_vector(0).SetFromVector(new)
         return EventStatus.Succeeded()

@@ -423,11 +423,12 @@ class Required:
     f_pr: tuple
 
 
-def _required(m: _Lean, fn, kin, q, qd, d, friction_at_required, theta2):
-    """``required`` on the lean constants, given each cylinder's ``piston(q)``.
+def required_fields(m: _Lean, fn, kin, q, qd, d, friction_at_required=False, theta2=None):
+    """``required``'s fields as plain tuples, for the controllers' per-step paths.
 
-    ``d``: ``x_d, xdot_d, xddot_d`` (6 values, lift then tilt). Returns
-    ``Required``'s fields, in order, with the chain as ``_chain``'s tuple.
+    ``m``: ``model.lean``; ``fn``: ``math`` or ``cmath``; ``kin``: each
+    cylinder's ``piston(fn, q)``; ``d``: ``x_d, xdot_d, xddot_d`` (6 values,
+    lift then tilt). The chain comes as ``ChainResult``'s fields, in order.
     """
     c1, c2 = m.cylinders
     v1, xr1, w1, a1 = c1.rates(kin[0], qd[0], d[0], d[2], d[4])
@@ -439,6 +440,11 @@ def _required(m: _Lean, fn, kin, q, qd, d, friction_at_required, theta2):
     else:
         f_pr = (f_c1 + c1.friction(fn, v1), f_c2 + c2.friction(fn, v2))
     return (kin[0][0], kin[1][0]), (v1, v2), (xr1, xr2), (w1, w2), chain, f_pr
+
+
+def _as_required(fields):
+    x, xdot, xr, wr, chain, f_pr = fields
+    return Required(x, xdot, xr, wr, ChainResult(*chain), f_pr)
 
 
 def required(
@@ -456,17 +462,20 @@ def required(
     d = (*x_d, *xd_d, *xdd_d)
     fn = _module(*q, *qd, *d)
     kin = (m.cylinders[0].piston(fn, q[0]), m.cylinders[1].piston(fn, q[1]))
-    x, xdot, xr, wr, chain, f_pr = _required(m, fn, kin, q, qd, d, friction_at_required, theta2)
-    return Required(x, xdot, xr, wr, ChainResult(*chain), f_pr)
+    return _as_required(required_fields(m, fn, kin, q, qd, d, friction_at_required, theta2))
 
 
-def _moved(eps, q, qd, qdd, d):
-    """``q, qd, (x_d, xdot_d, xddot_d)`` moved by ``eps`` along their time derivatives."""
-    return (
-        (q[0] + eps * qd[0], q[1] + eps * qd[1]),
-        (qd[0] + eps * qdd[0], qd[1] + eps * qdd[1]),
-        tuple(d[i] + eps * d[i + 2] for i in range(6)),
-    )
+def required_along_fields(model: ControllerModel, eps, q, qd, qdd, desired, theta2, dtheta2):
+    """``required_along``'s fields as plain tuples (see ``required_fields``)."""
+    m, fn = model.lean, cmath if isinstance(eps, complex) else math
+    d = desired
+    q = (q[0] + eps * qd[0], q[1] + eps * qd[1])
+    qd = (qd[0] + eps * qdd[0], qd[1] + eps * qdd[1])
+    d = tuple(d[i] + eps * d[i + 2] for i in range(6))
+    kin = (m.cylinders[0].piston(fn, q[0]), m.cylinders[1].piston(fn, q[1]))
+    if theta2 is not None:
+        theta2 = [t + eps * r for t, r in zip(theta2, dtheta2)]
+    return required_fields(m, fn, kin, q, qd, d, False, theta2)
 
 
 def required_along(model: ControllerModel, eps, q, qd, qdd, desired, theta2=None, dtheta2=None):
@@ -476,16 +485,7 @@ def required_along(model: ControllerModel, eps, q, qd, qdd, desired, theta2=None
     reference moves along the next derivative; with ``eps = i h`` this is the
     complex step of the ideal controller.
     """
-    q, qd, d = _moved(eps, q, qd, qdd, desired)
-    return required(
-        model,
-        q,
-        qd,
-        d[0:2],
-        d[2:4],
-        d[4:6],
-        theta2=None if theta2 is None else [t + eps * r for t, r in zip(theta2, dtheta2)],
-    )
+    return _as_required(required_along_fields(model, eps, q, qd, qdd, desired, theta2, dtheta2))
 
 
 def model_cylinder_forces(model: ControllerModel, pressures, xdot):
