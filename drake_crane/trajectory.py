@@ -6,7 +6,15 @@ acceleration at the corners), so the closed path takes ``4 t_f``. The
 references are mapped to piston space by the closed-form inverse kinematics,
 with exact first to third time derivatives (the ideal controller needs the
 third to differentiate the required acceleration).
+
+The outputs are evaluated at every sample and integrator stage, so the map
+is straight-line float code on constants taken from the geometry once: the
+closed forms of ``CraneGeometry.joint_angles``,
+``CraneGeometry.tool_derivatives_to_joint`` and
+``CylinderLinkage.length_derivatives``, in the same operation order.
 """
+
+import math
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
@@ -34,6 +42,23 @@ class RectanglePath:
         self.t_f = config.t_f
         self.corners = [tuple(map(float, c)) for c in config.corners]
         self.duration = 4 * self.t_f
+        self._scales = (self.t_f**1, self.t_f**2, self.t_f**3)
+        g = geometry
+        p, t = g.tilt_pivot, g.tool_point
+        lp, lt = math.hypot(*p), math.hypot(*t)
+        self._ik = (
+            g.lift_pivot,
+            (math.cos(-g.lift_angle), math.sin(-g.lift_angle)),
+            lp**2,
+            lt**2,
+            2 * lp * lt,
+            math.atan2(t[1], t[0]),
+            math.atan2(p[1], p[0]),
+        )
+        self._links = [
+            (2.0 * c.barrel_length * c.rod_length, c.barrel_length**2 + c.rod_length**2, c)
+            for c in g.cylinders
+        ]
         self._check(config.stroke_margin)
 
     def tool(self, t):
@@ -42,28 +67,83 @@ class RectanglePath:
             return [self.corners[0], (0.0, 0.0), (0.0, 0.0), (0.0, 0.0)]
         k = min(int(t // self.t_f), 3)
         a, b = self.corners[k], self.corners[(k + 1) % 4]
-        s = quintic(t / self.t_f - k)
-        d = (b[0] - a[0], b[1] - a[1])
-        out = [(a[0] + s[0] * d[0], a[1] + s[0] * d[1])]
-        for i in (1, 2, 3):
-            scale = s[i] / self.t_f**i
-            out.append((scale * d[0], scale * d[1]))
+        s0, s1, s2, s3 = quintic(t / self.t_f - k)
+        dx, dz = b[0] - a[0], b[1] - a[1]
+        t1, t2, t3 = self._scales
+        return [
+            (a[0] + s0 * dx, a[1] + s0 * dz),
+            (s1 / t1 * dx, s1 / t1 * dz),
+            (s2 / t2 * dx, s2 / t2 * dz),
+            (s3 / t3 * dx, s3 / t3 * dz),
+        ]
+
+    def _joint_angles(self, point):
+        """``CraneGeometry.joint_angles``."""
+        g = self.geometry
+        (ox, oz), (c, s), lp2, lt2, lplt2, psi_t, psi_p = self._ik
+        dx, dz = point[0] - ox, point[1] - oz
+        dx, dz = c * dx - s * dz, s * dx + c * dz
+        cos_rel = (dx**2 + dz**2 - lp2 - lt2) / lplt2
+        if not -1.0 <= cos_rel <= 1.0:
+            raise ValueError(f"tool point {point} is out of reach")
+        q2 = -math.acos(cos_rel) - g.tilt_angle - psi_t + psi_p
+        (px, pz), (tx, tz) = g.tilt_pivot, g.tool_point
+        c, s = math.cos(g.tilt_angle + q2), math.sin(g.tilt_angle + q2)
+        q1 = math.atan2(dz, dx) - math.atan2(pz + (s * tx + c * tz), px + (c * tx - s * tz))
+        return (
+            math.atan2(math.sin(q1), math.cos(q1)),
+            math.atan2(math.sin(q2), math.cos(q2)),
+        )
+
+    def _joint_rates(self, q, dp, ddp, dddp):
+        """``CraneGeometry.tool_derivatives_to_joint``: first to third joint derivatives."""
+        g = self.geometry
+        phi1 = g.lift_angle + q[0]
+        phi2 = phi1 + g.tilt_angle + q[1]
+        (px, pz), (tx, tz) = g.tilt_pivot, g.tool_point
+        c, s = math.cos(phi1), math.sin(phi1)
+        A0, A1 = c * px - s * pz, s * px + c * pz
+        c, s = math.cos(phi2), math.sin(phi2)
+        B0, B1 = c * tx - s * tz, s * tx + c * tz
+        JA0, JA1, JB0, JB1 = -A1, A0, -B1, B0
+        det = JA0 * JB1 - JB0 * JA1
+        w1 = (dp[0] * JB1 - JB0 * dp[1]) / det
+        w12 = (JA0 * dp[1] - dp[0] * JA1) / det
+        r0 = ddp[0] + A0 * w1**2 + B0 * w12**2
+        r1 = ddp[1] + A1 * w1**2 + B1 * w12**2
+        a1 = (r0 * JB1 - JB0 * r1) / det
+        a12 = (JA0 * r1 - r0 * JA1) / det
+        r0 = dddp[0] + 3 * (A0 * w1 * a1 + B0 * w12 * a12) + (JA0 * w1**3 + JB0 * w12**3)
+        r1 = dddp[1] + 3 * (A1 * w1 * a1 + B1 * w12 * a12) + (JA1 * w1**3 + JB1 * w12**3)
+        j1 = (r0 * JB1 - JB0 * r1) / det
+        j12 = (JA0 * r1 - r0 * JA1) / det
+        return (w1, w12 - w1), (a1, a12 - a1), (j1, j12 - j1)
+
+    def _flat_piston(self, t):
+        """``piston(t)`` as one list ``[x_d, xdot_d, xddot_d, xdddot_d]`` of 8 values."""
+        p, dp, ddp, dddp = self.tool(t)
+        q = self._joint_angles(p)
+        dq, ddq, dddq = self._joint_rates(q, dp, ddp, dddp)
+        out = [0.0] * 8
+        for k in (0, 1):
+            ab2, ll, link = self._links[k]
+            g = q[k] + link.offset
+            cg, sg = math.cos(g), math.sin(g)
+            ell = math.sqrt(ll - ab2 * cg)
+            l1 = ab2 * sg / (2 * ell)
+            l2 = (ab2 * cg - 2 * l1 * l1) / (2 * ell)
+            l3 = (-ab2 * sg - 6 * l1 * l2) / (2 * ell)
+            w, a, j = dq[k], ddq[k], dddq[k]
+            out[k] = ell - link.dead_length
+            out[2 + k] = l1 * w
+            out[4 + k] = l2 * w * w + l1 * a
+            out[6 + k] = l3 * w**3 + 3 * l2 * w * a + l1 * j
         return out
 
     def piston(self, t):
         """``(x_d, xdot_d, xddot_d, xdddot_d)``, each a pair over the two cylinders."""
-        p, dp, ddp, dddp = self.tool(t)
-        q = self.geometry.joint_angles(p)
-        dq, ddq, dddq = self.geometry.tool_derivatives_to_joint(q, dp, ddp, dddp)
-        out = ([], [], [], [])
-        for k, cyl in enumerate(self.geometry.cylinders):
-            ell, l1, l2, l3 = cyl.length_derivatives(q[k])
-            w, a, j = dq[k], ddq[k], dddq[k]
-            out[0].append(ell - cyl.dead_length)
-            out[1].append(l1 * w)
-            out[2].append(l2 * w * w + l1 * a)
-            out[3].append(l3 * w**3 + 3 * l2 * w * a + l1 * j)
-        return out
+        d = self._flat_piston(t)
+        return d[0:2], d[2:4], d[4:6], d[6:8]
 
     def _check(self, margin):
         """Every point of the path must be reachable and inside both strokes."""
@@ -105,12 +185,11 @@ class RectangleTrajectory(LeafSystem):
         self.DeclareVectorOutputPort(
             "desired_piston",
             8,
-            lambda c, o: o.SetFromVector(np.concatenate(path.piston(c.get_time()))),
+            lambda c, o: o.SetFromVector(path._flat_piston(c.get_time())),
             prerequisites_of_calc=time,
         )
-        self.DeclareVectorOutputPort(
-            "desired_tool",
-            4,
-            lambda c, o: o.SetFromVector(np.concatenate(path.tool(c.get_time())[:2])),
-            prerequisites_of_calc=time,
-        )
+        self.DeclareVectorOutputPort("desired_tool", 4, self._calc_tool, prerequisites_of_calc=time)
+
+    def _calc_tool(self, context, out):
+        (x, z), (xdot, zdot) = self.path.tool(context.get_time())[:2]
+        out.SetFromVector((x, z, xdot, zdot))
