@@ -301,24 +301,75 @@ def _module(*values):
     return cmath if any(isinstance(v, complex) for v in values) else math
 
 
-def _chain(m: _Lean, fn, q, qd, w_r, a_r, K, theta2):
-    """``rigid_chain`` on the lean constants: ``ChainResult``'s fields, in order."""
+def _frames(m: _Lean, fn, q):
+    """What the chain needs of the pose ``q``: rotations and the cylinder axes.
+
+    ``(cos, sin)`` of ``-phi1``, ``-theta2``, ``-(phi1 + theta2)`` and
+    ``theta2``; then ``n2``, ``n4`` and ``n4_O1`` (see ``ChainResult``) and the
+    levers ``r_T2 x n2`` and ``r_T4 x n4``.
+    """
     cos, sin = fn.cos, fn.sin
-    q1, q2 = q
+    phi1 = m.lift_angle + q[0]
+    th2 = m.tilt_angle + q[1]
+    c1, s1 = cos(-phi1), sin(-phi1)
+    c2, s2 = cos(-th2), sin(-th2)
+    ct, st = cos(th2), sin(th2)
+    px, pz = m.tilt_pivot
+    r4x, r4z = m.tilt_rod
+    b4x, b4z = m.tilt_barrel
+    n4_O1 = _unit(fn, px + (ct * r4x - st * r4z) - b4x, pz + (st * r4x + ct * r4z) - b4z)
+    n4 = (c2 * n4_O1[0] - s2 * n4_O1[1], s2 * n4_O1[0] + c2 * n4_O1[1])
+    r2x, r2z = m.lift_rod
+    bx, bz = m.lift_barrel
+    n2 = _unit(fn, r2x - (c1 * bx - s1 * bz), r2z - (s1 * bx + c1 * bz))
+    return (
+        (c1, s1),
+        (c2, s2),
+        (cos(-(phi1 + th2)), sin(-(phi1 + th2))),
+        (ct, st),
+        n2,
+        n4,
+        n4_O1,
+        r2x * n2[1] - r2z * n2[0],
+        r4x * n4[1] - r4z * n4[0],
+    )
+
+
+def _distribute(m: _Lean, frames, F1, F2):
+    """The force distribution: ``f_c``, ``f_T1`` and ``f_T3`` from ``F1``, ``F2`` (linear)."""
+    _, _, _, (ct, st), n2, n4, n4_O1, lever2, lever4 = frames
+    # O2's required force: the tilt joint carries no moment about its axis,
+    # so the tilt cylinder must supply it.
+    f_c2 = F2[2] / lever4
+    f_T3 = (F2[0] - f_c2 * n4[0], F2[1] - f_c2 * n4[1])
+    # O1 must deliver what O2 needs through B3 and B4, plus its own F*.
+    px, pz = m.tilt_pivot
+    b4x, b4z = m.tilt_barrel
+    F_B3 = (ct * f_T3[0] - st * f_T3[1], st * f_T3[0] + ct * f_T3[1])
+    f_c1 = (
+        F1[2] + (px * F_B3[1] - pz * F_B3[0]) + f_c2 * (b4x * n4_O1[1] - b4z * n4_O1[0])
+    ) / lever2
+    f_T1 = (
+        F1[0] - f_c1 * n2[0] + F_B3[0] + f_c2 * n4_O1[0],
+        F1[1] - f_c1 * n2[1] + F_B3[1] + f_c2 * n4_O1[1],
+    )
+    return (f_c1, f_c2), f_T1, f_T3
+
+
+def _chain(m: _Lean, fn, q, qd, w_r, a_r, K, theta2, frames=None):
+    """``rigid_chain`` on the lean constants: ``ChainResult``'s fields, in order."""
+    frames = _frames(m, fn, q) if frames is None else frames
+    (c1, s1), (c2, s2), (c12, s12) = frames[:3]
     w1, w2 = qd
     r1, r2 = w_r
     a1, a2 = a_r
     G = m.gravity
-    phi1 = m.lift_angle + q1
-    th2 = m.tilt_angle + q2
     # O1: the lift boom turns about its fixed pivot; gravity R(-phi1) (0, -G).
-    c1, s1 = cos(-phi1), sin(-phi1)
     V1, V1r = (0.0, 0.0, w1), (0.0, 0.0, r1)
     F1 = rigid_body_force(m.theta1, w1, V1r, (0.0, 0.0, a1), (s1 * G, -c1 * G))
     F1 = (F1[0], F1[1], F1[2] + K * (r1 - w1))
     # O2: ^O2 V = U^T ^O1 V + z qdot_2, the same for the required twist.
     px, pz = m.tilt_pivot
-    c2, s2 = cos(-th2), sin(-th2)
     ux, uz = -pz * w1, px * w1
     V2 = (c2 * ux - s2 * uz, s2 * ux + c2 * uz, w1 + w2)
     ux, uz = -pz * r1, px * r1
@@ -328,7 +379,6 @@ def _chain(m: _Lean, fn, q, qd, w_r, a_r, K, theta2):
     dx, dz = c2 * ux - s2 * uz, s2 * ux + c2 * uz
     # d/dt R^T = -qdot_2 J R^T, with the actual qdot_2.
     dV2r = (dx - w2 * -v2rz, dz - w2 * v2rx, a1 + a2)
-    c12, s12 = cos(-(phi1 + th2)), sin(-(phi1 + th2))
     Y2 = rigid_body_regressor(V2[2], V2r, dV2r, (s12 * G, -c12 * G))
     F2 = regressor_force(Y2, m.theta2 if theta2 is None else theta2)
     F2 = (
@@ -336,28 +386,9 @@ def _chain(m: _Lean, fn, q, qd, w_r, a_r, K, theta2):
         F2[1] + K * (v2rz - V2[1]),
         F2[2] + K * (V2r[2] - V2[2]),
     )
-    # O2's required force: the tilt joint carries no moment about its axis,
-    # so the tilt cylinder must supply it.
-    ct, st = cos(th2), sin(th2)
-    r4x, r4z = m.tilt_rod
-    b4x, b4z = m.tilt_barrel
-    n4_O1 = _unit(fn, px + (ct * r4x - st * r4z) - b4x, pz + (st * r4x + ct * r4z) - b4z)
-    n4 = (c2 * n4_O1[0] - s2 * n4_O1[1], s2 * n4_O1[0] + c2 * n4_O1[1])
-    f_c2 = F2[2] / (r4x * n4[1] - r4z * n4[0])
-    f_T3 = (F2[0] - f_c2 * n4[0], F2[1] - f_c2 * n4[1])
-    # O1 must deliver what O2 needs through B3 and B4, plus its own F*.
-    r2x, r2z = m.lift_rod
-    bx, bz = m.lift_barrel
-    n2 = _unit(fn, r2x - (c1 * bx - s1 * bz), r2z - (s1 * bx + c1 * bz))
-    F_B3 = (ct * f_T3[0] - st * f_T3[1], st * f_T3[0] + ct * f_T3[1])
-    f_c1 = (F1[2] + (px * F_B3[1] - pz * F_B3[0]) + f_c2 * (b4x * n4_O1[1] - b4z * n4_O1[0])) / (
-        r2x * n2[1] - r2z * n2[0]
-    )
-    f_T1 = (
-        F1[0] - f_c1 * n2[0] + F_B3[0] + f_c2 * n4_O1[0],
-        F1[1] - f_c1 * n2[1] + F_B3[1] + f_c2 * n4_O1[1],
-    )
-    return (V1, V2), (V1r, V2r), (F1, F2), Y2, (f_c1, f_c2), f_T1, f_T3, n2, n4, n4_O1
+    f_c, f_T1, f_T3 = _distribute(m, frames, F1, F2)
+    n2, n4, n4_O1 = frames[4:7]
+    return (V1, V2), (V1r, V2r), (F1, F2), Y2, f_c, f_T1, f_T3, n2, n4, n4_O1
 
 
 def rigid_chain(model: ControllerModel, q, qd, w_r, a_r, K, theta2=None):
@@ -399,16 +430,26 @@ def inverse_dynamics(model: ControllerModel, q, qd, qdd):
 def forward_dynamics(model: ControllerModel, q, qd, f_c):
     """Joint accelerations of the model under cylinder forces ``f_c``.
 
-    The inverse dynamics is affine in ``qdd``: ``f = A qdd + b``.
+    The inverse dynamics is affine in ``qdd``: ``f = A qdd + b``. ``b`` is the
+    chain at ``qdd = 0``; the columns of ``A`` are the distribution of the
+    net forces' derivatives along each joint acceleration (``Y theta`` is
+    linear in ``dV_r/dt``, see ``rigid_body_regressor``).
     """
     m, fn = model.lean, _module(*q, *qd)
-    b = _chain(m, fn, q, qd, qd, (0.0, 0.0), 0.0, None)[4]
-    a1 = _chain(m, fn, q, qd, qd, (1.0, 0.0), 0.0, None)[4]
-    a2 = _chain(m, fn, q, qd, qd, (0.0, 1.0), 0.0, None)[4]
-    A00, A01, A10, A11 = a1[0] - b[0], a2[0] - b[0], a1[1] - b[1], a2[1] - b[1]
+    frames = _frames(m, fn, q)
+    b = _chain(m, fn, q, qd, qd, (0.0, 0.0), 0.0, None, frames)[4]
+    _, i1x, i1z, I1 = m.theta1
+    m2, i2x, i2z, I2 = m.theta2
+    c2, s2 = frames[1]
+    px, pz = m.tilt_pivot
+    ax, az = c2 * -pz - s2 * px, s2 * -pz + c2 * px  # dV2r/dt per unit qddot_1
+    A1 = _distribute(
+        m, frames, (-i1z, i1x, I1), (m2 * ax - i2z, m2 * az + i2x, i2x * az - i2z * ax + I2)
+    )[0]
+    A2 = _distribute(m, frames, (0.0, 0.0, 0.0), (-i2z, i2x, I2))[0]
     r0, r1 = f_c[0] - b[0], f_c[1] - b[1]
-    det = A00 * A11 - A01 * A10
-    return (r0 * A11 - A01 * r1) / det, (A00 * r1 - r0 * A10) / det
+    det = A1[0] * A2[1] - A2[0] * A1[1]
+    return (r0 * A2[1] - A2[0] * r1) / det, (A1[0] * r1 - r0 * A1[1]) / det
 
 
 @dc.dataclass
