@@ -298,7 +298,10 @@ class ChainResult:
 
 def _module(*values):
     """``cmath`` if any value is complex, else ``math``."""
-    return cmath if any(isinstance(v, complex) for v in values) else math
+    for v in values:
+        if isinstance(v, complex):
+            return cmath
+    return math
 
 
 def _frames(m: _Lean, fn, q):
@@ -512,7 +515,14 @@ def required_along_fields(model: ControllerModel, eps, q, qd, qdd, desired, thet
     d = desired
     q = (q[0] + eps * qd[0], q[1] + eps * qd[1])
     qd = (qd[0] + eps * qdd[0], qd[1] + eps * qdd[1])
-    d = tuple(d[i] + eps * d[i + 2] for i in range(6))
+    d = (
+        d[0] + eps * d[2],
+        d[1] + eps * d[3],
+        d[2] + eps * d[4],
+        d[3] + eps * d[5],
+        d[4] + eps * d[6],
+        d[5] + eps * d[7],
+    )
     kin = (m.cylinders[0].piston(fn, q[0]), m.cylinders[1].piston(fn, q[1]))
     if theta2 is not None:
         theta2 = [t + eps * r for t, r in zip(theta2, dtheta2)]
@@ -532,9 +542,11 @@ def required_along(model: ControllerModel, eps, q, qd, qdd, desired, theta2=None
 def model_cylinder_forces(model: ControllerModel, pressures, xdot):
     """``f_c = A_a p_a - A_b p_b - Y_f theta_f`` (eqs. 5-6) in the model."""
     fn = _module(*xdot)
-    return tuple(
-        c.area_a * p[0] - c.area_b * p[1] - c.friction(fn, v)
-        for c, p, v in zip(model.lean.cylinders, pressures, xdot)
+    c1, c2 = model.lean.cylinders
+    (p_a1, p_b1), (p_a2, p_b2) = pressures
+    return (
+        c1.area_a * p_a1 - c1.area_b * p_b1 - c1.friction(fn, xdot[0]),
+        c2.area_a * p_a2 - c2.area_b * p_b2 - c2.friction(fn, xdot[1]),
     )
 
 
@@ -574,10 +586,6 @@ def _hold_a(p_a, f_pr, cyl, low, high):
     return p_a, _clip((cyl.area_a * p_a - f_pr) / cyl.area_b, low, high)
 
 
-def _larger(a, b):
-    return a if a.real >= b.real else b
-
-
 @dc.dataclass(frozen=True)
 class MinPressureSplit:
     """The lowest chamber pressures that meet ``f_pr`` and let the meter-out flow pass.
@@ -600,12 +608,14 @@ class MinPressureSplit:
     name: str = "min_pressure"
 
     def floors(self, xdot_r, cyl):
-        A_a, A_b = cyl.area_a, cyl.area_b
-        out_a = A_a * _larger(-xdot_r, 0.0) / self.outflow_a
-        out_b = A_b * _larger(xdot_r, 0.0) / self.outflow_b
+        floor, pr = self.floor, self.return_pressure
+        retract = -xdot_r
+        out_a = cyl.area_a * (retract if retract.real >= 0.0 else 0.0) / self.outflow_a
+        out_b = cyl.area_b * (xdot_r if xdot_r.real >= 0.0 else 0.0) / self.outflow_b
+        floor_a, floor_b = pr + out_a * out_a, pr + out_b * out_b
         return (
-            _larger(self.floor, self.return_pressure + out_a * out_a),
-            _larger(self.floor, self.return_pressure + out_b * out_b),
+            floor if floor >= floor_a.real else floor_a,
+            floor if floor >= floor_b.real else floor_b,
         )
 
     def split(self, f_pr, xdot_r, cyl, p_supply=None):
@@ -700,5 +710,5 @@ def complex_step(f, h=1e-30):
     """Value and exact derivative of the real-analytic ``f(i h)`` parts (Squire & Trapp 1998)."""
     z = f(complex(0.0, h))
     if type(z) is tuple:
-        return tuple(v.real for v in z), tuple(v.imag / h for v in z)
+        return tuple([v.real for v in z]), tuple([v.imag / h for v in z])
     return z.real, z.imag / h
