@@ -166,7 +166,7 @@ class IdealVdcController(LeafSystem):
         q1, q2, w1, w2 = self._state.Eval(context).tolist()
         q, qd = (q1, q2), (w1, w2)
         p = _read_pressures(self, context)
-        ps = float(self._supply.Eval(context)[0])
+        ps = self._supply.Eval(context).item()
         d = self._desired.Eval(context).tolist()
         law = self.law
         model = law.model
@@ -246,41 +246,44 @@ class SampledVdcController(LeafSystem):
         L0, L1, L2, L3, L4, L5, L6, _ = self._offsets
         law = self.law
         lean = law.model.lean
-        cylinders = lean.cylinders
         T, a = self.T, self.filter
         # Encoders: piston position quantized; joint angle by the closed-form inverse.
+        c1, c2 = lean.cylinders
+        s1, s2, _, _ = self._state.Eval(context).tolist()
+        x = [c1.piston(math, s1)[0], c2.piston(math, s2)[0]]
         r = self.resolution
-        x = [c.piston(math, s)[0] for c, s in zip(cylinders, self._state.Eval(context).tolist())]
         if r > 0:
-            x = [round(v / r) * r for v in x]
+            x = [round(x[0] / r) * r, round(x[1] / r) * r]
         links = law.model.geometry.cylinders
         q = (links[0].joint_angle(x[0]), links[1].joint_angle(x[1]))
         started = z[L4] > 0
         x_prev = z[L0:L1] if started else x
-        xdot = [z[L1 + k] + a * ((x[k] - x_prev[k]) / T - z[L1 + k]) for k in (0, 1)]
-        kin = (cylinders[0].piston(math, q[0]), cylinders[1].piston(math, q[1]))
+        v1, v2 = z[L1], z[L1 + 1]
+        xdot = [v1 + a * ((x[0] - x_prev[0]) / T - v1), v2 + a * ((x[1] - x_prev[1]) / T - v2)]
+        kin = (c1.piston(math, q[0]), c2.piston(math, q[1]))
         qd = (xdot[0] / kin[0][1], xdot[1] / kin[1][1])
-        n = self.noise[min(int(round(context.get_time() / T)), len(self.noise) - 1)]
-        (pa1, pb1), (pa2, pb2) = _read_pressures(self, context)
+        n = self.noise[min(round(context.get_time() / T), len(self.noise) - 1)]
+        pa1, pb1 = self._pressures[0].Eval(context).tolist()
+        pa2, pb2 = self._pressures[1].Eval(context).tolist()
         p = [(pa1 + n[0], pb1 + n[1]), (pa2 + n[2], pb2 + n[3])]
-        ps = float(self._supply.Eval(context)[0])
+        ps = self._supply.Eval(context).item()
         d = self._desired.Eval(context).tolist()
         adapting = law.adaptation.enabled
         theta = z[L6:]
-        x_r, xdot_r, vr, _, chain, f_pr = vdc.required_fields(
+        x_m, xdot_m, xdot_r, _, chain, f_pr = vdc.required_fields(
             lean, math, kin, q, qd, d, True, theta if adapting else None
         )
         if adapting:
             rates = vdc.adaptation_rate(vdc.ChainResult(*chain), theta, law.adaptation)
             theta = [t + T * v for t, v in zip(theta, rates)]
-        refs = law.references(f_pr, vr, ps)
+        refs = law.references(f_pr, xdot_r, ps)
         flat = [*refs[0], *refs[1]] if law.valve == "smimo" else refs
         prev = z[L2:L3] if started else flat
         rate = [f + a * ((v - w) / T - f) for f, v, w in zip(z[L3:L4], flat, prev)]
         rates = [rate[0:2], rate[2:4]] if law.valve == "smimo" else rate
-        u, log = law.commands(x_r, xdot_r, vr, chain[4], f_pr, p, refs, rates, ps)
+        u, log = law.commands(x_m, xdot_m, xdot_r, chain[4], f_pr, p, refs, rates, ps)
         us = law.saturate(u)
-        sat = z[L5] + sum(1 for v, w in zip(u, us) if v != w)
+        sat = z[L5] + sum([v != w for v, w in zip(u, us)])
         new = us + log + x + xdot + flat + rate + [1.0, sat] + theta
         discrete_state.get_mutable_vector(0).SetFromVector(new)
         return EventStatus.Succeeded()
