@@ -47,28 +47,18 @@ class VdcLaw:
         SMIMO, or ``f_pr`` and its rate for 4-way.
         """
         u, log = [], []
-        cylinders = self.model.lean.cylinders
-        for k in (0, 1):
+        smimo = self.valve == "smimo"
+        for k, cyl in enumerate(self.model.lean.cylinders):
             p_a, p_b = pressures[k]
-            if self.valve == "smimo":
+            if smimo:
                 (p_ar, p_br), (dp_ar, dp_br) = refs[k], rates[k]
-                u1, u2, _, _ = cylinders[k].smimo(
+                u1, u2, _, _ = cyl.smimo(
                     x[k], xdot[k], xdot_r[k], p_a, p_b, p_ar, p_br, dp_ar, dp_br, ps
                 )
                 u += (u1, u2)
                 log += (xdot_r[k], f_cr[k], f_pr[k], 0.0, p_ar, p_br, dp_ar, dp_br)
             else:
-                u1, _ = cylinders[k].four_way(
-                    x[k],
-                    xdot[k],
-                    xdot_r[k],
-                    p_a,
-                    p_b,
-                    refs[k],
-                    rates[k],
-                    ps,
-                    self.model.bulk_modulus,
-                )
+                u1, _ = cyl.four_way(x[k], xdot[k], xdot_r[k], p_a, p_b, refs[k], rates[k], ps)
                 u.append(u1)
                 log += (xdot_r[k], f_cr[k], refs[k], rates[k], 0.0, 0.0, 0.0, 0.0)
         return u, log
@@ -114,7 +104,7 @@ def _command_outputs(system, law, log_port):
 
 
 def _read_pressures(system, context):
-    return [tuple(p.Eval(context).tolist()) for p in system._pressures]
+    return [p.Eval(context).tolist() for p in system._pressures]
 
 
 class IdealVdcController(LeafSystem):
@@ -263,8 +253,7 @@ class SampledVdcController(LeafSystem):
         kin = (c1.piston(math, q[0]), c2.piston(math, q[1]))
         qd = (xdot[0] / kin[0][1], xdot[1] / kin[1][1])
         n = self.noise[min(round(context.get_time() / T), len(self.noise) - 1)]
-        pa1, pb1 = self._pressures[0].Eval(context).tolist()
-        pa2, pb2 = self._pressures[1].Eval(context).tolist()
+        (pa1, pb1), (pa2, pb2) = _read_pressures(self, context)
         p = [(pa1 + n[0], pb1 + n[1]), (pa2 + n[2], pb2 + n[3])]
         ps = self._supply.Eval(context).item()
         d = self._desired.Eval(context).tolist()
@@ -274,8 +263,8 @@ class SampledVdcController(LeafSystem):
             lean, math, kin, q, qd, d, True, theta if adapting else None
         )
         if adapting:
-            rates = vdc.adaptation_rate(vdc.ChainResult(*chain), theta, law.adaptation)
-            theta = [t + T * v for t, v in zip(theta, rates)]
+            dtheta = vdc.adaptation_rate(vdc.ChainResult(*chain), theta, law.adaptation)
+            theta = [t + T * v for t, v in zip(theta, dtheta)]
         refs = law.references(f_pr, xdot_r, ps)
         flat = [*refs[0], *refs[1]] if law.valve == "smimo" else refs
         prev = z[L2:L3] if started else flat

@@ -30,14 +30,15 @@ GRAVITY = 9.81
 class _Cylinder:
     """One cylinder's constants in the controller's model, and its scalar laws.
 
-    The kinematics is ``CylinderLinkage.length_derivatives`` (law of cosines),
-    the friction ``friction.friction_force`` (eq. 5) and the orifice root
-    ``hydraulics.orifice_root`` (eq. 9), each on precomputed constants.
+    ``piston`` is ``CylinderLinkage.piston`` (law of cosines), ``friction``
+    ``friction.friction_force`` (eq. 5), ``volumes`` ``hydraulics.chamber_volumes``
+    and ``inv_root`` builds on ``hydraulics.orifice_root`` (eq. 9), each on
+    precomputed constants and in the same operation order (tested).
     """
 
     def __init__(self, linkage, cyl: CylinderConfig, gains, fc, model):
         a, b = linkage.barrel_length, linkage.rod_length
-        self.offset, self.dead, self.branch = linkage.offset, linkage.dead_length, linkage.branch
+        self.offset, self.dead = linkage.offset, linkage.dead_length
         self.ab2, self.ll = 2.0 * a * b, a**2 + b**2
         self.lam = gains.lambda_
         self.smoothing, self.decay = fc.smoothing, -fc.stribeck_decay
@@ -49,7 +50,7 @@ class _Cylinder:
             fc.viscous_pos,
             fc.viscous_neg,
         )
-        beta = model.bulk_modulus
+        self.beta = beta = model.bulk_modulus
         self.area_a, self.area_b = A_a, A_b = cyl.area_a, cyl.area_b
         self.A_a_beta, self.A_b_beta = A_a / beta, A_b / beta
         self.A_aa, self.A_bb = A_a * A_a, A_b * A_b
@@ -138,13 +139,13 @@ class _Cylinder:
             u2 = q_b / (self.c_nb * self.inv_root(p_b - self.pr))
         return u1, u2, u_fad, u_fbd
 
-    def four_way(self, x, xdot, xdot_r, p_a, p_b, f_pr, df_pr, ps, beta):
+    def four_way(self, x, xdot, xdot_r, p_a, p_b, f_pr, df_pr, ps):
         """``u, u_f`` of the 4-way load-pressure law (see ``four_way_command``)."""
         A_a, A_b = self.area_a, self.area_b
         V_a, V_b = self.volumes(x)
         q_leak = self.leakage * (p_a - p_b)
         u_f = (
-            df_pr / beta
+            df_pr / self.beta
             + xdot * (self.A_aa / V_a + self.A_bb / V_b)
             + q_leak * (A_a / V_a + A_b / V_b)
             + self.k_f * (f_pr - (A_a * p_a - A_b * p_b))
@@ -186,7 +187,11 @@ class _Lean:
 
 @dc.dataclass(frozen=True)
 class ControllerModel:
-    """The controller's own model of the crane and its cylinders."""
+    """The controller's own model of the crane and its cylinders.
+
+    ``lean`` holds its constants, unpacked once at construction for the
+    per-step paths, so the configs it holds must not change afterwards.
+    """
 
     geometry: CraneGeometry
     lift_body: BodyParams
@@ -362,7 +367,7 @@ def _distribute(m: _Lean, frames, F1, F2):
 def _chain(m: _Lean, fn, q, qd, w_r, a_r, K, theta2, frames=None):
     """``rigid_chain`` on the lean constants: ``ChainResult``'s fields, in order."""
     frames = _frames(m, fn, q) if frames is None else frames
-    (c1, s1), (c2, s2), (c12, s12) = frames[:3]
+    (c1, s1), (c2, s2), (c12, s12), _, n2, n4, n4_O1, _, _ = frames
     w1, w2 = qd
     r1, r2 = w_r
     a1, a2 = a_r
@@ -390,7 +395,6 @@ def _chain(m: _Lean, fn, q, qd, w_r, a_r, K, theta2, frames=None):
         F2[2] + K * (V2r[2] - V2[2]),
     )
     f_c, f_T1, f_T3 = _distribute(m, frames, F1, F2)
-    n2, n4, n4_O1 = frames[4:7]
     return (V1, V2), (V1r, V2r), (F1, F2), Y2, f_c, f_T1, f_T3, n2, n4, n4_O1
 
 
@@ -701,9 +705,7 @@ def four_way_command(model: ControllerModel, k, x, xdot, xdot_r, p, f_pr, df_pr,
     orifice law for the sign of ``u_f``.
     """
     ps = model.supply_pressure if ps is None else ps
-    return model.lean.cylinders[k].four_way(
-        x, xdot, xdot_r, p[0], p[1], f_pr, df_pr, ps, model.bulk_modulus
-    )
+    return model.lean.cylinders[k].four_way(x, xdot, xdot_r, p[0], p[1], f_pr, df_pr, ps)
 
 
 def complex_step(f, h=1e-30):
