@@ -372,10 +372,16 @@ def _chain(m: _Lean, fn, q, qd, w_r, a_r, K, theta2, frames=None):
     r1, r2 = w_r
     a1, a2 = a_r
     G = m.gravity
-    # O1: the lift boom turns about its fixed pivot; gravity R(-phi1) (0, -G).
-    V1, V1r = (0.0, 0.0, w1), (0.0, 0.0, r1)
-    F1 = rigid_body_force(m.theta1, w1, V1r, (0.0, 0.0, a1), (s1 * G, -c1 * G))
-    F1 = (F1[0], F1[1], F1[2] + K * (r1 - w1))
+    # O1: the lift boom turns about its fixed pivot, so ``rigid_body_force``
+    # with zero linear V_r reduces to these terms; gravity R(-phi1) (0, -G).
+    gx, gz = s1 * G, -c1 * G
+    t0, t1, t2, t3 = m.theta1
+    wr1 = -w1 * r1
+    F1 = (
+        -gx * t0 + wr1 * t1 - a1 * t2,
+        -gz * t0 + a1 * t1 + wr1 * t2,
+        -gz * t1 + gx * t2 + a1 * t3 + K * (r1 - w1),
+    )
     # O2: ^O2 V = U^T ^O1 V + z qdot_2, the same for the required twist.
     px, pz = m.tilt_pivot
     ux, uz = -pz * w1, px * w1
@@ -395,6 +401,7 @@ def _chain(m: _Lean, fn, q, qd, w_r, a_r, K, theta2, frames=None):
         F2[2] + K * (V2r[2] - V2[2]),
     )
     f_c, f_T1, f_T3 = _distribute(m, frames, F1, F2)
+    V1, V1r = (0.0, 0.0, w1), (0.0, 0.0, r1)
     return (V1, V2), (V1r, V2r), (F1, F2), Y2, f_c, f_T1, f_T3, n2, n4, n4_O1
 
 
