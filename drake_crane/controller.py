@@ -163,7 +163,7 @@ class IdealVdcController(LeafSystem):
         theta = self._theta(context)
         dtheta = self._rate.Eval(context).tolist() if self.adapting else None
         c1, c2 = model.lean.cylinders
-        xdot = (c1.piston(math, q1)[1] * w1, c2.piston(math, q2)[1] * w2)
+        xdot = (c1.piston(q1)[1] * w1, c2.piston(q2)[1] * w2)
         qdd = vdc.forward_dynamics(model, q, qd, vdc.model_cylinder_forces(model, p, xdot))
 
         def along(eps):
@@ -240,7 +240,7 @@ class SampledVdcController(LeafSystem):
         # Encoders: piston position quantized; joint angle by the closed-form inverse.
         c1, c2 = lean.cylinders
         s1, s2, _, _ = self._state.Eval(context).tolist()
-        x = [c1.piston(math, s1)[0], c2.piston(math, s2)[0]]
+        x = [c1.piston(s1)[0], c2.piston(s2)[0]]
         r = self.resolution
         if r > 0:
             x = [round(x[0] / r) * r, round(x[1] / r) * r]
@@ -250,7 +250,7 @@ class SampledVdcController(LeafSystem):
         x_prev = z[L0:L1] if started else x
         v1, v2 = z[L1], z[L1 + 1]
         xdot = [v1 + a * ((x[0] - x_prev[0]) / T - v1), v2 + a * ((x[1] - x_prev[1]) / T - v2)]
-        kin = (c1.piston(math, q[0]), c2.piston(math, q[1]))
+        kin = (c1.piston(q[0]), c2.piston(q[1]))
         qd = (xdot[0] / kin[0][1], xdot[1] / kin[1][1])
         n = self.noise[min(round(context.get_time() / T), len(self.noise) - 1)]
         (pa1, pb1), (pa2, pb2) = _read_pressures(self, context)

@@ -17,6 +17,8 @@ SYMBOLIC = (sym.Expression, sym.Variable)
 
 def _dispatch(real, cplx, symbolic):
     def f(z):
+        if type(z) is float:  # the common case first: the controllers run on floats
+            return real(z)
         if isinstance(z, complex):
             return cplx(z)
         if isinstance(z, SYMBOLIC):

@@ -6,15 +6,7 @@ acceleration at the corners), so the closed path takes ``4 t_f``. The
 references are mapped to piston space by the closed-form inverse kinematics,
 with exact first to third time derivatives (the ideal controller needs the
 third to differentiate the required acceleration).
-
-The outputs are evaluated at every sample and integrator stage, so the map
-is straight-line float code on constants taken from the geometry once: the
-closed forms of ``CraneGeometry.joint_angles``,
-``CraneGeometry.tool_derivatives_to_joint`` and
-``CylinderLinkage.length_derivatives``, in the same operation order.
 """
-
-import math
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
@@ -43,22 +35,6 @@ class RectanglePath:
         self.corners = [tuple(map(float, c)) for c in config.corners]
         self.duration = 4 * self.t_f
         self._scales = (self.t_f**1, self.t_f**2, self.t_f**3)
-        g = geometry
-        p, t = g.tilt_pivot, g.tool_point
-        lp, lt = math.hypot(*p), math.hypot(*t)
-        self._ik = (
-            g.lift_pivot,
-            (math.cos(-g.lift_angle), math.sin(-g.lift_angle)),
-            lp**2,
-            lt**2,
-            2 * lp * lt,
-            math.atan2(t[1], t[0]),
-            math.atan2(p[1], p[0]),
-        )
-        self._links = [
-            (2.0 * c.barrel_length * c.rod_length, c.barrel_length**2 + c.rod_length**2, c)
-            for c in g.cylinders
-        ]
         self._check(config.stroke_margin)
 
     def tool(self, t):
@@ -77,64 +53,17 @@ class RectanglePath:
             (s3 / t3 * dx, s3 / t3 * dz),
         ]
 
-    def _joint_angles(self, point):
-        """``CraneGeometry.joint_angles``."""
-        g = self.geometry
-        (ox, oz), (c, s), lp2, lt2, lplt2, psi_t, psi_p = self._ik
-        dx, dz = point[0] - ox, point[1] - oz
-        dx, dz = c * dx - s * dz, s * dx + c * dz
-        cos_rel = (dx**2 + dz**2 - lp2 - lt2) / lplt2
-        if not -1.0 <= cos_rel <= 1.0:
-            raise ValueError(f"tool point {point} is out of reach")
-        q2 = -math.acos(cos_rel) - g.tilt_angle - psi_t + psi_p
-        (px, pz), (tx, tz) = g.tilt_pivot, g.tool_point
-        c, s = math.cos(g.tilt_angle + q2), math.sin(g.tilt_angle + q2)
-        q1 = math.atan2(dz, dx) - math.atan2(pz + (s * tx + c * tz), px + (c * tx - s * tz))
-        return (
-            math.atan2(math.sin(q1), math.cos(q1)),
-            math.atan2(math.sin(q2), math.cos(q2)),
-        )
-
-    def _joint_rates(self, q, dp, ddp, dddp):
-        """``CraneGeometry.tool_derivatives_to_joint``: first to third joint derivatives."""
-        g = self.geometry
-        phi1 = g.lift_angle + q[0]
-        phi2 = phi1 + g.tilt_angle + q[1]
-        (px, pz), (tx, tz) = g.tilt_pivot, g.tool_point
-        c, s = math.cos(phi1), math.sin(phi1)
-        A0, A1 = c * px - s * pz, s * px + c * pz
-        c, s = math.cos(phi2), math.sin(phi2)
-        B0, B1 = c * tx - s * tz, s * tx + c * tz
-        JA0, JA1, JB0, JB1 = -A1, A0, -B1, B0
-        det = JA0 * JB1 - JB0 * JA1
-        w1 = (dp[0] * JB1 - JB0 * dp[1]) / det
-        w12 = (JA0 * dp[1] - dp[0] * JA1) / det
-        r0 = ddp[0] + A0 * w1**2 + B0 * w12**2
-        r1 = ddp[1] + A1 * w1**2 + B1 * w12**2
-        a1 = (r0 * JB1 - JB0 * r1) / det
-        a12 = (JA0 * r1 - r0 * JA1) / det
-        r0 = dddp[0] + 3 * (A0 * w1 * a1 + B0 * w12 * a12) + (JA0 * w1**3 + JB0 * w12**3)
-        r1 = dddp[1] + 3 * (A1 * w1 * a1 + B1 * w12 * a12) + (JA1 * w1**3 + JB1 * w12**3)
-        j1 = (r0 * JB1 - JB0 * r1) / det
-        j12 = (JA0 * r1 - r0 * JA1) / det
-        return (w1, w12 - w1), (a1, a12 - a1), (j1, j12 - j1)
-
     def _flat_piston(self, t):
         """``piston(t)`` as one list ``[x_d, xdot_d, xddot_d, xdddot_d]`` of 8 values."""
         p, dp, ddp, dddp = self.tool(t)
-        q = self._joint_angles(p)
-        dq, ddq, dddq = self._joint_rates(q, dp, ddp, dddp)
+        g = self.geometry
+        q = g.joint_angles(p)
+        dq, ddq, dddq = g.tool_derivatives_to_joint(q, dp, ddp, dddp)
         out = [0.0] * 8
-        for k in (0, 1):
-            ab2, ll, link = self._links[k]
-            g = q[k] + link.offset
-            cg, sg = math.cos(g), math.sin(g)
-            ell = math.sqrt(ll - ab2 * cg)
-            l1 = ab2 * sg / (2 * ell)
-            l2 = (ab2 * cg - 2 * l1 * l1) / (2 * ell)
-            l3 = (-ab2 * sg - 6 * l1 * l2) / (2 * ell)
+        for k, cyl in enumerate(g.cylinders):
+            ell, l1, l2, l3 = cyl.length_derivatives(q[k])
             w, a, j = dq[k], ddq[k], dddq[k]
-            out[k] = ell - link.dead_length
+            out[k] = ell - cyl.dead_length
             out[2 + k] = l1 * w
             out[4 + k] = l2 * w * w + l1 * a
             out[6 + k] = l3 * w**3 + 3 * l2 * w * a + l1 * j

@@ -20,8 +20,10 @@ import cmath
 import dataclasses as dc
 import math
 
+from drake_crane import friction
 from drake_crane.config import CraneConfig, CylinderConfig
 from drake_crane.geometry import CraneGeometry, cross  # noqa: F401 (vdc.cross)
+from drake_crane.hydraulics import chamber_volumes, orifice_root
 from drake_crane.plant import BodyParams
 
 GRAVITY = 9.81
@@ -31,58 +33,26 @@ class _Cylinder:
     """One cylinder's constants in the controller's model, and its scalar laws.
 
     ``piston`` is ``CylinderLinkage.piston`` (law of cosines), ``friction``
-    ``friction.friction_force`` (eq. 5), ``volumes`` ``hydraulics.chamber_volumes``
-    and ``inv_root`` builds on ``hydraulics.orifice_root`` (eq. 9), each on
-    precomputed constants and in the same operation order (tested).
+    ``friction.friction_force`` (eq. 5) and ``inv_root`` builds on
+    ``hydraulics.orifice_root`` (eq. 9).
     """
 
     def __init__(self, linkage, cyl: CylinderConfig, gains, fc, model):
-        a, b = linkage.barrel_length, linkage.rod_length
-        self.offset, self.dead = linkage.offset, linkage.dead_length
-        self.ab2, self.ll = 2.0 * a * b, a**2 + b**2
+        self.piston, self.cyl, self.fc = linkage.piston, cyl, fc
         self.lam = gains.lambda_
-        self.smoothing, self.decay = fc.smoothing, -fc.stribeck_decay
-        self.theta_f = (
-            fc.coulomb_pos,
-            fc.coulomb_neg,
-            fc.stribeck_pos,
-            fc.stribeck_neg,
-            fc.viscous_pos,
-            fc.viscous_neg,
-        )
         self.beta = beta = model.bulk_modulus
         self.area_a, self.area_b = A_a, A_b = cyl.area_a, cyl.area_b
         self.A_a_beta, self.A_b_beta = A_a / beta, A_b / beta
         self.A_aa, self.A_bb = A_a * A_a, A_b * A_b
-        self.V0a, self.V0b, self.stroke, self.leakage = (
-            cyl.dead_volume_a,
-            cyl.dead_volume_b,
-            cyl.stroke,
-            cyl.leakage,
-        )
+        self.leakage = cyl.leakage
         v = cyl.valve
         self.c_pa, self.c_na, self.c_pb, self.c_nb = v.c_pa, v.c_na, v.c_pb, v.c_nb
         self.k_fa, self.k_fb, self.k_f, self.k_x = gains.k_fa, gains.k_fb, gains.k_f, gains.k_x
         self.pr, self.dl = model.return_pressure, model.laminar_pressure
-        self.root_dl = math.sqrt(self.dl)
 
-    def piston(self, fn, q):
-        """``x, J_x, dJ_x/dq`` at joint angle ``q``."""
-        g = q + self.offset
-        cg = fn.cos(g)
-        ab2 = self.ab2
-        ell = fn.sqrt(self.ll - ab2 * cg)
-        l1 = ab2 * fn.sin(g) / (2 * ell)
-        return ell - self.dead, l1, (ab2 * cg - 2 * l1 * l1) / (2 * ell)
-
-    def friction(self, fn, v):
+    def friction(self, v):
         """``Y_f(v) theta_f`` (eq. 5)."""
-        s = fn.tanh(self.smoothing * v)
-        wp, wn = 0.5 * (1 + s), 0.5 * (1 - s)
-        decay = fn.exp(self.decay * v * s)
-        cp, cn, sp, sn, bp, bn = self.theta_f
-        wps, wns = wp * s, wn * s
-        return wps * cp + wns * cn + wps * decay * sp + wns * decay * sn + wp * v * bp + wn * v * bn
+        return friction.friction_force(v, self.fc)
 
     def rates(self, kin, qd, x_d, xd_d, xdd_d):
         """``xdot, xdot_r, qdot_r, qddot_r``: required piston and joint rates (section 3)."""
@@ -96,16 +66,11 @@ class _Cylinder:
 
     def inv_root(self, dp):
         """``v(dp)`` for the inversions, kept >= 0.1 as eq. 9 does at ``dp = 0``."""
-        if abs(dp) >= self.dl:
-            r = math.copysign(math.sqrt(abs(dp)), dp)
-        else:
-            u = dp / self.dl
-            r = self.root_dl * (1.25 * u - 0.25 * u * u * u)
+        r = orifice_root(dp, self.dl)
         return 0.1 if r < 0.1 else r
 
     def volumes(self, x):
-        """``V_a = V0a + A_a x`` and ``V_b = V0b + A_b (l - x)``."""
-        return self.V0a + self.area_a * x, self.V0b + self.area_b * (self.stroke - x)
+        return chamber_volumes(x, self.cyl)
 
     def smimo(self, x, xdot, xdot_r, p_a, p_b, p_ar, p_br, dp_ar, dp_br, ps):
         """``u_1, u_2, u_fad, u_fbd`` of eqs. 18-21 (see ``smimo_commands``)."""
@@ -482,7 +447,7 @@ def required_fields(m: _Lean, fn, kin, q, qd, d, friction_at_required=False, the
     """``required``'s fields as plain tuples, for the controllers' per-step paths.
 
     ``m``: ``model.lean``; ``fn``: ``math`` or ``cmath``; ``kin``: each
-    cylinder's ``piston(fn, q)``; ``d``: ``x_d, xdot_d, xddot_d`` (6 values,
+    cylinder's ``piston(q)``; ``d``: ``x_d, xdot_d, xddot_d`` (6 values,
     lift then tilt). The chain comes as ``ChainResult``'s fields, in order.
     """
     c1, c2 = m.cylinders
@@ -491,9 +456,9 @@ def required_fields(m: _Lean, fn, kin, q, qd, d, friction_at_required=False, the
     chain = _chain(m, fn, q, qd, (w1, w2), (a1, a2), m.K_A, theta2)
     f_c1, f_c2 = chain[4]
     if friction_at_required:
-        f_pr = (f_c1 + c1.friction(fn, xr1), f_c2 + c2.friction(fn, xr2))  # eq. 16
+        f_pr = (f_c1 + c1.friction(xr1), f_c2 + c2.friction(xr2))  # eq. 16
     else:
-        f_pr = (f_c1 + c1.friction(fn, v1), f_c2 + c2.friction(fn, v2))
+        f_pr = (f_c1 + c1.friction(v1), f_c2 + c2.friction(v2))
     return (kin[0][0], kin[1][0]), (v1, v2), (xr1, xr2), (w1, w2), chain, f_pr
 
 
@@ -516,7 +481,7 @@ def required(
     m = model.lean
     d = (*x_d, *xd_d, *xdd_d)
     fn = _module(*q, *qd, *d)
-    kin = (m.cylinders[0].piston(fn, q[0]), m.cylinders[1].piston(fn, q[1]))
+    kin = (m.cylinders[0].piston(q[0]), m.cylinders[1].piston(q[1]))
     return _as_required(required_fields(m, fn, kin, q, qd, d, friction_at_required, theta2))
 
 
@@ -534,7 +499,7 @@ def required_along_fields(model: ControllerModel, eps, q, qd, qdd, desired, thet
         d[4] + eps * d[6],
         d[5] + eps * d[7],
     )
-    kin = (m.cylinders[0].piston(fn, q[0]), m.cylinders[1].piston(fn, q[1]))
+    kin = (m.cylinders[0].piston(q[0]), m.cylinders[1].piston(q[1]))
     if theta2 is not None:
         theta2 = [t + eps * r for t, r in zip(theta2, dtheta2)]
     return required_fields(m, fn, kin, q, qd, d, False, theta2)
@@ -552,12 +517,11 @@ def required_along(model: ControllerModel, eps, q, qd, qdd, desired, theta2=None
 
 def model_cylinder_forces(model: ControllerModel, pressures, xdot):
     """``f_c = A_a p_a - A_b p_b - Y_f theta_f`` (eqs. 5-6) in the model."""
-    fn = _module(*xdot)
     c1, c2 = model.lean.cylinders
     (p_a1, p_b1), (p_a2, p_b2) = pressures
     return (
-        c1.area_a * p_a1 - c1.area_b * p_b1 - c1.friction(fn, xdot[0]),
-        c2.area_a * p_a2 - c2.area_b * p_b2 - c2.friction(fn, xdot[1]),
+        c1.area_a * p_a1 - c1.area_b * p_b1 - c1.friction(xdot[0]),
+        c2.area_a * p_a2 - c2.area_b * p_b2 - c2.friction(xdot[1]),
     )
 
 

@@ -1,8 +1,6 @@
 """The VDC math against Drake's inverse dynamics and the paper's identities."""
 
-import cmath
 import dataclasses
-import math
 
 import numpy as np
 import pytest
@@ -10,8 +8,7 @@ from pydrake.multibody.tree import MultibodyForces
 
 from drake_crane import friction, vdc
 from drake_crane.config import HydraulicsConfig
-from drake_crane.hydraulics import chamber_volumes, four_way_flows, orifice_root, smimo_flows
-from drake_crane.trajectory import RectanglePath
+from drake_crane.hydraulics import chamber_volumes, four_way_flows, smimo_flows
 
 STATES = [
     ((-2.0, -1.0), (0.1, -0.2), (0.5, -0.3)),
@@ -160,45 +157,3 @@ def test_forward_dynamics_inverts_inverse_dynamics(model_and_plant):
         for f_c in [(2e4, -5e3), (-1e4, 3e4), (0.0, 0.0)]:
             qdd = vdc.forward_dynamics(model, q, qd, f_c)
             np.testing.assert_allclose(vdc.inverse_dynamics(model, q, qd, qdd), f_c, atol=1e-9)
-
-
-@pytest.mark.parametrize("k", [0, 1])
-def test_lean_cylinder_matches_the_generic_models(model_and_plant, k):
-    """The controller's precomputed closed forms equal geometry, friction and hydraulics."""
-    model, _ = model_and_plant
-    lean, link = model.lean.cylinders[k], model.geometry.cylinders[k]
-    for q in (-2.0, -1.6, -0.9, -0.4):
-        np.testing.assert_allclose(lean.piston(math, q), link.piston(q), rtol=1e-15)
-        z = complex(q, 1e-30)
-        np.testing.assert_allclose(lean.piston(cmath, z), link.piston(z), rtol=1e-15)
-    for v in (-0.3, -1e-3, 0.0, 2e-4, 0.2):
-        assert lean.friction(math, v) == pytest.approx(
-            friction.friction_force(v, model.frictions[k]), rel=1e-15, abs=1e-12
-        )
-    for dp in (-2e6, -3e4, 0.0, 1e3, 4e4, 1.5e7):
-        expected = max(orifice_root(dp, model.laminar_pressure), 0.1)
-        assert lean.inv_root(dp) == pytest.approx(expected, rel=1e-15)
-
-
-def test_trajectory_map_matches_the_geometry(geometry, config):
-    """``RectanglePath``'s straight-line piston map is the geometry's closed form."""
-    path = RectanglePath(geometry, config.trajectory)
-    for t in np.linspace(0.0, path.duration, 37):
-        p, dp, ddp, dddp = path.tool(t)
-        q = geometry.joint_angles(p)
-        dq, ddq, dddq = geometry.tool_derivatives_to_joint(q, dp, ddp, dddp)
-        expected = []
-        for k, cyl in enumerate(geometry.cylinders):
-            ell, l1, l2, l3 = cyl.length_derivatives(q[k])
-            w, a, j = dq[k], ddq[k], dddq[k]
-            expected.append(
-                (
-                    ell - cyl.dead_length,
-                    l1 * w,
-                    l2 * w * w + l1 * a,
-                    l3 * w**3 + 3 * l2 * w * a + l1 * j,
-                )
-            )
-        got = path.piston(t)
-        for i in range(4):
-            np.testing.assert_allclose(got[i], [e[i] for e in expected], rtol=1e-13, atol=1e-15)
