@@ -84,8 +84,9 @@ def _inputs(system):
     system._supply = system.DeclareVectorInputPort("supply_pressure", 1)
 
 
-def _command_outputs(system, law, log_port):
-    """``valve_command`` (all valves) and one port per cylinder, slices of the log row."""
+def _command_outputs(system, law, log_port, per_cylinder=True):
+    """``valve_command`` (all valves) and, unless the system declares its own, one port
+    per cylinder: slices of the log row."""
     n, per = law.num_commands, law.num_commands // 2
     ticket = {log_port.cache_entry().ticket()}
     system.DeclareVectorOutputPort(
@@ -94,7 +95,7 @@ def _command_outputs(system, law, log_port):
         lambda c, o: o.SetFromVector(log_port.Eval(c)[:n]),
         prerequisites_of_calc=ticket,
     )
-    for k, name in enumerate(("lift", "tilt")):
+    for k, name in enumerate(("lift", "tilt") if per_cylinder else ()):
         system.DeclareVectorOutputPort(
             f"{name}_valve_command",
             per,
@@ -218,6 +219,12 @@ class SampledVdcController(LeafSystem):
         z0 = np.zeros(int(self._layout[-1]))
         z0[-4:] = law.theta0
         self._xd = self.DeclareDiscreteState(BasicVector(z0))
+        # Each cylinder's held commands also get a state group of their own, so
+        # that the chambers read them through C++ state ports at every stage.
+        self.per = n // 2
+        for name in ("lift", "tilt"):
+            group = self.DeclareDiscreteState(self.per)
+            self.DeclareStateOutputPort(f"{name}_valve_command", group)
         self.DeclarePeriodicDiscreteUpdateEvent(self.T, 0.0, self._update)
         self.DeclareStateOutputPort("controller_state", self._xd)
         log = self.DeclareVectorOutputPort(
@@ -226,7 +233,7 @@ class SampledVdcController(LeafSystem):
             lambda ctx, o: o.SetFromVector(ctx.get_discrete_state(0).value()[: self.n_log]),
             prerequisites_of_calc={self.xd_ticket()},
         )
-        _command_outputs(self, law, log)
+        _command_outputs(self, law, log, per_cylinder=False)
 
     def saturation_count(self, context):
         return int(context.get_discrete_state(0).value()[self._layout[5]])
@@ -275,4 +282,6 @@ class SampledVdcController(LeafSystem):
         sat = z[L5] + sum([v != w for v, w in zip(u, us)])
         new = us + log + x + xdot + flat + rate + [1.0, sat] + theta
         discrete_state.get_mutable_vector(0).SetFromVector(new)
+        discrete_state.get_mutable_vector(1).SetFromVector(us[: self.per])
+        discrete_state.get_mutable_vector(2).SetFromVector(us[self.per :])
         return EventStatus.Succeeded()
