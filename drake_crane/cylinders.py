@@ -16,6 +16,7 @@ from pydrake.systems.primitives import Demultiplexer, Multiplexer, SymbolicVecto
 from drake_crane import friction
 from drake_crane.config import HydraulicsConfig
 from drake_crane.geometry import CraneGeometry
+from drake_crane.hydraulics import add_named
 from drake_crane.scalar import maximum, minimum, where
 
 
@@ -33,55 +34,79 @@ class CylinderForceApplication(Diagram):
     ``tilt_pressure_force`` (eq. 6). Outputs: ``lift_piston_state`` and
     ``tilt_piston_state`` [x, xdot], ``generalized_force`` (J_x^T f_c),
     ``cylinder_force`` [f_c1, f_c2], ``friction_force`` [f_f1, f_f2],
-    ``end_stop_force`` and ``friction_work`` (the seals' dissipation,
-    ``integral f_f xdot dt``) [J], integrated in the state [kJ].
+    ``end_stop_force``, ``friction_work`` (the seals' dissipation,
+    ``integral f_f xdot dt``) and ``end_stop_work`` (``integral f_e xdot dt``)
+    [J]. Two C++ systems: ``piston_kinematics`` (``x, xdot, J_x``; it
+    integrates the end-stop work) and ``cylinder_forces``, which takes the
+    kinematics as inputs, so that Drake's cache computes them once per stage
+    (it integrates the friction work). The integrals are states in kJ.
     """
 
     def __init__(self, geometry: CraneGeometry, h: HydraulicsConfig):
         super().__init__()
         self.geometry, self.h = geometry, h
-        s = sym.MakeVectorVariable(6, "s")  # q1, q2, v1, v2, f_p1, f_p2
-        work = sym.MakeVectorVariable(2, "work")
-        pistons, rows, dissipation = [], ([], [], [], []), []
-        for k, (cyl, fc) in enumerate(zip(geometry.cylinders, (h.lift.friction, h.tilt.friction))):
+        frictions = (h.lift.friction, h.tilt.friction)
+        cylinders = list(zip(geometry.cylinders, frictions))
+
+        s = sym.MakeVectorVariable(4, "s")  # q1, q2, v1, v2
+        stop_work = sym.MakeVectorVariable(2, "stop_work")
+        pistons, jacobians, stop_power = [], [], []
+        for k, (cyl, _) in enumerate(cylinders):
             x, J, _ = cyl.piston(sym.Expression(s[k]))
             xdot = J * s[2 + k]
             pistons += [x, xdot]
-            f_f = friction.friction_force(xdot, fc)
-            dissipation.append(f_f * xdot * 1e-3)
+            jacobians.append(J)
+            stop_power.append(end_stop_force(x, xdot, cyl.stroke, h) * xdot * 1e-3)
+        kinematics = SymbolicVectorSystem(
+            state=stop_work,
+            input=s,
+            dynamics=stop_power,
+            output=[*pistons, *jacobians, stop_work[0] * 1e3, stop_work[1] * 1e3],
+        )
+
+        # x1, xdot1, x2, xdot2, J1, J2, (end-stop work: unused here), f_p1, f_p2
+        c = sym.MakeVectorVariable(10, "c")
+        friction_work = sym.MakeVectorVariable(2, "friction_work")
+        rows, dissipation = ([], [], [], []), []
+        for k, (cyl, fc) in enumerate(cylinders):
+            x, xdot, J, f_p = c[2 * k], c[2 * k + 1], c[4 + k], c[8 + k]
+            f_f = friction.friction_force(sym.Expression(xdot), fc)
             f_e = end_stop_force(x, xdot, cyl.stroke, h)
-            f_c = s[4 + k] - f_f + f_e  # eq. 5
+            f_c = f_p - f_f + f_e  # eq. 5
+            dissipation.append(f_f * xdot * 1e-3)
             for row, value in zip(rows, (J * f_c, f_c, f_f, f_e)):
                 row.append(value)
+        forces = SymbolicVectorSystem(
+            state=friction_work,
+            input=c,
+            dynamics=dissipation,
+            output=[*sum(rows, []), friction_work[0] * 1e3, friction_work[1] * 1e3],
+        )
 
         builder = DiagramBuilder()
-        gather = builder.AddSystem(Multiplexer([4, 1, 1]))
-        gather.set_name("force_inputs")
-        forces = builder.AddSystem(
-            SymbolicVectorSystem(
-                state=work,
-                input=s,
-                dynamics=dissipation,
-                output=[*pistons, *sum(rows, []), work[0] * 1e3, work[1] * 1e3],
-            )
-        )
-        forces.set_name("cylinders")
-        outputs = builder.AddSystem(Demultiplexer([2, 2, 2, 2, 2, 2, 2]))
-        outputs.set_name("cylinder_outputs")
-        builder.Connect(gather.get_output_port(), forces.get_input_port())
-        builder.Connect(forces.get_output_port(), outputs.get_input_port())
-        builder.ExportInput(gather.get_input_port(0), "plant_state")
-        names = [f"{cyl.name}_piston_state" for cyl in geometry.cylinders]
+        kinematics = add_named(builder, kinematics, "piston_kinematics")
+        forces = add_named(builder, forces, "cylinder_forces")
+        gather = add_named(builder, Multiplexer([8, 1, 1]), "force_inputs")
+        pistons = add_named(builder, Demultiplexer([2, 2, 2, 2]), "kinematics_outputs")
+        outputs = add_named(builder, Demultiplexer([2, 2, 2, 2, 2]), "force_outputs")
+        builder.ExportInput(kinematics.get_input_port(), "plant_state")
+        builder.Connect(kinematics.get_output_port(), pistons.get_input_port())
+        builder.Connect(kinematics.get_output_port(), gather.get_input_port(0))
         for k, cyl in enumerate(geometry.cylinders):
             builder.ExportInput(gather.get_input_port(1 + k), f"{cyl.name}_pressure_force")
-        names += [
-            "generalized_force",
-            "cylinder_force",
-            "friction_force",
-            "end_stop_force",
-            "friction_work",
-        ]
-        for i, name in enumerate(names):
+            builder.ExportOutput(pistons.get_output_port(k), f"{cyl.name}_piston_state")
+        builder.ExportOutput(pistons.get_output_port(3), "end_stop_work")
+        builder.Connect(gather.get_output_port(), forces.get_input_port())
+        builder.Connect(forces.get_output_port(), outputs.get_input_port())
+        for i, name in enumerate(
+            (
+                "generalized_force",
+                "cylinder_force",
+                "friction_force",
+                "end_stop_force",
+                "friction_work",
+            )
+        ):
             builder.ExportOutput(outputs.get_output_port(i), name)
         builder.BuildInto(self)
         self.set_name("cylinder_force_application")

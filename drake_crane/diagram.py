@@ -174,6 +174,7 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
             log("controller_state", controller.GetOutputPort("controller_state"))
     log("friction_force", forces.GetOutputPort("friction_force"))
     log("friction_work", forces.GetOutputPort("friction_work"))
+    log("end_stop_work", forces.GetOutputPort("end_stop_work"))
     for name, system in zip(CYLINDERS, chambers):
         log(f"{name}_piston", forces.GetOutputPort(f"{name}_piston_state"))
         log(f"{name}_pressures", system.GetOutputPort("pressures"))

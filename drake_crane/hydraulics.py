@@ -104,7 +104,8 @@ def held_rate(raw, rate, lo, hi):
     return where(raw <= lo, maximum(rate, 0.0), where(raw >= hi, minimum(rate, 0.0), rate))
 
 
-def _named(builder, system, name):
+def add_named(builder, system, name):
+    """``builder.AddSystem(system)`` under ``name``."""
     system.set_name(name)
     return builder.AddSystem(system)
 
@@ -180,14 +181,14 @@ class _ChamberPair(Diagram):
             outputs += opening(spools)
 
         builder = DiagramBuilder()
-        inputs = _named(builder, Multiplexer([n, 2]), "chamber_inputs")
-        chamber = _named(
+        inputs = add_named(builder, Multiplexer([n, 2]), "chamber_inputs")
+        chamber = add_named(
             builder,
             SymbolicVectorSystem(time=t, state=z, input=w, dynamics=rates, output=outputs),
             "chamber",
         )
         sizes = [2, 1, 1, 2, 4] + ([n] if spool else [])
-        split = _named(builder, Demultiplexer(sizes), "chamber_outputs")
+        split = add_named(builder, Demultiplexer(sizes), "chamber_outputs")
         builder.Connect(inputs.get_output_port(), chamber.get_input_port())
         builder.Connect(chamber.get_output_port(), split.get_input_port())
         builder.ExportInput(inputs.get_input_port(0), "valve_command")
@@ -203,7 +204,7 @@ class _ChamberPair(Diagram):
         open_ = opening([sym.Expression(v) for v in f[3:]])
         flows = self.flows(open_, f[0], f[1], f[2])
         lost = throttling_power(f[0], f[1], flows, f[2], h.return_pressure)
-        valves = _named(
+        valves = add_named(
             builder,
             SymbolicVectorSystem(
                 state=loss,
@@ -213,7 +214,7 @@ class _ChamberPair(Diagram):
             ),
             "valve_flows",
         )
-        gather = _named(builder, Multiplexer([2, 1, n]), "valve_flow_inputs")
+        gather = add_named(builder, Multiplexer([2, 1, n]), "valve_flow_inputs")
         builder.Connect(split.get_output_port(0), gather.get_input_port(0))
         builder.Connect(split.get_output_port(1), gather.get_input_port(1))
         if spool:
@@ -221,7 +222,7 @@ class _ChamberPair(Diagram):
         else:
             builder.ConnectInput("valve_command", gather.get_input_port(2))
         builder.Connect(gather.get_output_port(), valves.get_input_port())
-        scatter = _named(builder, Demultiplexer([4, n, 2]), "valve_flow_outputs")
+        scatter = add_named(builder, Demultiplexer([4, n, 2]), "valve_flow_outputs")
         builder.Connect(valves.get_output_port(), scatter.get_input_port())
         for i, port in enumerate(("flows", "valve_opening", "throttling_loss")):
             builder.ExportOutput(scatter.get_output_port(i), port)

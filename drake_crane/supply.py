@@ -99,19 +99,21 @@ def energy_balance(results: Results) -> dict:
     Per chamber, ``p_S Q_S - p_R Q_out = (p_S - p) Q_S + (p - p_R) Q_out + p Q``
     (``Q = Q_S - Q_out`` the chamber inflow), and ``sum p Q = f_p xdot``
     plus the compression work and leakage (eqs. 10-11), with
-    ``f_p = f_c + f_friction`` (eq. 5). So, per cylinder:
+    ``f_p = f_c + f_friction - f_end_stop`` (eq. 5). So, per cylinder:
 
-    ``supply_in = return_out + orifice + friction + work + storage + residual``
+    ``supply_in = return_out + orifice + friction + end_stops + work + storage + residual``
 
     * ``supply_in``: ``integral p_S Q_S dt``, hydraulic energy taken from supply;
     * ``return_out``: ``integral p_R Q_out dt``, left in the return line;
     * ``orifice``: throttling in the valves, ``(p_S - p) Q_S + (p - p_R) Q_out >= 0``;
     * ``friction``: ``integral f_friction xdot dt >= 0``;
+    * ``end_stops``: ``-integral f_end_stop xdot dt``, taken up by the end stops
+      (an exact integral in the cylinder systems);
     * ``work``: ``integral f_c xdot dt``, done on the booms (summed over both
       cylinders it is the change of the crane's mechanical energy);
     * ``storage``: ``integral p V / beta dp``, from the logged pressures alone;
-    * ``residual``: what is left (leakage, end stops, make-up/relief flows and
-      integration error); small when the books balance.
+    * ``residual``: what is left (leakage, make-up/relief flows and integration
+      error); small when the books balance.
     """
     c = results.config
     h = c.hydraulics
@@ -133,6 +135,7 @@ def energy_balance(results: Results) -> dict:
                 ((h.supply_pressure - p) * q_s + (p - h.return_pressure) * q_out).sum(axis=0),
             ),
             "friction": pump_energy(t, logs["friction_force"][k], xdot),
+            "end_stops": logs["end_stop_work"][k, 0] - logs["end_stop_work"][k, -1],
             "work": pump_energy(t, logs["cylinder_force"][k], xdot),
             "storage": sum(_chamber_storage(t, p[i], x, cyl, h.bulk_modulus, i) for i in range(2)),
         }
