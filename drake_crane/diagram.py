@@ -183,6 +183,7 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
         log(f"{name}_valve", system.GetOutputPort("valve_opening"))
         log(f"{name}_held", system.GetOutputPort("held_time"))
         log(f"{name}_throttling", system.GetOutputPort("throttling_loss"))
+        log(f"{name}_return_volume", system.GetOutputPort("return_volume"))
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer  # noqa: PLC0415
 

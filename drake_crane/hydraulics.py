@@ -117,19 +117,21 @@ class _ChamberPair(Diagram):
     Outputs: ``pressures`` [Pa], ``supply_pressure`` [Pa], ``pressure_force``
     (eq. 6) [N], ``energy`` ``[E (eq. 33) J, supply volume m^3]``,
     ``held_time`` (seconds at ``[a return, a supply, b return, b supply]``),
-    ``flows`` ``[Q_a, Q_b, Q_sa, Q_sb]``, ``valve_opening`` [V] and
     ``throttling_loss`` (energy lost across chamber a's and b's valve
-    orifices) [J].
+    orifices) [J], ``flows`` ``[Q_a, Q_b, Q_sa, Q_sb]``, ``valve_opening`` [V]
+    and ``return_volume`` (passed to the return line) [m^3].
 
-    Inside, the C++ system ``chamber`` holds the state: ``p_a, p_b`` as MPa
-    offsets from ``p0``, ``E`` [kJ], the supply volume [L], the four held
-    times, then, with ``spool``, each valve's spool position ``s`` and scaled
-    rate ``r = s'/w``: ``s' = w r``, ``r' = w (u - s) - 2 zeta w r`` (both in
-    V, so that error control sees them on one scale). Without ``spool`` the
-    opening follows the command at once (ideal valves). ``opening_limits``
-    caps each valve's opening magnitude (a stuck-valve fault). The stateless
-    C++ system ``valve_flows`` gives the flows, only when they are asked for,
-    and integrates the throttling losses [kJ].
+    Two C++ systems, as the hardware divides. ``valves``: the orifice flows
+    from the openings and the pressures (eqs. 7-9); its state is the return
+    volume [L] and, with ``spool``, each valve's spool position ``s`` and
+    scaled rate ``r = s'/w``: ``s' = w r``, ``r' = w (u - s) - 2 zeta w r``
+    (both in V, so that error control sees them on one scale). Without
+    ``spool`` the opening follows the command at once (ideal valves).
+    ``opening_limits`` caps each valve's opening magnitude (a stuck-valve
+    fault). ``chamber``: eqs. 10-11 from the flows, which Drake's cache
+    computes once per stage, and the piston motion; its state is ``p_a, p_b``
+    as MPa offsets from ``p0``, ``E`` [kJ], the supply volume [L], the four
+    held times [s] and the two throttling losses [kJ].
     """
 
     NUM_COMMANDS = 0
@@ -151,81 +153,74 @@ class _ChamberPair(Diagram):
             self.drop_time, self.drop = faults.supply_drop_time, faults.supply_drop_fraction
         n = self.NUM_COMMANDS
         limits = opening_limits or (math.inf,) * n
-        lo, hi = h.return_pressure / MPA, h.supply_pressure / MPA
+        pr = h.return_pressure
+        lo, hi = pr / MPA, h.supply_pressure / MPA
 
-        def opening(u):
-            return [v if math.isinf(lim) else clamp(v, -lim, lim) for v, lim in zip(u, limits)]
+        # Valves: [u (n), p_a, p_b, ps] -> [Q_a, Q_b, Q_sa, Q_sb, opening (n), V_return].
+        v = sym.MakeVectorVariable(n + 3, "v")
+        y = sym.MakeVectorVariable(1 + (2 * n if spool else 0), "y")
+        u = [sym.Expression(c) for c in v[:n]]
+        positions = [sym.Expression(y[1 + 2 * i]) for i in range(n)] if spool else u
+        opening = [
+            s if math.isinf(lim) else clamp(s, -lim, lim) for s, lim in zip(positions, limits)
+        ]
+        q_a, q_b, qs_a, qs_b = flows = self.flows(opening, v[n], v[n + 1], v[n + 2])
+        valve_rates = [(qs_a - q_a + qs_b - q_b) * 1e3]
+        if spool:
+            om = 2 * math.pi * spool.natural_frequency_hz
+            for i in range(n):
+                s, r = y[1 + 2 * i], y[2 + 2 * i]
+                valve_rates += [om * r, om * (u[i] - s) - 2 * spool.damping * om * r]
+        valves = SymbolicVectorSystem(
+            state=y, input=v, dynamics=valve_rates, output=[*flows, *opening, y[0] * 1e-3]
+        )
 
+        # Chamber: [Q_a, Q_b, Q_sa, Q_sb, x, xdot] -> pressures and energy books.
         t = sym.Variable("t")
-        z = sym.MakeVectorVariable(8 + (2 * n if spool else 0), "z")
-        w = sym.MakeVectorVariable(n + 2, "w")
-        u, (x, xdot) = [sym.Expression(v) for v in w[:n]], w[n:]
+        z = sym.MakeVectorVariable(10, "z")
+        w = sym.MakeVectorVariable(6, "w")
+        q_a, q_b, qs_a, qs_b, x, xdot = w
         raw = [p0[0] / MPA + z[0], p0[1] / MPA + z[1]]
         p_a, p_b = (clamp(r, lo, hi) * MPA for r in raw)
         ps = self.supply_pressure(sym.Expression(t))
-        spools = [sym.Expression(z[8 + 2 * i]) for i in range(n)] if spool else u
-        q_a, q_b, qs_a, qs_b = self.flows(opening(spools), p_a, p_b, ps)
         dp = chamber_rates(p_a, p_b, q_a, q_b, x, xdot, cyl, h.bulk_modulus)
         rates = [held_rate(r, d / MPA, lo, hi) for r, d in zip(raw, dp)]
         power = p_a * maximum(qs_a, 0.0) + p_b * maximum(qs_b, 0.0)  # eq. 33 integrand
         rates += [power * 1e-3, (maximum(qs_a, 0.0) + maximum(qs_b, 0.0)) * 1e3]
         rates += [where(b, 1.0, 0.0) for r in raw for b in (r <= lo, r >= hi)]
-        if spool:
-            om = 2 * math.pi * spool.natural_frequency_hz
-            for i in range(n):
-                s, r = z[8 + 2 * i], z[9 + 2 * i]
-                rates += [om * r, om * (u[i] - s) - 2 * spool.damping * om * r]
+        rates += [loss * 1e-3 for loss in throttling_power(p_a, p_b, w[:4], ps, pr)]
         force = cyl.area_a * p_a - cyl.area_b * p_b  # eq. 6
-        outputs = [p_a, p_b, ps, force, z[2] * 1e3, z[3] * 1e-3, *z[4:8]]
-        if spool:
-            outputs += opening(spools)
+        outputs = [p_a, p_b, ps, force, z[2] * 1e3, z[3] * 1e-3, *z[4:8], z[8] * 1e3, z[9] * 1e3]
+        chamber = SymbolicVectorSystem(time=t, state=z, input=w, dynamics=rates, output=outputs)
 
         builder = DiagramBuilder()
-        inputs = add_named(builder, Multiplexer([n, 2]), "chamber_inputs")
-        chamber = add_named(
-            builder,
-            SymbolicVectorSystem(time=t, state=z, input=w, dynamics=rates, output=outputs),
-            "chamber",
+        valve_in = add_named(builder, Multiplexer([n, 2, 1]), "valve_inputs")
+        valves = add_named(builder, valves, "valves")
+        valve_out = add_named(builder, Demultiplexer([4, n, 1]), "valve_outputs")
+        chamber_in = add_named(builder, Multiplexer([4, 2]), "chamber_inputs")
+        chamber = add_named(builder, chamber, "chamber")
+        chamber_out = add_named(builder, Demultiplexer([2, 1, 1, 2, 4, 2]), "chamber_outputs")
+        builder.ExportInput(valve_in.get_input_port(0), "valve_command")
+        builder.ExportInput(chamber_in.get_input_port(1), "piston_state")
+        builder.Connect(valve_in.get_output_port(), valves.get_input_port())
+        builder.Connect(valves.get_output_port(), valve_out.get_input_port())
+        builder.Connect(valve_out.get_output_port(0), chamber_in.get_input_port(0))
+        builder.Connect(chamber_in.get_output_port(), chamber.get_input_port())
+        builder.Connect(chamber.get_output_port(), chamber_out.get_input_port())
+        builder.Connect(chamber_out.get_output_port(0), valve_in.get_input_port(1))
+        builder.Connect(chamber_out.get_output_port(1), valve_in.get_input_port(2))
+        chamber_ports = (
+            "pressures",
+            "supply_pressure",
+            "pressure_force",
+            "energy",
+            "held_time",
+            "throttling_loss",
         )
-        sizes = [2, 1, 1, 2, 4] + ([n] if spool else [])
-        split = add_named(builder, Demultiplexer(sizes), "chamber_outputs")
-        builder.Connect(inputs.get_output_port(), chamber.get_input_port())
-        builder.Connect(chamber.get_output_port(), split.get_input_port())
-        builder.ExportInput(inputs.get_input_port(0), "valve_command")
-        builder.ExportInput(inputs.get_input_port(1), "piston_state")
-        for i, port in enumerate(
-            ("pressures", "supply_pressure", "pressure_force", "energy", "held_time")
-        ):
-            builder.ExportOutput(split.get_output_port(i), port)
-
-        # Flows and openings, from [p_a, p_b, ps, opening or command].
-        f = sym.MakeVectorVariable(3 + n, "f")
-        loss = sym.MakeVectorVariable(2, "loss")
-        open_ = opening([sym.Expression(v) for v in f[3:]])
-        flows = self.flows(open_, f[0], f[1], f[2])
-        lost = throttling_power(f[0], f[1], flows, f[2], h.return_pressure)
-        valves = add_named(
-            builder,
-            SymbolicVectorSystem(
-                state=loss,
-                input=f,
-                dynamics=[power * 1e-3 for power in lost],
-                output=[*flows, *open_, loss[0] * 1e3, loss[1] * 1e3],
-            ),
-            "valve_flows",
-        )
-        gather = add_named(builder, Multiplexer([2, 1, n]), "valve_flow_inputs")
-        builder.Connect(split.get_output_port(0), gather.get_input_port(0))
-        builder.Connect(split.get_output_port(1), gather.get_input_port(1))
-        if spool:
-            builder.Connect(split.get_output_port(5), gather.get_input_port(2))
-        else:
-            builder.ConnectInput("valve_command", gather.get_input_port(2))
-        builder.Connect(gather.get_output_port(), valves.get_input_port())
-        scatter = add_named(builder, Demultiplexer([4, n, 2]), "valve_flow_outputs")
-        builder.Connect(valves.get_output_port(), scatter.get_input_port())
-        for i, port in enumerate(("flows", "valve_opening", "throttling_loss")):
-            builder.ExportOutput(scatter.get_output_port(i), port)
+        for i, port in enumerate(chamber_ports):
+            builder.ExportOutput(chamber_out.get_output_port(i), port)
+        for i, port in enumerate(("flows", "valve_opening", "return_volume")):
+            builder.ExportOutput(valve_out.get_output_port(i), port)
         builder.BuildInto(self)
         self.set_name(name)
 

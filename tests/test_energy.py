@@ -67,6 +67,8 @@ def test_constant_flow_at_constant_pressure_gives_pQT(valve):
     # across the meter-out one (on the 4-way valve, both lands of one spool).
     loss = system.GetOutputPort("throttling_loss").Eval(context)
     np.testing.assert_allclose(loss, [(P_S - P_A) * q_in * T, (p_b - P_R) * q_out * T], rtol=1e-9)
+    returned = system.GetOutputPort("return_volume").Eval(context)[0]
+    assert returned == pytest.approx(q_out * T, rel=1e-9)
     assert q_in == pytest.approx(3.9e-4)
     assert energy == pytest.approx(P_A * q_in * T, rel=1e-9)  # 7.8 kJ
     assert energy == pytest.approx(7800.0, rel=1e-9)
@@ -130,6 +132,8 @@ def _check_balance(results, handles, closed):
     for k, (name, terms) in enumerate(balance.items()):
         throttling = results.logs[f"{name}_throttling"][:, -1].sum()
         assert throttling == pytest.approx(terms["orifice"], rel=2e-3)
+        returned = P_R * results.logs[f"{name}_return_volume"][0, -1]
+        assert returned == pytest.approx(terms["return_out"], rel=2e-3)
         friction = results.logs["friction_work"][k, -1]
         assert friction == pytest.approx(terms["friction"], rel=2e-3, abs=1e-3 * terms["supply_in"])
     # The cylinders' work is the crane's change of mechanical energy.
