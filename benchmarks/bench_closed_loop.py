@@ -93,6 +93,27 @@ def chamber_eval_us(n):
     return _median_us(evaluate, n)
 
 
+def closed_loop_eval_us(n):
+    """One time-derivative evaluation of the whole realistic SMIMO loop at a new state.
+
+    Plant, cylinders and chambers; the sampled controller holds its commands.
+    With the run's evaluation count this bounds the real-time factor that any
+    controller could reach.
+    """
+    h = build_diagram(_config("smimo", "realistic", 10.0))
+    context = h.diagram.CreateDefaultContext()
+    h.plant.SetPositions(h.plant.GetMyMutableContextFromRoot(context), h.q0)
+    toggle = [0.0, 1e-6]
+
+    def evaluate():
+        toggle.reverse()
+        # Fetching the state mutable invalidates everything that depends on it.
+        context.get_mutable_continuous_state_vector().SetAtIndex(0, toggle[0])
+        h.diagram.EvalTimeDerivatives(context)
+
+    return _median_us(evaluate, n)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -108,6 +129,7 @@ def main(argv=None):
             out[f"{valve}_{mode}"] = closed_loop(valve, mode, 10.0, horizon, repeats)
     out["controller_step_us"] = controller_step_us(20 if smoke else 2000)
     out["chamber_eval_us"] = chamber_eval_us(20 if smoke else 5000)
+    out["closed_loop_eval_us"] = closed_loop_eval_us(20 if smoke else 5000)
     if smoke:
         base = _config("smimo", "realistic", 2.5, 0.2)
         out["reproduce_wall_s"] = reproduce(base, quiet=True, keep_traces=False).wall_time_s
@@ -130,6 +152,12 @@ def main(argv=None):
         )
     print(f"controller step: {out['controller_step_us']:.1f} us")
     print(f"chamber-pair derivative evaluation: {out['chamber_eval_us']:.1f} us")
+    r = out["smimo_realistic"]
+    floor = r["sim_s"] / (r["derivative_evaluations"] * out["closed_loop_eval_us"] * 1e-6)
+    print(
+        f"closed-loop derivative evaluation: {out['closed_loop_eval_us']:.1f} us "
+        f"(alone, at SMIMO realistic's evaluation count: {floor:.1f}x real time)"
+    )
     print(f"six-case reproduction: {out['reproduce_wall_s']:.1f} s wall")
     print(
         "scaling, wall s by simulated s: "
