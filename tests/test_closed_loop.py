@@ -186,3 +186,31 @@ def test_divergence_guard_names_the_bad_state_and_a_hint():
     h.plant.SetVelocities(h.plant.GetMyMutableContextFromRoot(context), [0.0, -30.0])
     status = _monitor(h)(context)
     assert status.severity() == failed and "joint speed 30.0 rad/s" in status.message()
+
+
+def test_a_run_that_runs_away_stops_with_the_time_and_the_cause():
+    """``simulate`` checks between chunks: a 1 MN m torque on the tilt boom stops the run."""
+    from pydrake.common.value import AbstractValue
+    from pydrake.multibody.math import SpatialForce
+    from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+    from pydrake.systems.primitives import ConstantValueSource
+
+    from drake_crane.diagram import MONITOR_PERIOD, SimulationError
+
+    def push(builder, handles):
+        force = ExternallyAppliedSpatialForce()
+        force.body_index = handles.plant.GetBodyByName("tilt_boom").index()
+        force.F_Bq_W = SpatialForce([0.0, 1e6, 0.0], [0.0, 0.0, 0.0])
+        source = builder.AddSystem(ConstantValueSource(AbstractValue.Make([force])))
+        source.set_name("runaway_torque")
+        builder.Connect(
+            source.get_output_port(), handles.plant.get_applied_spatial_force_input_port()
+        )
+
+    config = _config("smimo", "realistic", 2.5, stop_time=1.0)
+    with pytest.raises(SimulationError) as stop:
+        simulate(config, build_diagram(config, extend=push))
+    message = str(stop.value)
+    assert "exceeds 20 rad/s" in message and "the loop is unstable" in message
+    t = float(message.split("t = ")[1].split(" s")[0])
+    assert 0.0 < t <= 3 * MONITOR_PERIOD
