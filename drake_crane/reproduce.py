@@ -32,6 +32,7 @@ from drake_crane import paper_data
 from drake_crane.config import SPLIT_POLICIES, ConfigError, CraneConfig, load_config, validate
 from drake_crane.diagram import CYLINDERS, Results, simulate
 from drake_crane.metrics import energy_kJ, indicator, tracking_error
+from drake_crane.simulate_cmd import add_common_arguments, config_from_args
 from drake_crane.supply import LS_MARGIN, run_supply_energy
 
 VALVES = ("four_way", "smimo")
@@ -396,9 +397,7 @@ def format_timing(rep: Reproduction) -> str:
 
 
 def add_arguments(parser):
-    parser.add_argument("--mode", choices=("ideal", "realistic"), default=None)
-    parser.add_argument("--payload", type=float, default=None, help="payload mass [kg]")
-    parser.add_argument("--config", type=Path, default=None, help="YAML configuration file")
+    add_common_arguments(parser, one_run=False)
     parser.add_argument(
         "--policy", choices=SPLIT_POLICIES, default=None, help="SMIMO pressure split policy"
     )
@@ -409,15 +408,10 @@ def add_arguments(parser):
     )
     parser.add_argument("--out", type=Path, default=None, help="write figures and JSON here")
     parser.add_argument("--jobs", type=int, default=None, help="processes (default: all cores)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def run(args) -> int:
-    config = load_config(args.config)
-    if args.mode:
-        config.mode = args.mode
-    if args.payload is not None:
-        config.payload_kg = args.payload
+    config = config_from_args(args)
     if args.policy:
         config.controller.split_policy = args.policy
     validate(config)

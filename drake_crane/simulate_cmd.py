@@ -11,10 +11,15 @@ from drake_crane.metrics import summary
 from drake_crane.progress import progress_bar
 
 
-def add_common_arguments(parser, tf_required=True):
-    """The run-selection flags shared by the commands that simulate."""
-    parser.add_argument("--valve", choices=("smimo", "four_way"), default=None)
-    parser.add_argument("--tf", type=float, required=tf_required, help="segment time t_f [s]")
+def add_common_arguments(parser, tf_required=True, one_run=True):
+    """The run-selection flags shared by the commands that simulate.
+
+    ``one_run=False`` leaves out ``--valve`` and ``--tf``, for commands that run
+    a matrix of them.
+    """
+    if one_run:
+        parser.add_argument("--valve", choices=("smimo", "four_way"), default=None)
+        parser.add_argument("--tf", type=float, required=tf_required, help="segment time t_f [s]")
     parser.add_argument("--mode", choices=("ideal", "realistic"), default=None)
     parser.add_argument("--config", type=Path, default=None, help="YAML configuration file")
     parser.add_argument("--payload", type=float, default=None, help="payload mass [kg]")
