@@ -17,6 +17,7 @@ a margin; README "Robustness").
 """
 
 import dataclasses as dc
+import functools
 import importlib.util
 import json
 import math
@@ -67,6 +68,15 @@ def _unknown_payload(adapt: bool):
     return overrides
 
 
+def _scaled(factor: float, *fields: str):
+    """Overrides that scale each dotted ``fields`` entry of the configuration by ``factor``."""
+
+    def overrides(c):
+        return {f: factor * functools.reduce(getattr, f.split("."), c) for f in fields}
+
+    return overrides
+
+
 def _bulk(scale: float):
     def overrides(c):
         beta = c.hydraulics.bulk_modulus
@@ -81,13 +91,13 @@ SCENARIOS = (
     Scenario(
         "mass -20%",
         "controller model masses x0.8",
-        lambda c: {"controller.model_mass_scale": 0.8 * c.controller.model_mass_scale},
+        _scaled(0.8, "controller.model_mass_scale"),
         2.0,
     ),
     Scenario(
         "mass +20%",
         "controller model masses x1.2",
-        lambda c: {"controller.model_mass_scale": 1.2 * c.controller.model_mass_scale},
+        _scaled(1.2, "controller.model_mass_scale"),
         2.0,
     ),
     Scenario(
@@ -106,13 +116,13 @@ SCENARIOS = (
     Scenario(
         "flow -20%",
         "controller valve coefficients x0.8",
-        lambda c: {"controller.model_flow_scale": 0.8 * c.controller.model_flow_scale},
+        _scaled(0.8, "controller.model_flow_scale"),
         15.0,
     ),
     Scenario(
         "flow +20%",
         "controller valve coefficients x1.2",
-        lambda c: {"controller.model_flow_scale": 1.2 * c.controller.model_flow_scale},
+        _scaled(1.2, "controller.model_flow_scale"),
         15.0,
     ),
     Scenario("bulk x0.5", "plant bulk modulus x0.5, controller nominal", _bulk(0.5), 1.5),
@@ -120,10 +130,7 @@ SCENARIOS = (
     Scenario(
         "noise x2",
         "encoder resolution and pressure noise x2",
-        lambda c: {
-            "sensors.encoder_resolution": 2 * c.sensors.encoder_resolution,
-            "sensors.pressure_noise_std": 2 * c.sensors.pressure_noise_std,
-        },
+        _scaled(2.0, "sensors.encoder_resolution", "sensors.pressure_noise_std"),
         1.5,
     ),
     Scenario(
