@@ -80,15 +80,20 @@ def chamber_eval_us(n):
     builder.Connect(pis.get_output_port(), pair.GetInputPort("piston_state"))
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
-    pair_context = pair.GetMyContextFromRoot(context)
-    toggle = [6.0, 6.000001]
+    return _new_state_eval_us(pair, pair.GetMyMutableContextFromRoot(context), n)
+
+
+def _new_state_eval_us(system, context, n):
+    """``system``'s time derivatives at a new state each call, as each integrator stage brings.
+
+    Fetching the state mutable invalidates everything that depends on it.
+    """
+    toggle = [0.0, 1e-6]
 
     def evaluate():
         toggle.reverse()
-        # A new state, as each integrator stage brings (fetching it mutable
-        # invalidates the cached derivatives).
-        pair_context.get_mutable_continuous_state_vector().SetAtIndex(0, toggle[0])
-        pair.EvalTimeDerivatives(pair_context)
+        context.get_mutable_continuous_state_vector().SetAtIndex(0, toggle[0])
+        system.EvalTimeDerivatives(context)
 
     return _median_us(evaluate, n)
 
@@ -103,15 +108,7 @@ def closed_loop_eval_us(n):
     h = build_diagram(_config("smimo", "realistic", 10.0))
     context = h.diagram.CreateDefaultContext()
     h.plant.SetPositions(h.plant.GetMyMutableContextFromRoot(context), h.q0)
-    toggle = [0.0, 1e-6]
-
-    def evaluate():
-        toggle.reverse()
-        # Fetching the state mutable invalidates everything that depends on it.
-        context.get_mutable_continuous_state_vector().SetAtIndex(0, toggle[0])
-        h.diagram.EvalTimeDerivatives(context)
-
-    return _median_us(evaluate, n)
+    return _new_state_eval_us(h.diagram, context, n)
 
 
 def main(argv=None):
