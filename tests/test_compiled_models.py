@@ -28,25 +28,14 @@ H = CraneConfig().hydraulics
 RNG = np.random.default_rng(7)
 
 
-def pair_commands(kind):
-    return 2 if kind == "smimo" else 1
-
-
-def _pair(kind, **kwargs):
-    p0 = (9e6, 4e6)
-    if kind == "smimo":
-        return SmimoChamberPair("pair", H.tilt, H, p0, spool=H.spool, **kwargs), p0
-    return FourWayCylinder("pair", H.tilt, H, p0, spool=H.spool, **kwargs), p0
-
-
-@pytest.mark.parametrize("kind", ["smimo", "four_way"])
+@pytest.mark.parametrize("kind", [SmimoChamberPair, FourWayCylinder], ids=["smimo", "four_way"])
 def test_chamber_pair_derivatives_are_the_float_model(kind):
     faults = FaultConfig(supply_drop_time=0.5, supply_drop_fraction=0.3)
-    pair, p0 = _pair(kind, faults=faults, opening_limits=(4.0,) * pair_commands(kind))
+    n, p0 = kind.NUM_COMMANDS, (9e6, 4e6)
+    pair = kind("pair", H.tilt, H, p0, faults=faults, spool=H.spool, opening_limits=(4.0,) * n)
     context = pair.CreateDefaultContext()
     valves = pair.GetSubsystemByName("valves")
     chamber = pair.GetSubsystemByName("chamber")
-    n = pair_commands(kind)
     for _ in range(20):
         t = RNG.uniform(0.0, 1.0)
         u = RNG.uniform(-8.0, 8.0, n)
@@ -67,7 +56,7 @@ def test_chamber_pair_derivatives_are_the_float_model(kind):
         ps = H.supply_pressure * (0.7 if t >= 0.5 else 1.0)
         pa, pb = (min(max(v, H.return_pressure), H.supply_pressure) for v in p)
         opening = [min(max(s, -4.0), 4.0) for s in spool[0::2]]
-        if kind == "smimo":
+        if kind is SmimoChamberPair:
             flows = smimo_flows(*opening, pa, pb, H.tilt, H, ps)
         else:
             flows = four_way_flows(opening[0], pa, pb, H.tilt, H, ps)
