@@ -22,7 +22,7 @@ import math
 
 from drake_crane import friction
 from drake_crane.config import CraneConfig, CylinderConfig
-from drake_crane.geometry import CraneGeometry, cross  # noqa: F401 (vdc.cross)
+from drake_crane.geometry import CraneGeometry
 from drake_crane.hydraulics import chamber_volumes, orifice_root
 from drake_crane.plant import BodyParams
 

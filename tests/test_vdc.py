@@ -8,6 +8,7 @@ from pydrake.multibody.tree import MultibodyForces
 
 from drake_crane import friction, vdc
 from drake_crane.config import HydraulicsConfig
+from drake_crane.geometry import cross
 from drake_crane.hydraulics import chamber_volumes, four_way_flows, smimo_flows
 
 STATES = [
@@ -72,8 +73,8 @@ def test_cylinder_moment_arm_is_jacobian(model_and_plant):
     g = model.geometry
     for q in [(-2.0, -1.0), (-1.2, -0.3)]:
         chain = vdc.rigid_chain(model, q, (0, 0), (0, 0), (0, 0), 0.0)
-        assert vdc.cross(g.lift.rod_pin_child, chain.n2) == pytest.approx(g.lift.piston(q[0])[1])
-        assert vdc.cross(g.tilt.rod_pin_child, chain.n4) == pytest.approx(g.tilt.piston(q[1])[1])
+        assert cross(g.lift.rod_pin_child, chain.n2) == pytest.approx(g.lift.piston(q[0])[1])
+        assert cross(g.tilt.rod_pin_child, chain.n4) == pytest.approx(g.tilt.piston(q[1])[1])
 
 
 def _inputs():
