@@ -15,12 +15,13 @@ import time
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_crane import vdc
 from drake_crane.config import CraneConfig
 from drake_crane.config import run_config as _config
-from drake_crane.diagram import build_diagram, simulate
-from drake_crane.hydraulics import SmimoChamberPair
-from drake_crane.reproduce import reproduce
+from drake_crane.control import vdc
+from drake_crane.loop.build import build_diagram
+from drake_crane.loop.run import simulate
+from drake_crane.model.hydraulics import SmimoChamberPair
+from drake_crane.studies.reproduce import reproduce
 
 
 def closed_loop(valve, mode, t_f, stop_time, repeats):

@@ -18,6 +18,7 @@ from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 DEFAULT_YAML = Path(__file__).with_name("default.yaml")
 MAX_RATED_PAYLOAD_KG = 475.0
+CYLINDERS = ("lift", "tilt")  # cylinder 1 and cylinder 2 of the paper
 VALVES = ("smimo", "four_way")
 MODES = ("ideal", "realistic")
 SPLIT_POLICIES = ("eq32", "min_pressure")

@@ -3,9 +3,9 @@
 import pytest
 
 from drake_crane.config import CraneConfig
-from drake_crane.geometry import crane_geometry
-from drake_crane.plant import body_params, make_plant, set_payload
-from drake_crane.vdc import controller_model
+from drake_crane.control.vdc import controller_model
+from drake_crane.model.geometry import crane_geometry
+from drake_crane.model.plant import body_params, make_plant, set_payload
 
 
 @pytest.fixture(scope="session")

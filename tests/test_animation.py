@@ -6,8 +6,8 @@ import shutil
 import numpy as np
 import pytest
 
-from drake_crane.animation import CylinderShape, cylinder_poses, screenshot
-from drake_crane.cli import main
+from drake_crane.cli.main import main
+from drake_crane.viz.animation import CylinderShape, cylinder_poses, screenshot
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 

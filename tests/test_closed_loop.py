@@ -8,10 +8,11 @@ import sys
 import numpy as np
 import pytest
 
-from drake_crane.config import CraneConfig, load_config
+from drake_crane.config import CYLINDERS, CraneConfig, load_config
 from drake_crane.config import run_config as _config
-from drake_crane.diagram import CYLINDERS, build_diagram, simulate
-from drake_crane.metrics import indicator, summary
+from drake_crane.loop.build import build_diagram
+from drake_crane.loop.metrics import indicator, summary
+from drake_crane.loop.run import simulate
 
 
 def _check_physical(results):
@@ -57,7 +58,7 @@ def test_cli_json_summary():
         [
             sys.executable,
             "-m",
-            "drake_crane.cli",
+            "drake_crane.cli.main",
             "simulate",
             "--valve",
             "four_way",
@@ -112,7 +113,7 @@ def test_bad_input_exits_2_with_one_line(yaml_text, field):
         [
             sys.executable,
             "-m",
-            "drake_crane.cli",
+            "drake_crane.cli.main",
             "simulate",
             "--tf",
             "2.5",
@@ -160,7 +161,9 @@ def test_payload_changes_the_load(config):
 )
 def test_every_subcommand_has_help(command):
     out = subprocess.run(
-        [sys.executable, "-m", "drake_crane.cli", command, "--help"], capture_output=True, text=True
+        [sys.executable, "-m", "drake_crane.cli.main", command, "--help"],
+        capture_output=True,
+        text=True,
     )
     assert out.returncode == 0 and "usage: drake-crane" in out.stdout and not out.stderr
 
@@ -169,7 +172,7 @@ def test_divergence_guard_names_the_bad_state_and_a_hint():
     """The run monitor stops on a non-finite state (naming it) or a runaway joint speed."""
     from pydrake.systems.framework import EventStatus
 
-    from drake_crane.diagram import _monitor
+    from drake_crane.loop.run import _monitor
 
     h = build_diagram(_config("smimo", "realistic", 2.5, stop_time=0.1))
     monitor = _monitor(h)
@@ -195,7 +198,7 @@ def test_a_run_that_runs_away_stops_with_the_time_and_the_cause():
     from pydrake.multibody.plant import ExternallyAppliedSpatialForce
     from pydrake.systems.primitives import ConstantValueSource
 
-    from drake_crane.diagram import MONITOR_PERIOD, SimulationError
+    from drake_crane.loop.run import MONITOR_PERIOD, SimulationError
 
     def push(builder, handles):
         force = ExternallyAppliedSpatialForce()

@@ -11,10 +11,10 @@ import math
 import numpy as np
 import pytest
 
-from drake_crane import friction
 from drake_crane.config import CraneConfig, FaultConfig
-from drake_crane.cylinders import CylinderForceApplication, end_stop_force
-from drake_crane.hydraulics import (
+from drake_crane.model import friction
+from drake_crane.model.cylinders import CylinderForceApplication, end_stop_force
+from drake_crane.model.hydraulics import (
     MPA,
     FourWayCylinder,
     SmimoChamberPair,

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from drake_crane.config import load_config
-from drake_crane.diagram import simulate
+from drake_crane.loop.run import simulate
 
 HORIZON = 0.3  # s: 300 controller samples, enough for the noise to reach every log
 

@@ -6,10 +6,15 @@ import pytest
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer, PassThrough
 
-from drake_crane import diagram_export
-from drake_crane.cli import main
+from drake_crane.cli.main import main
 from drake_crane.config import load_config
-from drake_crane.diagram_export import DEFAULT_SYSTEM_NAME, build_full, default_names, graph_names
+from drake_crane.viz import block_diagram as diagram_export
+from drake_crane.viz.block_diagram import (
+    DEFAULT_SYSTEM_NAME,
+    build_full,
+    default_names,
+    graph_names,
+)
 
 # The blocks the acceptance names: plant, both chamber pairs, controller,
 # trajectory source, and the recorders (one logger per signal).

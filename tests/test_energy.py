@@ -10,15 +10,16 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_crane.config import CraneConfig
-from drake_crane.diagram import build_diagram, simulate
-from drake_crane.hydraulics import FourWayCylinder, SmimoChamberPair
-from drake_crane.plant import set_payload
-from drake_crane.supply import (
+from drake_crane.loop.build import build_diagram
+from drake_crane.loop.energy import (
     energy_balance,
     load_sensing_pressure,
     run_supply_energy,
     supply_energy,
 )
+from drake_crane.loop.run import simulate
+from drake_crane.model.hydraulics import FourWayCylinder, SmimoChamberPair
+from drake_crane.model.plant import set_payload
 
 P_S, P_R = 19e6, 1e6
 P_A, P_B = 10e6, 5e6  # held chamber pressures [Pa]

@@ -5,7 +5,7 @@ import math
 import pytest
 
 from drake_crane.config import FrictionConfig
-from drake_crane.friction import friction_force
+from drake_crane.model.friction import friction_force
 
 ASYMMETRIC = FrictionConfig(
     coulomb_pos=4000.0,

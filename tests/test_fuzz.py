@@ -15,7 +15,7 @@ import yaml
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from drake_crane.cli import main
+from drake_crane.cli.main import main
 from drake_crane.config import ConfigError, CraneConfig, _schema_fields, load_config
 
 FUZZ = settings(

@@ -87,7 +87,7 @@ def test_urdf_parses_and_finalizes_without_warnings(caplog):
     """Parsing and Finalize stay silent (the joint-limit notice is explained and filtered)."""
     import logging
 
-    from drake_crane.plant import make_plant
+    from drake_crane.model.plant import make_plant
 
     with caplog.at_level(logging.INFO, logger="drake"):
         make_plant()

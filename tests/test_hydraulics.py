@@ -10,8 +10,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_crane.config import HydraulicsConfig
-from drake_crane.diagram import held_episodes
-from drake_crane.hydraulics import (
+from drake_crane.loop.run import held_episodes
+from drake_crane.model.hydraulics import (
     FourWayCylinder,
     SmimoChamberPair,
     chamber_rates,

@@ -9,12 +9,13 @@ from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.analysis import Simulator
 
-from drake_crane import friction, vdc
 from drake_crane.config import ConfigError, CraneConfig, HydraulicsConfig
-from drake_crane.diagram import build_diagram
-from drake_crane.geometry import rot
-from drake_crane.hydraulics import chamber_rates, four_way_flows, smimo_flows
-from drake_crane.power_flows import (
+from drake_crane.control import vdc
+from drake_crane.loop.build import build_diagram
+from drake_crane.model import friction
+from drake_crane.model.geometry import rot
+from drake_crane.model.hydraulics import chamber_rates, four_way_flows, smimo_flows
+from drake_crane.verification.power_flows import (
     CylinderState,
     Layout,
     RecorderOptions,
@@ -97,7 +98,7 @@ def test_reaction_force_trap(plant, geometry, q, qd, f_c):
 
 def test_rigid_body_terms_match_drake_kinetic_energy(plant):
     """``1/2 e^T M e`` with the planar M equals Drake's spatial inertia quadratic form."""
-    from drake_crane.plant import body_params, set_payload
+    from drake_crane.model.plant import body_params, set_payload
 
     ctx = plant.CreateDefaultContext()
     set_payload(plant, ctx, 200.0)

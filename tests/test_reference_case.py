@@ -9,8 +9,8 @@ stated tolerance.
 import pytest
 
 from drake_crane.config import CraneConfig, run_config
-from drake_crane.diagram import simulate
-from drake_crane.metrics import summary
+from drake_crane.loop.metrics import summary
+from drake_crane.loop.run import simulate
 
 # smimo / realistic / t_f = 2.5 s, first 1.0 s: (max |e| [m], eq. 33 energy [kJ]) per cylinder.
 PINNED = {"lift": (1.1927e-4, 0.71835), "tilt": (3.7479e-4, 1.64923)}

@@ -5,11 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from drake_crane import paper_data
-from drake_crane.cli import main
+from drake_crane.cli.main import main
 from drake_crane.config import CraneConfig
-from drake_crane.figures import write_figures
-from drake_crane.reproduce import (
+from drake_crane.studies import paper_data
+from drake_crane.studies.reproduce import (
     Reproduction,
     format_supply,
     format_table_ii,
@@ -17,6 +16,7 @@ from drake_crane.reproduce import (
     overall_savings,
     reproduce,
 )
+from drake_crane.viz.figures import write_figures
 
 
 def _traces(valve, n=50):

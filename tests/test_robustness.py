@@ -5,11 +5,11 @@ import json
 import pytest
 from pydrake.common.yaml import yaml_dump_typed
 
-from drake_crane.cli import main
+from drake_crane.cli.main import main
 from drake_crane.config import load_config
-from drake_crane.diagram import build_diagram
-from drake_crane.robustness import NAMES, SCENARIOS, adaptation_gain, run_scenarios
-from drake_crane.sweep import configure
+from drake_crane.loop.build import build_diagram
+from drake_crane.studies.robustness import NAMES, SCENARIOS, adaptation_gain, run_scenarios
+from drake_crane.studies.sweep import configure
 
 BY_NAME = {s.name: s for s in SCENARIOS}
 

@@ -6,12 +6,12 @@ import itertools
 import numpy as np
 import pytest
 
-from drake_crane import sweep
-from drake_crane.cli import main
+from drake_crane.cli.main import main
 from drake_crane.config import ConfigError
-from drake_crane.sweep import (
-    configure,
-    executor_for,
+from drake_crane.studies import pool
+from drake_crane.studies.case import configure
+from drake_crane.studies.pool import executor_for
+from drake_crane.studies.sweep import (
     load_spec,
     read_results,
     run_sweep,
@@ -154,7 +154,7 @@ def test_dask_cluster_gives_the_local_results(tmp_path, capsys):
 
 
 def test_unreachable_scheduler_is_a_config_error(monkeypatch):
-    monkeypatch.setattr(sweep, "CONNECT_TIMEOUT_S", 1)
+    monkeypatch.setattr(pool, "CONNECT_TIMEOUT_S", 1)
     with pytest.raises(ConfigError, match="--scheduler tcp://127.0.0.1:9: cannot connect"):
         with executor_for(scheduler="tcp://127.0.0.1:9"):
             pass

@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from drake_crane.cli import main
+from drake_crane.cli.main import main
 from drake_crane.config import ConfigError, CraneConfig, load_config, validate
 
 # (YAML, a Python change of CraneConfig(), the words the message must contain)
@@ -204,7 +204,16 @@ def test_trajectory_inconsistent_with_stroke_or_pins_exits_2(text, words, tmp_pa
 def test_cli_flag_out_of_range_exits_2_in_a_fresh_process():
     """The installed entry point, not only ``main``: exit status 2 and one stderr line."""
     proc = subprocess.run(
-        [sys.executable, "-m", "drake_crane.cli", "simulate", "--tf", "2.5", "--payload", "476"],
+        [
+            sys.executable,
+            "-m",
+            "drake_crane.cli.main",
+            "simulate",
+            "--tf",
+            "2.5",
+            "--payload",
+            "476",
+        ],
         capture_output=True,
         text=True,
         timeout=120,

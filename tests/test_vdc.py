@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from pydrake.multibody.tree import MultibodyForces
 
-from drake_crane import friction, vdc
 from drake_crane.config import HydraulicsConfig
-from drake_crane.geometry import cross
-from drake_crane.hydraulics import chamber_volumes, four_way_flows, smimo_flows
+from drake_crane.control import vdc
+from drake_crane.model import friction
+from drake_crane.model.geometry import cross
+from drake_crane.model.hydraulics import chamber_volumes, four_way_flows, smimo_flows
 
 STATES = [
     ((-2.0, -1.0), (0.1, -0.2), (0.5, -0.3)),

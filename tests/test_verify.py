@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 from drake_crane.config import CraneConfig
-from drake_crane.power_flows import VCPS, RecorderOptions
-from drake_crane.verify import (
+from drake_crane.verification.checks import (
     Attribution,
     Tolerances,
     cubic,
@@ -20,6 +19,7 @@ from drake_crane.verify import (
     trapezoid,
     verify,
 )
+from drake_crane.verification.power_flows import VCPS, RecorderOptions
 
 SHORT = 0.3  # s: the offset start's transient is over by then
 
@@ -144,7 +144,7 @@ def test_realistic_mode_reports_finite_residuals():
 
 def _cli(*args):
     return subprocess.run(
-        [sys.executable, "-m", "drake_crane.cli", "verify", *args],
+        [sys.executable, "-m", "drake_crane.cli.main", "verify", *args],
         capture_output=True,
         text=True,
         timeout=300,

@@ -1,0 +1,3 @@
+"""The ``drake-crane`` command line: one module per subcommand, shared options in
+``options``.
+"""

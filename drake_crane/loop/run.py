@@ -1,0 +1,165 @@
+"""Run a built closed loop: ``simulate(config)`` returns ``Results``.
+
+The run advances in chunks of ``MONITOR_PERIOD`` between which a monitor stops a
+diverging run with the time and the cause (``SimulationError``).
+"""
+
+import dataclasses as dc
+import gc
+import math
+import time
+
+import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import EventStatus
+
+from drake_crane.config import CYLINDERS, CraneConfig
+from drake_crane.control.controller import SampledVdcController
+from drake_crane.loop.build import Handles, build_diagram
+from drake_crane.model.plant import set_payload
+
+MONITOR_PERIOD = 0.1  # [s] simulated time between divergence checks
+
+
+class SimulationError(RuntimeError):
+    """The simulation diverged or failed; the message says when and why."""
+
+
+@dc.dataclass
+class Results:
+    """The logs of one run, by logger name, plus the run's counters."""
+
+    config: CraneConfig
+    times: np.ndarray
+    logs: dict
+    wall_time_s: float
+    sim_time_s: float
+    pressure_clips: dict
+    command_saturations: int
+    steps: int
+    derivative_evaluations: int
+
+    def series(self, name):
+        return self.logs[name]
+
+
+def held_episodes(held_time):
+    """How many times each make-up or relief valve started to act, from logged held times.
+
+    ``held_time`` is a ``held_time`` log (4 x samples); an episode is a log
+    interval in which a held time grows after one in which it did not.
+    """
+    grows = np.diff(held_time, axis=1, prepend=0.0) > 0.0
+    starts = grows & ~np.pad(grows, ((0, 0), (1, 0)))[:, :-1]
+    return dict(zip(("a_low", "a_high", "b_low", "b_high"), map(int, starts.sum(axis=1))))
+
+
+def _monitor(handles):
+    """Check a context between run chunks: a state that went bad, or a runaway joint.
+
+    A failed ``EventStatus`` names the cause and gives a hint.
+    """
+    diagram, plant = handles.diagram, handles.plant
+    watched = [plant, *handles.chambers, handles.controller]
+    cache = {}
+
+    def bad_state(context):
+        for system in watched:
+            sub = system.GetMyContextFromRoot(context).get_continuous_state_vector()
+            values = sub.CopyToVector()
+            for i, value in enumerate(values):
+                if not math.isfinite(value):
+                    return f"continuous state {i} of {system.get_name()} became {value}"
+        return "a state became NaN or infinite"
+
+    def monitor(context):
+        if not math.isfinite(context.get_continuous_state_vector().CopyToVector().sum()):
+            return EventStatus.Failed(
+                diagram,
+                f"{bad_state(context)}; try a smaller simulation.simulator.max_step_size",
+            )
+        if "plant" not in cache:  # the root context lives as long as the simulator
+            cache["plant"] = plant.GetMyContextFromRoot(context)
+        v = plant.GetVelocities(cache["plant"])
+        speed = max(abs(v[0]), abs(v[1]))
+        if speed > 20.0:
+            return EventStatus.Failed(
+                diagram,
+                f"joint speed {speed:.1f} rad/s exceeds 20 rad/s; the loop is unstable "
+                "(check gains and valve coefficients)",
+            )
+        return EventStatus.Succeeded()
+
+    return monitor
+
+
+def simulate(config: CraneConfig, handles: Handles = None, progress=None) -> Results:
+    """Run the closed loop for ``4 t_f`` (+ settle time) and collect its logs.
+
+    ``progress``, if given, is called with the simulated time as it advances.
+    """
+    if handles is None:
+        handles = build_diagram(config)
+    diagram, plant = handles.diagram, handles.plant
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(config.simulation.simulator, simulator)
+    context = simulator.get_mutable_context()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    set_payload(plant, plant_context, config.payload_kg)
+    plant.SetPositions(plant_context, handles.q0)
+    monitor = _monitor(handles)
+    duration = config.simulation.duration(config.trajectory.t_f)
+    start = time.perf_counter()
+    simulator.Initialize()
+    # The monitor runs between chunks rather than at every step, so that the
+    # integrator's steps stay inside C++; garbage collection waits for the
+    # end of the run, so that it does not interrupt the controller's callbacks.
+    chunks = max(1, int(round(duration / MONITOR_PERIOD)))
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        for i in range(1, chunks + 1):
+            try:
+                simulator.AdvanceTo(duration * i / chunks)
+            except RuntimeError as e:
+                raise SimulationError(
+                    f"simulation stopped at t = {context.get_time():.4f} s: {e}"
+                ) from None
+            status = monitor(context)
+            if status.severity() == EventStatus.Severity.kFailed:
+                raise SimulationError(
+                    f"simulation stopped at t = {context.get_time():.4f} s: {status.message()}"
+                )
+            if progress is not None:
+                progress(context.get_time())
+    finally:
+        if collecting:
+            gc.enable()
+    wall = time.perf_counter() - start
+    logs = {}
+    times = None
+    for name, logger in handles.loggers.items():
+        log = logger.FindLog(context)
+        if times is None:
+            times = log.sample_times().copy()
+        logs[name] = log.data().copy()
+    # All valve openings in the controller's command order.
+    logs["valve"] = np.vstack([logs[f"{name}_valve"] for name in CYLINDERS])
+    clips = {name: held_episodes(logs[f"{name}_held"]) for name in CYLINDERS}
+    saturations = 0
+    if isinstance(handles.controller, SampledVdcController):
+        saturations = handles.controller.saturation_count(
+            handles.controller.GetMyContextFromRoot(context)
+        )
+    integrator = simulator.get_integrator()
+    return Results(
+        config=config,
+        times=times,
+        logs=logs,
+        wall_time_s=wall,
+        sim_time_s=context.get_time(),
+        pressure_clips=clips,
+        command_saturations=saturations,
+        steps=integrator.get_num_steps_taken(),
+        derivative_evaluations=integrator.get_num_derivative_evaluations(),
+    )

@@ -1,0 +1,267 @@
+"""Valve orifices and chamber pressure dynamics (paper eqs. 6-13), compiled to C++.
+
+The model functions are written once over any scalar type (``scalar``).
+``SmimoChamberPair`` (two 3-way valves, eqs. 7-8) and ``FourWayCylinder``
+(one 4-way valve) evaluate them once on Drake symbolic variables and wrap the
+expressions in C++ ``SymbolicVectorSystem`` s, so the integrator never calls
+back into Python. Pressure states are in MPa, so that Drake's absolute error
+control weighs them like the mechanical states. Each chamber is held inside
+``[p_return, p_supply]``: below, an anti-cavitation make-up check valve from
+the return line holds it; above, a port relief valve set at supply pressure.
+The time each spends acting is integrated, never silently dropped.
+"""
+
+import math
+
+from pydrake import symbolic as sym
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer, Multiplexer, SymbolicVectorSystem
+
+from drake_crane.config import CylinderConfig, HydraulicsConfig
+from drake_crane.model.scalar import clamp, maximum, minimum, sqrt, where
+
+MPA = 1e6
+
+
+def orifice_root(dp, dp_laminar):
+    """The signed square root ``v(dp)`` of eq. 9, with a laminar blend near zero.
+
+    Above ``dp_laminar`` this is exactly ``sign(dp) sqrt(|dp|)``. Below, a
+    cubic that matches its value and slope replaces eq. 9's ``v(0) = 0.1``
+    patch, so that the flow is C1 and the ODE stays well posed at ``dp = 0``.
+    """
+    u = dp / dp_laminar
+    laminar = math.sqrt(dp_laminar) * (1.25 * u - 0.25 * u * u * u)
+    root = sqrt(abs(dp))
+    return where(abs(dp) >= dp_laminar, where(dp >= 0, root, -root), laminar)
+
+
+def smimo_flows(u_a, u_b, p_a, p_b, cyl: CylinderConfig, h: HydraulicsConfig, ps=None):
+    """Chamber inflows ``Q_a, Q_b`` of two 3-way valves (eqs. 7-8).
+
+    Also returns the flows drawn from supply into each chamber. ``ps``
+    overrides the configured supply pressure.
+    """
+    ps = h.supply_pressure if ps is None else ps
+    pr, dl, v = h.return_pressure, h.laminar_pressure, cyl.valve
+
+    def three_way(u, p, c_p, c_n):
+        """One chamber's 3-way valve: to supply for ``u >= 0``, to return below."""
+        q = where(u >= 0, c_p * orifice_root(ps - p, dl) * u, c_n * orifice_root(p - pr, dl) * u)
+        return q, where(u >= 0, q, 0.0)
+
+    q_a, qs_a = three_way(u_a, p_a, v.c_pa, v.c_na)  # eq. 7
+    q_b, qs_b = three_way(u_b, p_b, v.c_pb, v.c_nb)  # eq. 8
+    return q_a, q_b, qs_a, qs_b
+
+
+def four_way_flows(u, p_a, p_b, cyl: CylinderConfig, h: HydraulicsConfig, ps=None):
+    """Chamber inflows of one 4-way valve: ``u > 0`` is P->A, B->T; ``u < 0`` P->B, A->T."""
+    ps = h.supply_pressure if ps is None else ps
+    pr, dl, v = h.return_pressure, h.laminar_pressure, cyl.valve
+    extend = u >= 0
+    q_a = where(
+        extend, v.c_pa * orifice_root(ps - p_a, dl) * u, v.c_na * orifice_root(p_a - pr, dl) * u
+    )
+    q_b = where(
+        extend, -v.c_nb * orifice_root(p_b - pr, dl) * u, -v.c_pb * orifice_root(ps - p_b, dl) * u
+    )
+    return q_a, q_b, where(extend, q_a, 0.0), where(extend, 0.0, q_b)
+
+
+def chamber_volumes(x, cyl: CylinderConfig):
+    """``V_a = V0a + A_a x`` and ``V_b = V0b + A_b (l - x)``."""
+    return (
+        cyl.dead_volume_a + cyl.area_a * x,
+        cyl.dead_volume_b + cyl.area_b * (cyl.stroke - x),
+    )
+
+
+def chamber_rates(p_a, p_b, q_a, q_b, x, xdot, cyl: CylinderConfig, beta):
+    """``dp_a/dt, dp_b/dt`` of eqs. 10-11, with dead volumes and cross-piston leakage."""
+    v_a, v_b = chamber_volumes(x, cyl)
+    q_leak = cyl.leakage * (p_a - p_b)
+    dp_a = beta * (q_a - q_leak - cyl.area_a * xdot) / v_a
+    dp_b = beta * (q_b + q_leak + cyl.area_b * xdot) / v_b
+    return dp_a, dp_b
+
+
+def throttling_power(p_a, p_b, flows, ps, pr):
+    """Power lost across the valve orifices [W], ``>= 0``: ``sum (p_src - p) Q``.
+
+    Each chamber's inflow splits into its part from supply (source ``ps``)
+    and its part from, or to, return (source ``pr``).
+    """
+    q_a, q_b, qs_a, qs_b = flows
+    return (
+        (ps - p_a) * qs_a + (pr - p_a) * (q_a - qs_a),
+        (ps - p_b) * qs_b + (pr - p_b) * (q_b - qs_b),
+    )
+
+
+def held_rate(raw, rate, lo, hi):
+    """A chamber's pressure rate with the make-up (at ``lo``) and relief (at ``hi``) valves."""
+    return where(raw <= lo, maximum(rate, 0.0), where(raw >= hi, minimum(rate, 0.0), rate))
+
+
+def add_named(builder, system, name):
+    """``builder.AddSystem(system)`` under ``name``."""
+    system.set_name(name)
+    return builder.AddSystem(system)
+
+
+class _ChamberPair(Diagram):
+    """Shared valve and chamber dynamics; subclasses supply the valve flows.
+
+    Inputs: ``valve_command`` [V] and ``piston_state`` ``[x, xdot]``.
+    Outputs: ``pressures`` [Pa], ``supply_pressure`` [Pa], ``pressure_force``
+    (eq. 6) [N], ``energy`` ``[E (eq. 33) J, supply volume m^3]``,
+    ``held_time`` (seconds at ``[a return, a supply, b return, b supply]``),
+    ``throttling_loss`` (energy lost across chamber a's and b's valve
+    orifices) [J], ``flows`` ``[Q_a, Q_b, Q_sa, Q_sb]``, ``valve_opening`` [V]
+    and ``return_volume`` (passed to the return line) [m^3].
+
+    Two C++ systems, as the hardware divides. ``valves``: the orifice flows
+    from the openings and the pressures (eqs. 7-9); its state is the return
+    volume [L] and, with ``spool``, each valve's spool position ``s`` and
+    scaled rate ``r = s'/w``: ``s' = w r``, ``r' = w (u - s) - 2 zeta w r``
+    (both in V, so that error control sees them on one scale). Without
+    ``spool`` the opening follows the command at once (ideal valves).
+    ``opening_limits`` caps each valve's opening magnitude (a stuck-valve
+    fault). ``chamber``: eqs. 10-11 from the flows, which Drake's cache
+    computes once per stage, and the piston motion; its state is ``p_a, p_b``
+    as MPa offsets from ``p0``, ``E`` [kJ], the supply volume [L], the four
+    held times [s] and the two throttling losses [kJ].
+    """
+
+    NUM_COMMANDS = 0
+
+    def __init__(
+        self,
+        name,
+        cyl: CylinderConfig,
+        h: HydraulicsConfig,
+        p0,
+        faults=None,
+        spool=None,
+        opening_limits=None,
+    ):
+        super().__init__()
+        self.cyl, self.h = cyl, h
+        self.drop_time, self.drop = -1.0, 0.0
+        if faults is not None and faults.supply_drop_time >= 0:
+            self.drop_time, self.drop = faults.supply_drop_time, faults.supply_drop_fraction
+        n = self.NUM_COMMANDS
+        limits = opening_limits or (math.inf,) * n
+        pr = h.return_pressure
+        lo, hi = pr / MPA, h.supply_pressure / MPA
+
+        # Valves: [u (n), p_a, p_b, ps] -> [Q_a, Q_b, Q_sa, Q_sb, opening (n), V_return].
+        v = sym.MakeVectorVariable(n + 3, "v")
+        y = sym.MakeVectorVariable(1 + (2 * n if spool else 0), "y")
+        u = [sym.Expression(c) for c in v[:n]]
+        positions = [sym.Expression(y[1 + 2 * i]) for i in range(n)] if spool else u
+        opening = [
+            s if math.isinf(lim) else clamp(s, -lim, lim) for s, lim in zip(positions, limits)
+        ]
+        q_a, q_b, qs_a, qs_b = flows = self.flows(opening, v[n], v[n + 1], v[n + 2])
+        valve_rates = [(qs_a - q_a + qs_b - q_b) * 1e3]
+        if spool:
+            om = 2 * math.pi * spool.natural_frequency_hz
+            for i in range(n):
+                s, r = y[1 + 2 * i], y[2 + 2 * i]
+                valve_rates += [om * r, om * (u[i] - s) - 2 * spool.damping * om * r]
+        valves = SymbolicVectorSystem(
+            state=y, input=v, dynamics=valve_rates, output=[*flows, *opening, y[0] * 1e-3]
+        )
+
+        # Chamber: [Q_a, Q_b, Q_sa, Q_sb, x, xdot] -> pressures and energy books.
+        t = sym.Variable("t")
+        z = sym.MakeVectorVariable(10, "z")
+        w = sym.MakeVectorVariable(6, "w")
+        q_a, q_b, qs_a, qs_b, x, xdot = w
+        raw = [p0[0] / MPA + z[0], p0[1] / MPA + z[1]]
+        p_a, p_b = (clamp(r, lo, hi) * MPA for r in raw)
+        ps = self.supply_pressure(sym.Expression(t))
+        dp = chamber_rates(p_a, p_b, q_a, q_b, x, xdot, cyl, h.bulk_modulus)
+        rates = [held_rate(r, d / MPA, lo, hi) for r, d in zip(raw, dp)]
+        power = p_a * maximum(qs_a, 0.0) + p_b * maximum(qs_b, 0.0)  # eq. 33 integrand
+        rates += [power * 1e-3, (maximum(qs_a, 0.0) + maximum(qs_b, 0.0)) * 1e3]
+        rates += [where(b, 1.0, 0.0) for r in raw for b in (r <= lo, r >= hi)]
+        rates += [loss * 1e-3 for loss in throttling_power(p_a, p_b, w[:4], ps, pr)]
+        force = cyl.area_a * p_a - cyl.area_b * p_b  # eq. 6
+        outputs = [p_a, p_b, ps, force, z[2] * 1e3, z[3] * 1e-3, *z[4:8], z[8] * 1e3, z[9] * 1e3]
+        chamber = SymbolicVectorSystem(time=t, state=z, input=w, dynamics=rates, output=outputs)
+
+        builder = DiagramBuilder()
+        valve_in = add_named(builder, Multiplexer([n, 2, 1]), "valve_inputs")
+        valves = add_named(builder, valves, "valves")
+        valve_out = add_named(builder, Demultiplexer([4, n, 1]), "valve_outputs")
+        chamber_in = add_named(builder, Multiplexer([4, 2]), "chamber_inputs")
+        chamber = add_named(builder, chamber, "chamber")
+        chamber_out = add_named(builder, Demultiplexer([2, 1, 1, 2, 4, 2]), "chamber_outputs")
+        builder.ExportInput(valve_in.get_input_port(0), "valve_command")
+        builder.ExportInput(chamber_in.get_input_port(1), "piston_state")
+        builder.Connect(valve_in.get_output_port(), valves.get_input_port())
+        builder.Connect(valves.get_output_port(), valve_out.get_input_port())
+        builder.Connect(valve_out.get_output_port(0), chamber_in.get_input_port(0))
+        builder.Connect(chamber_in.get_output_port(), chamber.get_input_port())
+        builder.Connect(chamber.get_output_port(), chamber_out.get_input_port())
+        builder.Connect(chamber_out.get_output_port(0), valve_in.get_input_port(1))
+        builder.Connect(chamber_out.get_output_port(1), valve_in.get_input_port(2))
+        chamber_ports = (
+            "pressures",
+            "supply_pressure",
+            "pressure_force",
+            "energy",
+            "held_time",
+            "throttling_loss",
+        )
+        for i, port in enumerate(chamber_ports):
+            builder.ExportOutput(chamber_out.get_output_port(i), port)
+        for i, port in enumerate(("flows", "valve_opening", "return_volume")):
+            builder.ExportOutput(valve_out.get_output_port(i), port)
+        builder.BuildInto(self)
+        self.set_name(name)
+
+    def flows(self, command, p_a, p_b, ps):
+        raise NotImplementedError
+
+    def supply_pressure(self, t):
+        """The plant's supply pressure at time ``t``, with the configured drop fault."""
+        ps = self.h.supply_pressure
+        if self.drop_time < 0:
+            return ps
+        return where(t >= self.drop_time, (1.0 - self.drop) * ps, ps)
+
+
+class SmimoChamberPair(_ChamberPair):
+    """One cylinder's two chambers, each fed by its own 3-way servo valve.
+
+    Input ``valve_command``: ``[u_a, u_b]`` in V (spool position, eqs. 7-8).
+    """
+
+    NUM_COMMANDS = 2
+
+    def flows(self, command, p_a, p_b, ps):
+        return smimo_flows(command[0], command[1], p_a, p_b, self.cyl, self.h, ps)
+
+
+class FourWayCylinder(_ChamberPair):
+    """One cylinder driven by one 4-way servo valve. Input ``valve_command``: ``[u]`` in V."""
+
+    NUM_COMMANDS = 1
+
+    def flows(self, command, p_a, p_b, ps):
+        return four_way_flows(command[0], p_a, p_b, self.cyl, self.h, ps)
+
+
+def held_pressures(f_p, cyl: CylinderConfig, h: HydraulicsConfig):
+    """Standstill pressures of a 4-way cylinder that carries pressure force ``f_p``.
+
+    A critically lapped valve at null leaks equally across both lands, so the
+    chambers settle where ``p_s - p_a = p_b - p_r`` and ``A_a p_a - A_b p_b = f_p``.
+    """
+    ps, pr = h.supply_pressure, h.return_pressure
+    p_a = (f_p + cyl.area_b * (ps + pr)) / (cyl.area_a + cyl.area_b)
+    return p_a, ps + pr - p_a

@@ -1,0 +1,81 @@
+"""One case of a study: a base configuration plus overrides, simulated to a flat row.
+
+A bad value or a diverging run is a result (a row with its status), not a crash.
+"""
+
+import yaml
+
+from drake_crane.config import ConfigError, CraneConfig, load_config
+from drake_crane.loop.metrics import summary, tracking_error
+from drake_crane.loop.run import SimulationError, simulate
+
+CYLINDER_METRICS = ("indicator_s", "max_abs_error_m", "final_abs_error_m", "energy_kJ")
+RUN_METRICS = ("pressure_clips", "command_saturations", "sim_time_s", "wall_time_s")
+METRIC_COLUMNS = (
+    tuple(f"{name}_{m}" for name in ("lift", "tilt") for m in CYLINDER_METRICS) + RUN_METRICS
+)
+
+
+def configure(base_text: str, overrides: dict) -> CraneConfig:
+    """The configuration ``base_text`` with ``{dotted.path: value}`` overrides, validated.
+
+    The overrides are merged into the YAML tree and loaded by ``load_config``,
+    so they get the same type, key and range checks as a configuration file.
+    """
+    load_config(text=base_text)
+    raw = yaml.safe_load(base_text) or {}
+    for path, value in overrides.items():
+        *parents, leaf = path.split(".")
+        node = raw
+        for key in parents:
+            node = node.setdefault(key, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"{path}: {key} is not a mapping in the base configuration")
+        node[leaf] = value
+    return load_config(text=yaml.safe_dump(raw))
+
+
+def flat_metrics(results) -> dict:
+    """The ``METRIC_COLUMNS`` of a run: its ``metrics.summary`` and its final errors.
+
+    The final error (at the last sample, after the settle time) shows whether
+    the loop came back to its path after a disturbance.
+    """
+
+    report = summary(results)
+    for k, c in enumerate(report["cylinders"]):
+        c["final_abs_error_m"] = float(abs(tracking_error(results, k)[-1]))
+    row = {f"{c['name']}_{m}": c[m] for c in report["cylinders"] for m in CYLINDER_METRICS}
+    row.update({m: report[m] for m in RUN_METRICS})
+    return row
+
+
+def run_case(base_text: str, overrides: dict, verified=False) -> dict:
+    """Simulate one case. A bad value or a diverging run is a result, not a crash.
+
+    ``verified`` runs it through ``drake_crane.verification.checks`` (from the nominal
+    start, without its initial offset) and adds the whole-system residual of
+    eq. 31 (relative to the run's energy budget) and the number of checks passed.
+    """
+
+    extra = {}
+    try:
+        config = configure(base_text, overrides)
+        if verified:
+            from drake_crane.verification.checks import verify  # noqa: PLC0415
+
+            v = verify(config, piston_offset=(0.0, 0.0))
+            results = v.results
+            checks = v.report.checks
+            extra = {
+                "residual": v.report.check("whole_system").max_residual,
+                "checks_passed": f"{sum(c.passed for c in checks)}/{len(checks)}",
+            }
+        else:
+            results = simulate(config)
+        row = flat_metrics(results)
+    except ConfigError as e:
+        return {"status": "config_error", "message": str(e)}
+    except SimulationError as e:
+        return {"status": "simulation_error", "message": str(e)}
+    return {"status": "ok", "message": "", **row, **extra}

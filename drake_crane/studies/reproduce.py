@@ -1,0 +1,385 @@
+"""``drake-crane reproduce``: the paper's six experiments (Sec. VII) side by side.
+
+Both valve set-ups (4-way, SMIMO) run the rectangle path at ``t_f`` = 2.5, 5
+and 10 s, each case in its own process. The command prints Table II (tracking
+indicator), Table III (eq. 33 energy, with SMIMO's saving per cylinder and in
+total) and the supply-side energy of a constant-pressure and a load-sensing
+pump (``drake_crane.loop.energy``), ours beside the paper's. ``--out`` writes the
+figures (``drake_crane.viz.figures``) and the JSON summary. ``--policy-study``
+also runs SMIMO under every pressure split policy, to choose the default by
+measurement.
+
+A worker returns a small dict: the summary numbers and, decimated, the traces
+the figures need. The configuration travels as YAML text (Drake's
+``SimulatorConfig`` does not pickle).
+"""
+
+import concurrent.futures as cf
+import dataclasses as dc
+import math
+import multiprocessing
+import sys
+import time
+
+import numpy as np
+from pydrake.common.yaml import yaml_dump_typed
+from tqdm import tqdm
+
+from drake_crane.config import CYLINDERS, CraneConfig, load_config, validate
+from drake_crane.loop.energy import LS_MARGIN, run_supply_energy
+from drake_crane.loop.metrics import energy_kJ, indicator, tracking_error
+from drake_crane.loop.run import Results, simulate
+from drake_crane.studies import paper_data
+from drake_crane.studies.pool import resolve_jobs
+
+VALVES = ("four_way", "smimo")
+VALVE_LABEL = {"four_way": "4-way", "smimo": "SMIMO"}
+MAX_TRACE_POINTS = 4000  # samples kept per trace for the figures
+
+
+def tf_key(t_f: float) -> str:
+    """``t_f`` as the JSON key: "2.5", "5", "10"."""
+    return f"{t_f:g}"
+
+
+def traces(results: Results, max_points=MAX_TRACE_POINTS) -> dict:
+    """The figures' signals, every ``n``-th sample so that at most ``max_points`` remain."""
+    logs = results.logs
+    step = max(1, math.ceil(results.times.size / max_points))
+    n = 4 if results.config.valve == "smimo" else 2
+    control = logs["control"]
+    refs = [control[n + 8 * k + j] for k in range(2) for j in (4, 5)]  # LOG_FIELDS p_ar, p_br
+    out = {
+        "t": results.times,
+        "error_m": np.vstack([tracking_error(results, k) for k in range(2)]),
+        "velocity_m_s": np.vstack([logs[f"{name}_piston"][1] for name in CYLINDERS]),
+        "velocity_desired_m_s": logs["desired"][2:4],
+        "command_V": control[:n],
+        "pressures_Pa": np.vstack([logs[f"{name}_pressures"] for name in CYLINDERS]),
+    }
+    if results.config.valve == "smimo":
+        out["pressure_refs_Pa"] = np.vstack(refs)
+    return {key: np.ascontiguousarray(v[..., ::step]) for key, v in out.items()}
+
+
+def case_summary(results: Results, keep_traces=True) -> dict:
+    """One case's numbers (and traces): what a worker sends back."""
+    c = results.config
+    supply = run_supply_energy(results)
+    case = {
+        "valve": c.valve,
+        "t_f": c.trajectory.t_f,
+        "policy": c.controller.split_policy,
+        "cylinders": [
+            {"name": name, "indicator_s": indicator(results, k), "energy_kJ": energy_kJ(results, k)}
+            for k, name in enumerate(CYLINDERS)
+        ],
+        "supply_energy_kJ": {key: v / 1e3 for key, v in supply.items()},
+        "wall_time_s": results.wall_time_s,
+        "sim_time_s": results.sim_time_s,
+        "pressure_clips": sum(sum(v.values()) for v in results.pressure_clips.values()),
+        "command_saturations": results.command_saturations,
+    }
+    if keep_traces:
+        case["traces"] = traces(results)
+    return case
+
+
+def run_case(config_yaml: str, keep_traces=True) -> dict:
+    """Simulate one case from its YAML configuration (the process-pool worker)."""
+    return case_summary(simulate(load_config(text=config_yaml)), keep_traces)
+
+
+def case_config(base: CraneConfig, valve, t_f, policy=None) -> CraneConfig:
+    """``base`` with the valve, ``t_f`` and (optionally) the split policy replaced."""
+    controller = base.controller
+    if policy is not None:
+        controller = dc.replace(controller, split_policy=policy)
+    config = dc.replace(
+        base,
+        valve=valve,
+        controller=controller,
+        trajectory=dc.replace(base.trajectory, t_f=t_f),
+    )
+    validate(config)
+    return config
+
+
+def run_cases(configs, jobs=None, quiet=False, keep_traces=True) -> list:
+    """Run ``configs`` on ``jobs`` processes (default: all cores); results in input order.
+
+    The longest runs start first. ``jobs = 1`` runs in this process; more use
+    "spawn" worker processes (safe with Drake's threads), so a script that
+    calls this needs the ``if __name__ == "__main__":`` guard. A tqdm bar
+    counts simulated seconds, on a terminal and unless ``quiet``.
+    """
+    jobs = resolve_jobs(jobs)
+    durations = [c.simulation.duration(c.trajectory.t_f) for c in configs]
+    order = sorted(range(len(configs)), key=lambda i: -durations[i])
+    texts = [yaml_dump_typed(c) for c in configs]
+    bar = None
+    if not quiet and sys.stderr.isatty():
+        bar = tqdm(total=sum(durations), desc="reproduce", unit="sim s", file=sys.stderr)
+    out = [None] * len(configs)
+    try:
+        if jobs == 1:
+            for i in order:
+                out[i] = run_case(texts[i], keep_traces)
+                if bar is not None:
+                    bar.update(durations[i])
+        else:
+            context = multiprocessing.get_context("spawn")
+            with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+                futures = {pool.submit(run_case, texts[i], keep_traces): i for i in order}
+                for future in cf.as_completed(futures):
+                    i = futures[future]
+                    out[i] = future.result()
+                    if bar is not None:
+                        bar.update(durations[i])
+    finally:
+        if bar is not None:
+            bar.close()
+    return out
+
+
+@dc.dataclass
+class Reproduction:
+    """The six cases of one reproduction and how long they took."""
+
+    mode: str
+    payload_kg: float
+    policy: str
+    cases: list
+    wall_time_s: float = 0.0
+    jobs: int = 1
+
+    @property
+    def t_fs(self):
+        return sorted({c["t_f"] for c in self.cases})
+
+    def case(self, valve, t_f, policy=None):
+        for c in self.cases:
+            if c["valve"] == valve and c["t_f"] == t_f and policy in (None, c["policy"]):
+                return c
+        raise KeyError((valve, t_f, policy))
+
+    def energies(self, valve, t_f, policy=None):
+        """``(cylinder 1, cylinder 2)`` eq. 33 energy in kJ."""
+        return tuple(c["energy_kJ"] for c in self.case(valve, t_f, policy)["cylinders"])
+
+    def savings(self, t_f, policy=None):
+        """SMIMO's eq. 33 saving over 4-way in %: ``(cylinder 1, cylinder 2, total)``."""
+        fw, sm = self.energies("four_way", t_f), self.energies("smimo", t_f, policy)
+        return (
+            *(paper_data.saving_percent(a, b) for a, b in zip(fw, sm)),
+            paper_data.saving_percent(sum(fw), sum(sm)),
+        )
+
+    def to_json(self) -> dict:
+        """The ``--json`` object."""
+        return {
+            "mode": self.mode,
+            "payload_kg": self.payload_kg,
+            "cases": [
+                {
+                    "valve": c["valve"],
+                    "t_f": c["t_f"],
+                    "cylinders": c["cylinders"],
+                    "supply_energy_kJ": c["supply_energy_kJ"],
+                }
+                for c in self.cases
+                if c["policy"] == self.policy or c["valve"] == "four_way"
+            ],
+            "saving_total_percent": {tf_key(t): self.savings(t, self.policy)[2] for t in self.t_fs},
+        }
+
+
+def reproduce(
+    config: CraneConfig,
+    t_fs=paper_data.T_F,
+    jobs=None,
+    quiet=False,
+    policies=None,
+    keep_traces=True,
+) -> Reproduction:
+    """Run 4-way and SMIMO at each ``t_f`` (SMIMO once per policy in ``policies``).
+
+    ``policies`` defaults to the configured split policy alone; the 4-way
+    valve has no split, so it runs once per ``t_f`` whatever the policies.
+    """
+    validate(config)
+    policies = policies or (config.controller.split_policy,)
+    configs = [case_config(config, "four_way", t) for t in t_fs]
+    configs += [case_config(config, "smimo", t, p) for p in policies for t in t_fs]
+    jobs = resolve_jobs(jobs)
+    start = time.perf_counter()
+    cases = run_cases(configs, jobs, quiet, keep_traces)
+    return Reproduction(
+        mode=config.mode,
+        payload_kg=config.payload_kg,
+        policy=config.controller.split_policy,
+        cases=cases,
+        wall_time_s=time.perf_counter() - start,
+        jobs=min(jobs, len(configs)),
+    )
+
+
+def _row(cells, widths):
+    return "  ".join(
+        f"{c:>{w}}" if i else f"{c:<{w}}" for i, (c, w) in enumerate(zip(cells, widths))
+    )
+
+
+def _paper(table, valve, t_f):
+    return table.get(valve, {}).get(t_f)
+
+
+def format_table_ii(rep: Reproduction) -> str:
+    """Table II: ``|dx_max| / |v_max|`` per cylinder, ours / the paper's, and SMIMO/4-way."""
+    widths = (7, 15, 15, 15, 15, 13)
+    lines = [
+        "Table II: tracking indicator |dx_max|/|v_max| [s], ours / paper",
+        _row(
+            ("t_f [s]", "4-way cyl 1", "4-way cyl 2", "SMIMO cyl 1", "SMIMO cyl 2", "SMIMO/4-way"),
+            widths,
+        ),
+    ]
+    for t in rep.t_fs:
+        cells, ours = [f"{t:g}"], {}
+        for valve in VALVES:
+            ours[valve] = [c["indicator_s"] for c in rep.case(valve, t, rep.policy)["cylinders"]]
+            paper = _paper(paper_data.INDICATOR_S, valve, t)
+            for k in range(2):
+                ref = f"{paper[k]:.4f}" if paper else "-"
+                cells.append(f"{ours[valve][k]:.4f} / {ref}")
+        ratio = [s / f for s, f in zip(ours["smimo"], ours["four_way"])]
+        cells.append(f"{ratio[0]:.2f}, {ratio[1]:.2f}")
+        lines.append(_row(cells, widths))
+    return "\n".join(lines)
+
+
+def _paper_savings(t_f):
+    fw, sm = paper_data.ENERGY_KJ["four_way"].get(t_f), paper_data.ENERGY_KJ["smimo"].get(t_f)
+    if fw is None:
+        return None
+    return (
+        *(paper_data.saving_percent(a, b) for a, b in zip(fw, sm)),
+        paper_data.saving_percent(sum(fw), sum(sm)),
+    )
+
+
+def overall_savings(rep: Reproduction, policy=None):
+    """SMIMO's saving in % summed over all ``t_f``: ``(cylinder 1, cylinder 2, total)``."""
+    fw = np.sum([rep.energies("four_way", t) for t in rep.t_fs], axis=0)
+    sm = np.sum([rep.energies("smimo", t, policy or rep.policy) for t in rep.t_fs], axis=0)
+    return (
+        *(paper_data.saving_percent(a, b) for a, b in zip(fw, sm)),
+        paper_data.saving_percent(fw.sum(), sm.sum()),
+    )
+
+
+def format_table_iii(rep: Reproduction) -> str:
+    """Table III: eq. 33 energy per cylinder in kJ, ours / the paper's, and SMIMO's saving."""
+    widths = (7, 13, 13, 13, 13, 22)
+    lines = [
+        "Table III: energy by eq. 33 [kJ], ours / paper; SMIMO saving cyl 1, cyl 2, total [%]",
+        _row(
+            ("t_f [s]", "4-way cyl 1", "4-way cyl 2", "SMIMO cyl 1", "SMIMO cyl 2", "saving ours"),
+            widths,
+        )
+        + "  saving paper",
+    ]
+    for t in rep.t_fs:
+        cells = [f"{t:g}"]
+        for valve in VALVES:
+            paper = _paper(paper_data.ENERGY_KJ, valve, t)
+            for k, e in enumerate(rep.energies(valve, t, rep.policy)):
+                cells.append(f"{e:.1f} / {paper[k]:.1f}" if paper else f"{e:.1f} / -")
+        cells.append("{:.0f}, {:.0f}, {:.0f}".format(*rep.savings(t, rep.policy)))
+        paper_saving = _paper_savings(t)
+        tail = "  {:.0f}, {:.0f}, {:.0f}".format(*paper_saving) if paper_saving else "  -"
+        lines.append(_row(cells, widths) + tail)
+    p = paper_data.SAVING_PERCENT
+    lines.append(
+        "overall (sum over t_f): ours {:.0f} % / {:.0f} % / {:.0f} %".format(*overall_savings(rep))
+        + f"; paper {p['cylinder 1']:.0f} % / {p['cylinder 2']:.0f} % / {p['total']:.0f} %"
+        " (cylinder 1 / cylinder 2 / total)"
+    )
+    return "\n".join(lines)
+
+
+def format_supply(rep: Reproduction, p_s: float) -> str:
+    """Pump energy of both supplies beside eq. 33, both cylinders together, and SMIMO's saving."""
+    widths = (7, 24, 24, 24)
+    lines = [
+        f"Supply-side energy, both cylinders [kJ]: 4-way / SMIMO (SMIMO saving %); "
+        f"constant pressure at p_S = {p_s / 1e5:g} bar, "
+        f"load sensing at the highest load pressure + {LS_MARGIN / 1e5:g} bar",
+        _row(("t_f [s]", "eq. 33 (Table III)", "constant pressure", "load sensing"), widths),
+    ]
+    for t in rep.t_fs:
+        fw, sm = rep.case("four_way", t), rep.case("smimo", t, rep.policy)
+        cells = [f"{t:g}"]
+        pairs = [(sum(rep.energies("four_way", t)), sum(rep.energies("smimo", t, rep.policy)))]
+        pairs += [
+            (fw["supply_energy_kJ"][key], sm["supply_energy_kJ"][key])
+            for key in ("constant_pressure", "load_sensing")
+        ]
+        for a, b in pairs:
+            cells.append(f"{a:.1f} / {b:.1f} ({paper_data.saving_percent(a, b):.0f} %)")
+        lines.append(_row(cells, widths))
+    return "\n".join(lines)
+
+
+def format_policy_study(rep: Reproduction) -> str:
+    """SMIMO under each split policy: tracking, eq. 33 and load-sensing energy, saving."""
+    widths = (13, 7, 17, 17, 11, 10, 10)
+    lines = [
+        "Split policy study (SMIMO; saving vs 4-way of the same t_f)",
+        _row(
+            (
+                "policy",
+                "t_f [s]",
+                "indicator [s]",
+                "eq. 33 [kJ]",
+                "saving [%]",
+                "LS [kJ]",
+                "clips",
+            ),
+            widths,
+        ),
+    ]
+    policies = sorted({c["policy"] for c in rep.cases if c["valve"] == "smimo"})
+    for policy in policies:
+        for t in rep.t_fs:
+            case = rep.case("smimo", t, policy)
+            ind = [c["indicator_s"] for c in case["cylinders"]]
+            e = rep.energies("smimo", t, policy)
+            lines.append(
+                _row(
+                    (
+                        policy,
+                        f"{t:g}",
+                        f"{ind[0]:.4f}, {ind[1]:.4f}",
+                        f"{e[0]:.1f} + {e[1]:.1f}",
+                        f"{rep.savings(t, policy)[2]:.0f}",
+                        f"{case['supply_energy_kJ']['load_sensing']:.1f}",
+                        str(case["pressure_clips"]),
+                    ),
+                    widths,
+                )
+            )
+    return "\n".join(lines)
+
+
+def format_timing(rep: Reproduction) -> str:
+    per_case = ", ".join(
+        f"{VALVE_LABEL[c['valve']]}"
+        + (f" {c['policy']}" if c["valve"] == "smimo" else "")
+        + f" {c['t_f']:g} s: {c['wall_time_s']:.0f} s"
+        for c in rep.cases
+    )
+    return (
+        f"{len(rep.cases)} runs ({rep.mode} mode, payload {rep.payload_kg:g} kg) in "
+        f"{rep.wall_time_s:.0f} s wall on {rep.jobs} processes; per case: {per_case}"
+    )

@@ -1,0 +1,227 @@
+"""``drake-crane animate``: a run recorded as a self-contained Meshcat animation.
+
+Meshcat draws the crane from the URDF visuals (``MeshcatVisualizer``, added by
+``build_diagram``). The cylinders are massless in the plant, so they have no
+visuals there: ``CylinderVisuals`` draws each as a barrel and a rod, posed
+every frame from the pin positions (``CraneGeometry.pins_world``), so the rod
+visibly slides out of the barrel as the piston moves. The reference rectangle
+is drawn as a line, with a marker at the desired tool point. The recording is
+saved with ``Meshcat.StaticHtml()``: one HTML file that plays offline.
+"""
+
+import dataclasses as dc
+import math
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import Cylinder, Meshcat, Rgba, Sphere
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import LeafSystem
+
+from drake_crane.config import CYLINDERS, CraneConfig
+from drake_crane.loop.build import build_diagram
+from drake_crane.loop.run import simulate
+from drake_crane.model.geometry import CraneGeometry
+
+FPS = 64.0  # MeshcatVisualizer's default publish rate: one recorded frame per publish
+ROOT = "/crane_overlay"
+# The cylinders lie in the crane's plane; drawn this far towards the viewer (-y)
+# they stay visible in front of the booms in the side view.
+CYLINDER_Y = -0.15
+PATH_Y = -0.25
+BARREL_RGBA = Rgba(0.55, 0.57, 0.60, 1.0)
+ROD_RGBA = Rgba(0.85, 0.87, 0.90, 1.0)
+PATH_RGBA = Rgba(0.05, 0.45, 0.10, 1.0)
+MARKER_RGBA = Rgba(0.10, 0.75, 0.20, 1.0)
+
+
+@dc.dataclass(frozen=True)
+class CylinderShape:
+    """Visual sizes of one cylinder: the barrel from its pin, the rod from its pin."""
+
+    barrel_length: float
+    barrel_radius: float
+    rod_length: float
+    rod_radius: float
+
+    @classmethod
+    def of(cls, cylinder):
+        """Sizes from the cylinder's data.
+
+        At ``x = 0`` the pins are ``dead_length`` apart and at ``x = stroke``
+        ``dead_length + stroke``: a barrel ``0.9 dead_length`` long and a rod
+        ``stroke + 0.2 dead_length`` long overlap by at least ``0.1 dead_length``.
+        """
+        return cls(
+            barrel_length=0.9 * cylinder.dead_length,
+            barrel_radius=0.7 * cylinder.bore_diameter,
+            rod_length=cylinder.stroke + 0.2 * cylinder.dead_length,
+            rod_radius=0.5 * cylinder.rod_diameter,
+        )
+
+
+def _along(start, unit, length, y):
+    """The pose of a ``Cylinder`` (axis z, centred) from ``start`` along ``unit`` in x-z."""
+    centre = (start[0] + 0.5 * length * unit[0], y, start[1] + 0.5 * length * unit[1])
+    # A rotation by theta about y turns z into (sin theta, 0, cos theta).
+    return RigidTransform(RotationMatrix.MakeYRotation(math.atan2(unit[0], unit[1])), centre)
+
+
+def cylinder_poses(geometry: CraneGeometry, shapes, q1, q2, y=CYLINDER_Y):
+    """World poses of ``{lift,tilt}_{barrel,rod}`` at joint angles ``(q1, q2)``."""
+    pins = geometry.pins_world(q1, q2)
+    poses = {}
+    for name, shape in zip(CYLINDERS, shapes):
+        b, r = pins[f"{name}_barrel"], pins[f"{name}_rod"]
+        ell = math.hypot(r[0] - b[0], r[1] - b[1])
+        u = ((r[0] - b[0]) / ell, (r[1] - b[1]) / ell)
+        poses[f"{name}_barrel"] = _along(b, u, shape.barrel_length, y)
+        poses[f"{name}_rod"] = _along(r, (-u[0], -u[1]), shape.rod_length, y)
+    return poses
+
+
+class CylinderVisuals(LeafSystem):
+    """Poses the cylinders' barrels and rods and the reference marker in Meshcat.
+
+    Inputs: ``plant_state`` [q1, q2, v1, v2] and ``desired_tool`` [x, z, xdot, zdot].
+    Publishes at ``fps``; while Meshcat records, every pose goes into the recording
+    at the context's time.
+    """
+
+    def __init__(self, meshcat: Meshcat, geometry: CraneGeometry, config: CraneConfig, fps=FPS):
+        super().__init__()
+        self.set_name("cylinder_visuals")
+        self.meshcat, self.geometry = meshcat, geometry
+        self.shapes = [
+            CylinderShape.of(c) for c in (config.hydraulics.lift, config.hydraulics.tilt)
+        ]
+        self._state = self.DeclareVectorInputPort("plant_state", 4)
+        self._tool = self.DeclareVectorInputPort("desired_tool", 4)
+        for name, shape in zip(CYLINDERS, self.shapes):
+            meshcat.SetObject(
+                f"{ROOT}/{name}_barrel",
+                Cylinder(shape.barrel_radius, shape.barrel_length),
+                BARREL_RGBA,
+            )
+            meshcat.SetObject(
+                f"{ROOT}/{name}_rod", Cylinder(shape.rod_radius, shape.rod_length), ROD_RGBA
+            )
+        meshcat.SetObject(f"{ROOT}/reference_point", Sphere(0.05), MARKER_RGBA)
+        self.DeclareInitializationPublishEvent(self._publish)
+        self.DeclarePeriodicPublishEvent(1.0 / fps, 0.0, self._publish)
+
+    def _publish(self, context):
+        t = context.get_time()
+        q = self._state.Eval(context)
+        for path, X in cylinder_poses(self.geometry, self.shapes, q[0], q[1]).items():
+            self.meshcat.SetTransform(f"{ROOT}/{path}", X, t)
+        p = self._tool.Eval(context)
+        self.meshcat.SetTransform(
+            f"{ROOT}/reference_point", RigidTransform([p[0], PATH_Y, p[1]]), t
+        )
+
+
+def draw_reference_path(meshcat: Meshcat, corners):
+    """The closed reference rectangle of tool-point corners, as a line in front of the crane."""
+    pts = list(corners) + [corners[0]]
+    vertices = np.array([[p[0] for p in pts], [PATH_Y] * len(pts), [p[1] for p in pts]])
+    meshcat.SetLine(f"{ROOT}/reference_path", vertices, 3.0, PATH_RGBA)
+
+
+def frame_bounds(geometry: CraneGeometry, corners, margin=0.8):
+    """A side-view window (xmin, xmax, zmin, zmax) that holds the pillar, booms and path.
+
+    The booms' extremes are taken at the path's corners, from the cylinder pins.
+    """
+    points = [(0.0, -0.5), geometry.lift_pivot, *corners]
+    for c in corners:
+        points += geometry.pins_world(*geometry.joint_angles(c)).values()
+    xs, zs = [p[0] for p in points], [p[1] for p in points]
+    return min(xs) - margin, max(xs) + margin, min(zs) - margin, max(zs) + margin
+
+
+def set_view(meshcat: Meshcat, geometry: CraneGeometry, corners, render_2d=False):
+    """Look at the crane from its side (-y): orthographic in 2D, else in perspective."""
+    xmin, xmax, zmin, zmax = frame_bounds(geometry, corners)
+    cx, cz = 0.5 * (xmin + xmax), 0.5 * (zmin + zmax)
+    if render_2d:
+        # The camera looks down its +y at the window's centre; the window is
+        # relative to the camera. Meshcat keeps its left edge and height and sets
+        # the width from the page's aspect ratio: a 16:9 window stays centred.
+        half_w = 0.5 * max(xmax - xmin, 16 / 9 * (zmax - zmin))
+        meshcat.Set2dRenderMode(
+            RigidTransform([cx, -10.0, cz]), -half_w, half_w, zmin - cz, zmax - cz
+        )
+        meshcat.SetCameraPose([cx, -10.0, cz], [cx, 0.0, cz])
+    else:
+        meshcat.ResetRenderMode()
+        # Far enough that Meshcat's 75-degree field of view holds the window's height.
+        distance = 0.65 * (zmax - zmin) / math.tan(math.radians(37.5))
+        meshcat.SetCameraPose([cx - 0.8, -distance, cz + 0.6], [cx, 0.0, cz])
+
+
+@dc.dataclass
+class Animation:
+    """A recorded run: its results and handles, the Meshcat that holds it, the static HTML."""
+
+    results: object
+    handles: object
+    meshcat: Meshcat
+    html: str
+
+
+def record(config: CraneConfig, meshcat=None, render_2d=False, live=False, progress=None):
+    """Simulate ``config`` while Meshcat records it; return the ``Animation``.
+
+    ``live`` also sends every frame to connected browsers while simulating.
+    """
+    meshcat = meshcat or Meshcat()
+    meshcat.Delete()
+    meshcat.DeleteRecording()
+
+    def extend(builder, handles):
+        v = builder.AddSystem(CylinderVisuals(meshcat, handles.geometry, config))
+        builder.Connect(handles.plant.get_state_output_port(), v.GetInputPort("plant_state"))
+        builder.Connect(
+            handles.trajectory.GetOutputPort("desired_tool"), v.GetInputPort("desired_tool")
+        )
+
+    handles = build_diagram(config, meshcat=meshcat, extend=extend)
+    corners = handles.path.corners
+    draw_reference_path(meshcat, corners)
+    set_view(meshcat, handles.geometry, corners, render_2d)
+    meshcat.StartRecording(FPS, live)
+    try:
+        results = simulate(config, handles, progress=progress)
+    finally:
+        meshcat.StopRecording()
+    meshcat.get_mutable_recording().set_clamp_when_finished(True)
+    meshcat.PublishRecording()
+    return Animation(results, handles, meshcat, meshcat.StaticHtml())
+
+
+def screenshot(html_path, png_path, size=(1280, 720), budget_ms=8000, timeout_s=120):
+    """Render ``html_path`` in headless Chromium (software WebGL) and save a PNG.
+
+    Raises ``FileNotFoundError`` when no Chromium is installed.
+    """
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        raise FileNotFoundError("chromium is not installed (apt-get install chromium)")
+    cmd = [
+        browser,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader",
+        "--hide-scrollbars",
+        f"--window-size={size[0]},{size[1]}",
+        f"--virtual-time-budget={budget_ms}",
+        f"--screenshot={Path(png_path).resolve()}",
+        Path(html_path).resolve().as_uri(),
+    ]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=timeout_s)
+    return Path(png_path)

@@ -1,0 +1,165 @@
+"""The paper's figures from a reproduction, 4-way on the left and SMIMO on the right.
+
+* ``tracking_figure`` (Figs. 5-7, one per ``t_f``): piston position error,
+  piston velocity with its desired value, and valve voltages.
+* ``pressure_figure`` (Figs. 8-10): chamber pressures per cylinder, with the
+  SMIMO required pressures of the split policy (the 4-way valve has none).
+* ``energy_figure``: eq. 33 energy per cylinder, 4-way against SMIMO, with the
+  paper's Table III values marked; and the supply-side energy of both supplies.
+
+Colours as in the paper: cylinder 1 red, cylinder 2 blue, references black;
+in Figs. 8-10 chamber a red and chamber b blue. Figures are built without
+pyplot, so they neither need a display nor change the backend.
+"""
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from drake_crane.studies import paper_data
+from drake_crane.viz.plots import COLOURS
+
+VALVE_TITLE = {"four_way": "4-way servo VDC", "smimo": "SMIMO VDC"}
+PAPER_FIGURE = {2.5: (5, 8), 5.0: (6, 9), 10.0: (7, 10)}  # t_f -> (Figs. 5-7, Figs. 8-10)
+
+
+def _caption(kind, t_f):
+    number = PAPER_FIGURE.get(t_f)
+    if number is None:
+        return f"t_f = {t_f:g} s"
+    return f"t_f = {t_f:g} s (paper Fig. {number[kind]})"
+
+
+def tracking_figure(rep, t_f) -> Figure:
+    """Piston position error [mm], piston velocity [m/s] and valve voltages [V] (Figs. 5-7)."""
+    fig = Figure(figsize=(11, 8), layout="constrained")
+    axes = fig.subplots(3, 2, sharex=True, sharey="row")
+    for col, valve in enumerate(("four_way", "smimo")):
+        tr = rep.case(valve, t_f, rep.policy)["traces"]
+        t = tr["t"]
+        ax = axes[:, col]
+        for k in range(2):
+            c = COLOURS[k]
+            ax[0].plot(t, tr["error_m"][k] * 1e3, color=c, lw=0.8, label=f"cylinder {k + 1}")
+            ax[1].plot(t, tr["velocity_m_s"][k], color=c, lw=0.8, label=f"cylinder {k + 1}")
+            ax[1].plot(t, tr["velocity_desired_m_s"][k], "k--", lw=0.6)
+            u = tr["command_V"]
+            per = u.shape[0] // 2
+            for j in range(per):
+                label = f"cylinder {k + 1}" + (f", valve {'ab'[j]}" if per == 2 else "")
+                ax[2].plot(t, u[per * k + j], color=c, lw=0.7, ls="-:"[j], label=label)
+        ax[1].plot([], [], "k--", lw=0.6, label="desired")
+        ax[0].set_title(VALVE_TITLE[valve])
+        ax[2].set_xlabel("time [s]")
+        for a in ax:
+            a.grid(alpha=0.3)
+            a.legend(fontsize=7, loc="upper right")
+    axes[0, 0].set_ylabel("piston position error [mm]")
+    axes[1, 0].set_ylabel("piston velocity [m/s]")
+    axes[2, 0].set_ylabel("valve voltage [V]")
+    fig.suptitle(f"Piston tracking, {rep.mode} mode, {_caption(0, t_f)}")
+    return fig
+
+
+def pressure_figure(rep, t_f) -> Figure:
+    """Chamber pressures [MPa]: 4-way left, SMIMO right with its references (Figs. 8-10)."""
+    fig = Figure(figsize=(11, 6.5), layout="constrained")
+    axes = fig.subplots(2, 2, sharex=True, sharey=True)
+    for col, valve in enumerate(("four_way", "smimo")):
+        tr = rep.case(valve, t_f, rep.policy)["traces"]
+        t = tr["t"]
+        for k in range(2):
+            ax = axes[k, col]
+            p = tr["pressures_Pa"][2 * k : 2 * k + 2] / 1e6
+            ax.plot(t, p[0], color=COLOURS[0], lw=0.8, label=f"p_a{k + 1}")
+            ax.plot(t, p[1], color=COLOURS[1], lw=0.8, label=f"p_b{k + 1}")
+            if "pressure_refs_Pa" in tr:
+                ref = tr["pressure_refs_Pa"][2 * k : 2 * k + 2] / 1e6
+                ref = np.where(ref == 0.0, np.nan, ref)  # before the controller's first sample
+                ax.plot(t, ref[0], "k-", lw=0.5, label="required p_ar, p_br")
+                ax.plot(t, ref[1], "k-", lw=0.5)
+            ax.set_title(f"{VALVE_TITLE[valve]}, cylinder {k + 1}")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, loc="upper right")
+        axes[1, col].set_xlabel("time [s]")
+    for k in range(2):
+        axes[k, 0].set_ylabel("chamber pressure [MPa]")
+    fig.suptitle(f"Chamber pressures, {rep.mode} mode, {_caption(1, t_f)}")
+    return fig
+
+
+def energy_figure(rep) -> Figure:
+    """Eq. 33 energy per cylinder [kJ], 4-way vs SMIMO (the paper's as black ticks); supply side."""
+    t_fs = rep.t_fs
+    fig = Figure(figsize=(11, 4.5), layout="constrained")
+    ax, ax_s = fig.subplots(1, 2, width_ratios=(3, 2))
+    x = np.arange(len(t_fs))
+    width = 0.2
+    bars = [(k, valve) for k in range(2) for valve in ("four_way", "smimo")]
+    for i, (k, valve) in enumerate(bars):
+        offset = (i - 1.5) * width
+        ours = [rep.energies(valve, t, rep.policy)[k] for t in t_fs]
+        ax.bar(
+            x + offset,
+            ours,
+            width,
+            color=COLOURS[k],
+            alpha=0.45 if valve == "four_way" else 1.0,
+            hatch="//" if valve == "four_way" else None,
+            edgecolor="k",
+            lw=0.5,
+            label=f"cylinder {k + 1}, {VALVE_TITLE[valve].split()[0]}",
+        )
+        paper = [paper_data.ENERGY_KJ[valve].get(t, (np.nan, np.nan))[k] for t in t_fs]
+        ax.plot(x + offset, paper, "k_", ms=14, mew=2, label="paper" if i == 0 else None)
+    ax.set_xticks(x, [f"t_f = {t:g} s" for t in t_fs])
+    ax.set_ylabel("energy by eq. 33 [kJ]")
+    ax.set_title("Hydraulic energy per cylinder (Table III)")
+    ax.grid(axis="y", alpha=0.3)
+    ax.set_ylim(top=1.2 * ax.get_ylim()[1])
+    ax.legend(fontsize=7, ncols=3, loc="upper left")
+    kinds = ("eq. 33", "constant pressure", "load sensing")
+    for j, valve in enumerate(("four_way", "smimo")):
+        totals = []
+        for t in t_fs:
+            case = rep.case(valve, t, rep.policy)
+            s = case["supply_energy_kJ"]
+            totals.append(
+                (sum(rep.energies(valve, t, rep.policy)), s["constant_pressure"], s["load_sensing"])
+            )
+        totals = np.array(totals).T
+        for m, kind in enumerate(kinds):
+            ax_s.bar(
+                x + (m - 1) * 0.28 + (j - 0.5) * 0.13,
+                totals[m],
+                0.13,
+                color=("0.75", "0.35")[j],
+                edgecolor="k",
+                lw=0.5,
+                hatch=(None, "..", "xx")[m],
+                label=f"{VALVE_TITLE[valve].split()[0]}, {kind}",
+            )
+    ax_s.set_xticks(x, [f"t_f = {t:g} s" for t in t_fs])
+    ax_s.set_ylabel("energy, both cylinders [kJ]")
+    ax_s.set_title("Supply side")
+    ax_s.grid(axis="y", alpha=0.3)
+    ax_s.set_ylim(top=1.35 * ax_s.get_ylim()[1])
+    ax_s.legend(fontsize=6, ncols=2, loc="upper left")
+    fig.suptitle(f"Energy, {rep.mode} mode, payload {rep.payload_kg:g} kg")
+    return fig
+
+
+def write_figures(rep, out_dir) -> list:
+    """Write every figure as PNG into ``out_dir``; return their paths."""
+    out_dir = Path(out_dir)
+    paths = []
+    for t_f in rep.t_fs:
+        for name, make in (("tracking", tracking_figure), ("pressures", pressure_figure)):
+            path = out_dir / f"{name}_tf{t_f:g}.png"
+            make(rep, t_f).savefig(path, dpi=110)
+            paths.append(path)
+    path = out_dir / "energy.png"
+    energy_figure(rep).savefig(path, dpi=110)
+    paths.append(path)
+    return paths
