@@ -1,0 +1,251 @@
+"""Drake symbolic expressions -> straight-line Python source -> a numba function.
+
+The models are written once over any scalar type (``scalar``) and evaluated
+once on symbolic variables; this module turns those expressions into code, so
+that the integrator's stages run compiled arithmetic instead of Drake's tree
+walking evaluator (which builds a variable map per call and repeats every
+shared subexpression). The generated source has one assignment per distinct
+subexpression (common subexpressions, found by their printed form and
+confirmed by structural equality, are computed once) and evaluates sums and products in the order Drake's evaluator
+does. Branches (``if_then_else``) become conditional expressions.
+
+The source is written to a cache directory under the SHA-256 of its text,
+which encodes every expression and constant, and compiled by numba with its
+own on-disk cache (``cache=True``): a later process, or the same model in a
+worker, imports it without generating or compiling again. numba needs no C
+compiler. The directory is ``$DRAKE_CRANE_CACHE`` if set, else
+``$XDG_CACHE_HOME/drake_crane`` (``~/.cache/drake_crane``).
+"""
+
+import dataclasses as dc
+import hashlib
+import importlib.util
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from pydrake import symbolic as sym
+
+_E = sym.ExpressionKind
+_F = sym.FormulaKind
+
+# Unary functions and their Python (numba) spelling.
+_UNARY = {
+    _E.Abs: "abs",
+    _E.Sqrt: "math.sqrt",
+    _E.Exp: "math.exp",
+    _E.Log: "math.log",
+    _E.Sin: "math.sin",
+    _E.Cos: "math.cos",
+    _E.Tan: "math.tan",
+    _E.Asin: "math.asin",
+    _E.Acos: "math.acos",
+    _E.Atan: "math.atan",
+    _E.Sinh: "math.sinh",
+    _E.Cosh: "math.cosh",
+    _E.Tanh: "math.tanh",
+    _E.Ceil: "math.ceil",
+    _E.Floor: "math.floor",
+}
+_BINARY = {_E.Min: "min", _E.Max: "max", _E.Atan2: "math.atan2"}
+_RELATIONS = {_F.Eq: "==", _F.Neq: "!=", _F.Gt: ">", _F.Geq: ">=", _F.Lt: "<", _F.Leq: "<="}
+
+
+def cache_dir() -> Path:
+    """Where generated kernels (and numba's compiled code for them) are kept."""
+    root = os.environ.get("DRAKE_CRANE_CACHE")
+    if root:
+        return Path(root)
+    xdg = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(xdg) / "drake_crane"
+
+
+def _number(value):
+    """A float literal that reads back to the same double."""
+    value = float(value)
+    if math.isinf(value):
+        return "math.inf" if value > 0 else "-math.inf"
+    if math.isnan(value):
+        return "math.nan"
+    return repr(value)
+
+
+class _Writer:
+    """Emits one assignment per distinct subexpression."""
+
+    def __init__(self, arguments):
+        self.lines = []
+        self.names = {}  # printed form -> [(expression or formula, name)]
+        self.variables = {}  # variable id -> name
+        self.tree_nodes = {}  # name -> nodes in the (unshared) tree below it
+        for a, group in enumerate(arguments):
+            for i, v in enumerate(group):
+                name = f"a{a}_{i}"
+                self.variables[v.get_id()] = name
+                self.lines.append(f"{name} = arg{a}[{i}]")
+                self.tree_nodes[name] = 1
+
+    def _bind(self, e, text, nodes):
+        name = f"t{len(self.lines)}"
+        self.lines.append(f"{name} = {text}")
+        self.names.setdefault(e.to_string(), []).append((e, name))
+        self.tree_nodes[name] = nodes
+        return name
+
+    def operand(self, e):
+        """A Python operand for ``e``: a literal, an argument or a temporary."""
+        if isinstance(e, (float, int)):
+            return _number(e), 1
+        if isinstance(e, sym.Variable):
+            return self.variables[e.get_id()], 1
+        if isinstance(e, sym.Formula):
+            return self.formula(e)
+        kind = e.get_kind()
+        if kind == _E.Constant:
+            return _number(e.Evaluate()), 1
+        if kind == _E.Var:
+            return self.variables[e.Unapply()[1][0].get_id()], 1
+        for other, name in self.names.get(e.to_string(), ()):
+            if other.EqualTo(e):
+                return name, self.tree_nodes[name]
+        _, args = e.Unapply()
+        parts = [self.operand(a) for a in args]
+        nodes = 1 + sum(n for _, n in parts)
+        ops = [p for p, _ in parts]
+        if kind == _E.Add:  # constant + term + term ..., left to right (Drake's order)
+            terms = ops[1:] if float(args[0]) == 0.0 else ops
+            text = " + ".join(terms)
+        elif kind == _E.Mul:  # constant * factor * factor ...
+            text = " * ".join(ops)
+        elif kind == _E.Div:
+            text = f"{ops[0]} / {ops[1]}"
+        elif kind == _E.Pow:
+            text = f"{ops[0]} ** {ops[1]}"
+        elif kind in _UNARY:
+            text = f"{_UNARY[kind]}({ops[0]})"
+        elif kind in _BINARY:
+            text = f"{_BINARY[kind]}({ops[0]}, {ops[1]})"
+        elif kind == _E.IfThenElse:
+            text = f"{ops[1]} if {ops[0]} else {ops[2]}"
+        elif kind == _E.NaN:
+            text = "math.nan"
+        else:
+            raise NotImplementedError(f"codegen: expression kind {kind} is not supported")
+        return self._bind(e, text, nodes), nodes
+
+    def formula(self, f):
+        kind = f.get_kind()
+        if kind == _F.True_:
+            return "True", 1
+        if kind == _F.False_:
+            return "False", 1
+        for other, name in self.names.get(f.to_string(), ()):
+            if other.EqualTo(f):
+                return name, self.tree_nodes[name]
+        _, args = f.Unapply()
+        parts = [self.operand(a) for a in args]
+        nodes = 1 + sum(n for _, n in parts)
+        ops = [p for p, _ in parts]
+        if kind in _RELATIONS:
+            text = f"{ops[0]} {_RELATIONS[kind]} {ops[1]}"
+        elif kind == _F.And:
+            text = " and ".join(f"({o})" for o in ops)
+        elif kind == _F.Or:
+            text = " or ".join(f"({o})" for o in ops)
+        elif kind == _F.Not:
+            text = f"not {ops[0]}"
+        else:
+            raise NotImplementedError(f"codegen: formula kind {kind} is not supported")
+        return self._bind(f, text, nodes), nodes
+
+
+@dc.dataclass(frozen=True)
+class KernelSource:
+    """Generated source of ``kernel(arg0, ..., out)`` and what it costs.
+
+    ``tree_nodes``: nodes of the expression trees as Drake's evaluator walks
+    them (shared subtrees counted each time); ``operations``: the assignments
+    left after common subexpressions, besides reading the arguments.
+    """
+
+    name: str
+    source: str
+    tree_nodes: int
+    operations: int
+
+    @property
+    def digest(self):
+        return hashlib.sha256(self.source.encode()).hexdigest()[:24]
+
+
+def kernel_source(name, arguments, outputs) -> KernelSource:
+    """Source of a function that writes ``outputs`` of the ``arguments`` into ``out``.
+
+    ``arguments``: a sequence of variable vectors, one array argument each;
+    ``outputs``: expressions (or floats) in those variables only.
+    """
+    writer = _Writer(arguments)
+    results, total = [], 0
+    for e in outputs:
+        op, nodes = writer.operand(e)
+        results.append(op)
+        total += nodes
+    reads = sum(len(g) for g in arguments)
+    params = ", ".join([f"arg{a}" for a in range(len(arguments))] + ["out"])
+    signature = ", ".join(["float64[::1]"] * (len(arguments) + 1))  # compiled on import
+    body = [*writer.lines, *(f"out[{i}] = {op}" for i, op in enumerate(results))]
+    source = "\n".join(
+        [
+            f'"""Generated by drake_crane.model.codegen from {name}; do not edit."""',
+            "",
+            "import math",
+            "",
+            "import numba",
+            "",
+            "",
+            f'@numba.njit("void({signature})", cache=True, error_model="numpy")',
+            f"def kernel({params}):",
+            *(f"    {line}" for line in body),
+            "",
+        ]
+    )
+    return KernelSource(name, source, total, len(writer.lines) - reads)
+
+
+def _import(path: Path, module_name):
+    spec = importlib.util.spec_from_file_location(module_name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[module_name] = module  # numba's cache looks the module up by name
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[module_name]
+        raise
+    return module
+
+
+def load_kernel(source: KernelSource):
+    """The compiled ``kernel`` of ``source``: from the cache, or written and compiled now.
+
+    The file is written atomically, so that parallel workers that build the
+    same model share it.
+    """
+    directory = cache_dir() / "kernels"
+    directory.mkdir(parents=True, exist_ok=True)
+    module_name = f"drake_crane_kernel_{source.digest}"
+    if module_name in sys.modules:
+        return sys.modules[module_name].kernel
+    path = directory / f"{module_name}.py"
+    if not path.exists() or path.read_text() != source.source:
+        fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp")
+        with os.fdopen(fd, "w") as f:
+            f.write(source.source)
+        os.replace(tmp, path)
+    return _import(path, module_name).kernel
+
+
+def compile_kernel(name, arguments, outputs):
+    """``load_kernel(kernel_source(name, arguments, outputs))``."""
+    return load_kernel(kernel_source(name, arguments, outputs))
