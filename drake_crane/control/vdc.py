@@ -11,25 +11,125 @@ zero for this mechanism, so they add nothing to any virtual power flow.
 
 Every function takes real or complex numbers: the ideal-mode controller
 differentiates the required pressures along the state by complex step. The
-controllers run these at every sample or integrator stage, so the chain is
-straight-line scalar code on constants precomputed once per model
-(``ControllerModel.lean``), with ``math`` or ``cmath`` chosen once per call.
+laws are straight-line scalar code on constants precomputed once per model
+(``ControllerModel.lean``, named tuples), and every function the controllers
+call per step is ``register_jitable``: plain Python here, and compiled by
+numba from this same source in ``compiled`` (``math`` or ``cmath`` picked by
+the argument types, see ``model.jit``).
 """
 
-import cmath
 import dataclasses as dc
 import math
+from collections import namedtuple
 
-from drake_crane.config import CraneConfig, CylinderConfig
+from numba.extending import register_jitable
+
+from drake_crane.config import CraneConfig, CylinderConfig, FrictionConfig
 from drake_crane.model import friction
 from drake_crane.model.geometry import CraneGeometry
 from drake_crane.model.hydraulics import chamber_volumes, orifice_root
+from drake_crane.model.jit import LinkageParams
 from drake_crane.model.plant import BodyParams
+from drake_crane.model.scalar import cos, sin, sqrt
 
 GRAVITY = 9.81
 
+ChamberParams = namedtuple(
+    "ChamberParams", "dead_volume_a area_a dead_volume_b area_b stroke"
+)  # what ``chamber_volumes`` reads of a ``CylinderConfig``
+FrictionParams = namedtuple("FrictionParams", [f.name for f in dc.fields(FrictionConfig)])
 
-class _Cylinder:
+
+@register_jitable
+def _friction(c, v):
+    """``Y_f(v) theta_f`` (eq. 5)."""
+    return friction.friction_force(v, c.fc)
+
+
+@register_jitable
+def _rates(c, kin, qd, x_d, xd_d, xdd_d):
+    """``xdot, xdot_r, qdot_r, qddot_r``: required piston and joint rates (section 3)."""
+    x, J, dJ = kin
+    v = J * qd
+    lam = c.lam
+    xr_dot = xd_d + lam * (x_d - x)
+    xr_ddot = xdd_d + lam * (xd_d - v)
+    w = xr_dot / J  # qdot_r = xdot_r / J_x(q)
+    return v, xr_dot, w, (xr_ddot - dJ * qd * w) / J
+
+
+@register_jitable
+def _inv_root(c, dp):
+    """``v(dp)`` for the inversions, kept >= 0.1 as eq. 9 does at ``dp = 0``."""
+    r = orifice_root(dp, c.dl)
+    return 0.1 if r < 0.1 else r
+
+
+@register_jitable
+def _smimo(c, x, xdot, xdot_r, p_a, p_b, p_ar, p_br, dp_ar, dp_br, ps):
+    """``u_1, u_2, u_fad, u_fbd`` of eqs. 18-21 (see ``smimo_commands``)."""
+    A_a, A_b = c.area_a, c.area_b
+    V_a, V_b = chamber_volumes(x, c.chambers)
+    q_leak = c.leakage * (p_a - p_b)
+    dv = xdot_r - xdot
+    k_x = c.k_x
+    u_fad = (
+        c.A_a_beta * dp_ar
+        + c.A_aa * xdot / V_a
+        + A_a * q_leak / V_a
+        + c.k_fa * (A_a * p_ar - A_a * p_a)
+        + k_x * dv
+    )  # eq. 18
+    u_fbd = (
+        c.A_b_beta * dp_br
+        - c.A_bb * xdot / V_b
+        - A_b * q_leak / V_b
+        + c.k_fb * (A_b * p_br - A_b * p_b)
+        - k_x * dv
+    )  # eq. 19
+    q_a, q_b = u_fad * V_a / A_a, u_fbd * V_b / A_b
+    if q_a >= 0:
+        u1 = q_a / (c.c_pa * _inv_root(c, ps - p_a))  # eq. 20
+    else:
+        u1 = q_a / (c.c_na * _inv_root(c, p_a - c.pr))
+    if q_b >= 0:
+        u2 = q_b / (c.c_pb * _inv_root(c, ps - p_b))  # eq. 21
+    else:
+        u2 = q_b / (c.c_nb * _inv_root(c, p_b - c.pr))
+    return u1, u2, u_fad, u_fbd
+
+
+@register_jitable
+def _four_way(c, x, xdot, xdot_r, p_a, p_b, f_pr, df_pr, ps):
+    """``u, u_f`` of the 4-way load-pressure law (see ``four_way_command``)."""
+    A_a, A_b = c.area_a, c.area_b
+    V_a, V_b = chamber_volumes(x, c.chambers)
+    q_leak = c.leakage * (p_a - p_b)
+    u_f = (
+        df_pr / c.beta
+        + xdot * (c.A_aa / V_a + c.A_bb / V_b)
+        + q_leak * (A_a / V_a + A_b / V_b)
+        + c.k_f * (f_pr - (A_a * p_a - A_b * p_b))
+        + c.k_x * (xdot_r - xdot)
+    )
+    if u_f >= 0:
+        gain = A_a * c.c_pa * _inv_root(c, ps - p_a) / V_a + (
+            A_b * c.c_nb * _inv_root(c, p_b - c.pr) / V_b
+        )
+    else:
+        gain = A_a * c.c_na * _inv_root(c, p_a - c.pr) / V_a + (
+            A_b * c.c_pb * _inv_root(c, ps - p_b) / V_b
+        )
+    return u_f / gain, u_f
+
+
+class CylinderModel(
+    namedtuple(
+        "CylinderModel",
+        "link chambers fc lam beta area_a area_b A_a_beta A_b_beta A_aa A_bb leakage "
+        "c_pa c_na c_pb c_nb k_fa k_fb k_f k_x pr dl",
+    )
+):
     """One cylinder's constants in the controller's model, and its scalar laws.
 
     ``piston`` is ``CylinderLinkage.piston`` (law of cosines), ``friction``
@@ -37,117 +137,84 @@ class _Cylinder:
     ``hydraulics.orifice_root`` (eq. 9).
     """
 
-    def __init__(self, linkage, cyl: CylinderConfig, gains, fc, model):
-        self.piston, self.cyl, self.fc = linkage.piston, cyl, fc
-        self.lam = gains.lambda_
-        self.beta = beta = model.bulk_modulus
-        self.area_a, self.area_b = A_a, A_b = cyl.area_a, cyl.area_b
-        self.A_a_beta, self.A_b_beta = A_a / beta, A_b / beta
-        self.A_aa, self.A_bb = A_a * A_a, A_b * A_b
-        self.leakage = cyl.leakage
-        v = cyl.valve
-        self.c_pa, self.c_na, self.c_pb, self.c_nb = v.c_pa, v.c_na, v.c_pb, v.c_nb
-        self.k_fa, self.k_fb, self.k_f, self.k_x = gains.k_fa, gains.k_fb, gains.k_f, gains.k_x
-        self.pr, self.dl = model.return_pressure, model.laminar_pressure
+    __slots__ = ()
+    friction = _friction
+    rates = _rates
+    inv_root = _inv_root
+    smimo = _smimo
+    four_way = _four_way
 
-    def friction(self, v):
-        """``Y_f(v) theta_f`` (eq. 5)."""
-        return friction.friction_force(v, self.fc)
-
-    def rates(self, kin, qd, x_d, xd_d, xdd_d):
-        """``xdot, xdot_r, qdot_r, qddot_r``: required piston and joint rates (section 3)."""
-        x, J, dJ = kin
-        v = J * qd
-        lam = self.lam
-        xr_dot = xd_d + lam * (x_d - x)
-        xr_ddot = xdd_d + lam * (xd_d - v)
-        w = xr_dot / J  # qdot_r = xdot_r / J_x(q)
-        return v, xr_dot, w, (xr_ddot - dJ * qd * w) / J
-
-    def inv_root(self, dp):
-        """``v(dp)`` for the inversions, kept >= 0.1 as eq. 9 does at ``dp = 0``."""
-        r = orifice_root(dp, self.dl)
-        return 0.1 if r < 0.1 else r
+    def piston(self, q):
+        return self.link.piston(q)
 
     def volumes(self, x):
-        return chamber_volumes(x, self.cyl)
+        return chamber_volumes(x, self.chambers)
 
-    def smimo(self, x, xdot, xdot_r, p_a, p_b, p_ar, p_br, dp_ar, dp_br, ps):
-        """``u_1, u_2, u_fad, u_fbd`` of eqs. 18-21 (see ``smimo_commands``)."""
-        A_a, A_b = self.area_a, self.area_b
-        V_a, V_b = self.volumes(x)
-        q_leak = self.leakage * (p_a - p_b)
-        dv = xdot_r - xdot
-        k_x = self.k_x
-        u_fad = (
-            self.A_a_beta * dp_ar
-            + self.A_aa * xdot / V_a
-            + A_a * q_leak / V_a
-            + self.k_fa * (A_a * p_ar - A_a * p_a)
-            + k_x * dv
-        )  # eq. 18
-        u_fbd = (
-            self.A_b_beta * dp_br
-            - self.A_bb * xdot / V_b
-            - A_b * q_leak / V_b
-            + self.k_fb * (A_b * p_br - A_b * p_b)
-            - k_x * dv
-        )  # eq. 19
-        q_a, q_b = u_fad * V_a / A_a, u_fbd * V_b / A_b
-        if q_a >= 0:
-            u1 = q_a / (self.c_pa * self.inv_root(ps - p_a))  # eq. 20
-        else:
-            u1 = q_a / (self.c_na * self.inv_root(p_a - self.pr))
-        if q_b >= 0:
-            u2 = q_b / (self.c_pb * self.inv_root(ps - p_b))  # eq. 21
-        else:
-            u2 = q_b / (self.c_nb * self.inv_root(p_b - self.pr))
-        return u1, u2, u_fad, u_fbd
-
-    def four_way(self, x, xdot, xdot_r, p_a, p_b, f_pr, df_pr, ps):
-        """``u, u_f`` of the 4-way load-pressure law (see ``four_way_command``)."""
-        A_a, A_b = self.area_a, self.area_b
-        V_a, V_b = self.volumes(x)
-        q_leak = self.leakage * (p_a - p_b)
-        u_f = (
-            df_pr / self.beta
-            + xdot * (self.A_aa / V_a + self.A_bb / V_b)
-            + q_leak * (A_a / V_a + A_b / V_b)
-            + self.k_f * (f_pr - (A_a * p_a - A_b * p_b))
-            + self.k_x * (xdot_r - xdot)
+    @classmethod
+    def of(cls, linkage, cyl: CylinderConfig, gains, fc, model):
+        beta = model.bulk_modulus
+        A_a, A_b = cyl.area_a, cyl.area_b
+        v = cyl.valve
+        return cls(
+            link=LinkageParams.of(linkage),
+            chambers=ChamberParams(
+                cyl.dead_volume_a, cyl.area_a, cyl.dead_volume_b, cyl.area_b, cyl.stroke
+            ),
+            fc=FrictionParams(**dc.asdict(fc)),
+            lam=gains.lambda_,
+            beta=beta,
+            area_a=A_a,
+            area_b=A_b,
+            A_a_beta=A_a / beta,
+            A_b_beta=A_b / beta,
+            A_aa=A_a * A_a,
+            A_bb=A_b * A_b,
+            leakage=cyl.leakage,
+            c_pa=v.c_pa,
+            c_na=v.c_na,
+            c_pb=v.c_pb,
+            c_nb=v.c_nb,
+            k_fa=gains.k_fa,
+            k_fb=gains.k_fb,
+            k_f=gains.k_f,
+            k_x=gains.k_x,
+            pr=model.return_pressure,
+            dl=model.laminar_pressure,
         )
-        if u_f >= 0:
-            gain = A_a * self.c_pa * self.inv_root(ps - p_a) / V_a + (
-                A_b * self.c_nb * self.inv_root(p_b - self.pr) / V_b
-            )
-        else:
-            gain = A_a * self.c_na * self.inv_root(p_a - self.pr) / V_a + (
-                A_b * self.c_pb * self.inv_root(ps - p_b) / V_b
-            )
-        return u_f / gain, u_f
 
 
-class _Lean:
+Lean = namedtuple(
+    "Lean",
+    "cylinders lift_angle tilt_angle tilt_pivot lift_rod lift_barrel tilt_rod tilt_barrel "
+    "theta1 theta2 gravity K_A",
+)
+
+
+def _lean(model):
     """The model's constants, unpacked for the scalar chain."""
-
-    def __init__(self, model):
-        g = model.geometry
-        self.cylinders = tuple(
-            _Cylinder(link, cyl, gains, fc, model)
+    g = model.geometry
+    return Lean(
+        cylinders=tuple(
+            CylinderModel.of(link, cyl, gains, fc, model)
             for link, cyl, gains, fc in zip(
                 g.cylinders, model.cylinders, model.gains, model.frictions
             )
-        )
-        self.lift_angle, self.tilt_angle = g.lift_angle, g.tilt_angle
-        self.tilt_pivot = g.tilt_pivot
-        self.lift_rod = g.lift.rod_pin_child
-        self.lift_barrel = (
+        ),
+        lift_angle=g.lift_angle,
+        tilt_angle=g.tilt_angle,
+        tilt_pivot=g.tilt_pivot,
+        lift_rod=g.lift.rod_pin_child,
+        lift_barrel=(
             g.lift.barrel_pin_parent[0] - g.lift_pivot[0],
             g.lift.barrel_pin_parent[1] - g.lift_pivot[1],
-        )  # in the lift joint's parent frame, from the pivot
-        self.tilt_rod, self.tilt_barrel = g.tilt.rod_pin_child, g.tilt.barrel_pin_parent
-        self.theta1, self.theta2 = model.lift_body.theta, model.tilt_body.theta
-        self.gravity, self.K_A = model.gravity, model.K_A
+        ),  # in the lift joint's parent frame, from the pivot
+        tilt_rod=g.tilt.rod_pin_child,
+        tilt_barrel=g.tilt.barrel_pin_parent,
+        theta1=model.lift_body.theta,
+        theta2=model.tilt_body.theta,
+        gravity=model.gravity,
+        K_A=model.K_A,
+    )
 
 
 @dc.dataclass(frozen=True)
@@ -170,10 +237,10 @@ class ControllerModel:
     return_pressure: float
     laminar_pressure: float
     gravity: float = GRAVITY
-    lean: _Lean = dc.field(init=False, repr=False, compare=False)
+    lean: Lean = dc.field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        object.__setattr__(self, "lean", _Lean(self))
+        object.__setattr__(self, "lean", _lean(self))
 
 
 def controller_model(config: CraneConfig, geometry, lift_body, tilt_body) -> ControllerModel:
@@ -200,6 +267,7 @@ def controller_model(config: CraneConfig, geometry, lift_body, tilt_body) -> Con
     )
 
 
+@register_jitable
 def rigid_body_regressor(w, V_r, dV_r, g_B):
     """The columns of ``Y`` in ``Y theta = M dV_r/dt + C(w) V_r + G`` (Zhu).
 
@@ -221,6 +289,7 @@ def rigid_body_regressor(w, V_r, dV_r, g_B):
     )
 
 
+@register_jitable
 def regressor_force(Y, theta):
     """``Y theta``."""
     (a0, a1, a2), (b0, b1, b2), (c0, c1, c2), (d0, d1, d2) = Y
@@ -232,13 +301,15 @@ def regressor_force(Y, theta):
     )
 
 
+@register_jitable
 def rigid_body_force(theta, w, V_r, dV_r, g_B):
     """``Y theta`` of a planar rigid body with parameters ``theta``."""
     return regressor_force(rigid_body_regressor(w, V_r, dV_r, g_B), theta)
 
 
-def _unit(fn, x, z):
-    norm = fn.sqrt(x * x + z * z)
+@register_jitable
+def _unit(x, z):
+    norm = sqrt(x * x + z * z)
     return (x / norm, z / norm)
 
 
@@ -266,22 +337,14 @@ class ChainResult:
     n4_O1: tuple
 
 
-def _module(*values):
-    """``cmath`` if any value is complex, else ``math``."""
-    for v in values:
-        if isinstance(v, complex):
-            return cmath
-    return math
-
-
-def _frames(m: _Lean, fn, q):
+@register_jitable
+def _frames(m, q):
     """What the chain needs of the pose ``q``: rotations and the cylinder axes.
 
     ``(cos, sin)`` of ``-phi1``, ``-theta2``, ``-(phi1 + theta2)`` and
     ``theta2``; then ``n2``, ``n4`` and ``n4_O1`` (see ``ChainResult``) and the
     levers ``r_T2 x n2`` and ``r_T4 x n4``.
     """
-    cos, sin = fn.cos, fn.sin
     phi1 = m.lift_angle + q[0]
     th2 = m.tilt_angle + q[1]
     c1, s1 = cos(-phi1), sin(-phi1)
@@ -290,11 +353,11 @@ def _frames(m: _Lean, fn, q):
     px, pz = m.tilt_pivot
     r4x, r4z = m.tilt_rod
     b4x, b4z = m.tilt_barrel
-    n4_O1 = _unit(fn, px + (ct * r4x - st * r4z) - b4x, pz + (st * r4x + ct * r4z) - b4z)
+    n4_O1 = _unit(px + (ct * r4x - st * r4z) - b4x, pz + (st * r4x + ct * r4z) - b4z)
     n4 = (c2 * n4_O1[0] - s2 * n4_O1[1], s2 * n4_O1[0] + c2 * n4_O1[1])
     r2x, r2z = m.lift_rod
     bx, bz = m.lift_barrel
-    n2 = _unit(fn, r2x - (c1 * bx - s1 * bz), r2z - (s1 * bx + c1 * bz))
+    n2 = _unit(r2x - (c1 * bx - s1 * bz), r2z - (s1 * bx + c1 * bz))
     return (
         (c1, s1),
         (c2, s2),
@@ -308,7 +371,8 @@ def _frames(m: _Lean, fn, q):
     )
 
 
-def _distribute(m: _Lean, frames, F1, F2):
+@register_jitable
+def _distribute(m, frames, F1, F2):
     """The force distribution: ``f_c``, ``f_T1`` and ``f_T3`` from ``F1``, ``F2`` (linear)."""
     _, _, _, (ct, st), n2, n4, n4_O1, lever2, lever4 = frames
     # O2's required force: the tilt joint carries no moment about its axis,
@@ -329,9 +393,9 @@ def _distribute(m: _Lean, frames, F1, F2):
     return (f_c1, f_c2), f_T1, f_T3
 
 
-def _chain(m: _Lean, fn, q, qd, w_r, a_r, K, theta2, frames=None):
+@register_jitable
+def _chain(m, frames, qd, w_r, a_r, K, theta2):
     """``rigid_chain`` on the lean constants: ``ChainResult``'s fields, in order."""
-    frames = _frames(m, fn, q) if frames is None else frames
     (c1, s1), (c2, s2), (c12, s12), _, n2, n4, n4_O1, _, _ = frames
     w1, w2 = qd
     r1, r2 = w_r
@@ -359,7 +423,7 @@ def _chain(m: _Lean, fn, q, qd, w_r, a_r, K, theta2, frames=None):
     # d/dt R^T = -qdot_2 J R^T, with the actual qdot_2.
     dV2r = (dx - w2 * -v2rz, dz - w2 * v2rx, a1 + a2)
     Y2 = rigid_body_regressor(V2[2], V2r, dV2r, (s12 * G, -c12 * G))
-    F2 = regressor_force(Y2, m.theta2 if theta2 is None else theta2)
+    F2 = regressor_force(Y2, theta2)
     F2 = (
         F2[0] + K * (v2rx - V2[0]),
         F2[1] + K * (v2rz - V2[1]),
@@ -377,8 +441,30 @@ def rigid_chain(model: ControllerModel, q, qd, w_r, a_r, K, theta2=None):
     ``w_r = qd``, ``a_r = qdd`` and ``K = 0`` this is the inverse dynamics.
     ``theta2`` replaces O2's inertial parameters (adaptation).
     """
-    fn = _module(*q, *qd, *w_r, *a_r)
-    return ChainResult(*_chain(model.lean, fn, q, qd, w_r, a_r, K, theta2))
+    m = model.lean
+    theta2 = m.theta2 if theta2 is None else tuple(theta2)
+    return ChainResult(*_chain(m, _frames(m, q), qd, w_r, a_r, K, theta2))
+
+
+@register_jitable
+def _kappa(s, theta, low, high):
+    """``s`` where ``theta`` may move that way, else 0 (the P-function's projection)."""
+    if (theta <= low and s < 0) or (theta >= high and s > 0):
+        return 0.0
+    return s
+
+
+@register_jitable
+def _adaptation_rate(V2, V2r, Y2, theta, rho, low, high):
+    """``adaptation_rate`` on the chain's fields: O2's twists and regressor columns."""
+    d0, d1, d2 = V2r[0] - V2[0], V2r[1] - V2[1], V2r[2] - V2[2]
+    Ya, Yb, Yc, Yd = Y2
+    return (
+        rho[0] * _kappa(Ya[0] * d0 + Ya[1] * d1 + Ya[2] * d2, theta[0], low[0], high[0]),
+        rho[1] * _kappa(Yb[0] * d0 + Yb[1] * d1 + Yb[2] * d2, theta[1], low[1], high[1]),
+        rho[2] * _kappa(Yc[0] * d0 + Yc[1] * d1 + Yc[2] * d2, theta[2], low[2], high[2]),
+        rho[3] * _kappa(Yd[0] * d0 + Yd[1] * d1 + Yd[2] * d2, theta[3], low[3], high[3]),
+    )
 
 
 def adaptation_rate(chain: ChainResult, theta, adaptation):
@@ -389,34 +475,30 @@ def adaptation_rate(chain: ChainResult, theta, adaptation):
     theta_hat_i)^2 / rho_i`` added to O2's accompanying function, the
     parameter-error terms cancel in its virtual-stability inequality.
     """
-    dV = [chain.V_r[1][i] - chain.V[1][i] for i in range(3)]
-    rates = []
-    for j in range(4):
-        s = sum(chain.Y2[j][i] * dV[i] for i in range(3))
-        if (theta[j] <= adaptation.theta_min[j] and s < 0) or (
-            theta[j] >= adaptation.theta_max[j] and s > 0
-        ):
-            s = 0.0
-        rates.append(adaptation.rho[j] * s)
-    return rates
+    return list(
+        _adaptation_rate(
+            chain.V[1],
+            chain.V_r[1],
+            chain.Y2,
+            theta,
+            adaptation.rho,
+            adaptation.theta_min,
+            adaptation.theta_max,
+        )
+    )
 
 
 def inverse_dynamics(model: ControllerModel, q, qd, qdd):
     """Cylinder forces that give joint accelerations ``qdd`` (no control terms)."""
-    return _chain(model.lean, _module(*q, *qd, *qdd), q, qd, qd, qdd, 0.0, None)[4]
+    m = model.lean
+    return _chain(m, _frames(m, q), qd, qd, qdd, 0.0, m.theta2)[4]
 
 
-def forward_dynamics(model: ControllerModel, q, qd, f_c):
-    """Joint accelerations of the model under cylinder forces ``f_c``.
-
-    The inverse dynamics is affine in ``qdd``: ``f = A qdd + b``. ``b`` is the
-    chain at ``qdd = 0``; the columns of ``A`` are the distribution of the
-    net forces' derivatives along each joint acceleration (``Y theta`` is
-    linear in ``dV_r/dt``, see ``rigid_body_regressor``).
-    """
-    m, fn = model.lean, _module(*q, *qd)
-    frames = _frames(m, fn, q)
-    b = _chain(m, fn, q, qd, qd, (0.0, 0.0), 0.0, None, frames)[4]
+@register_jitable
+def _forward_dynamics(m, q, qd, f_c):
+    """``forward_dynamics`` on the lean constants."""
+    frames = _frames(m, q)
+    b = _chain(m, frames, qd, qd, (0.0, 0.0), 0.0, m.theta2)[4]
     _, i1x, i1z, I1 = m.theta1
     m2, i2x, i2z, I2 = m.theta2
     c2, s2 = frames[1]
@@ -431,6 +513,17 @@ def forward_dynamics(model: ControllerModel, q, qd, f_c):
     return (r0 * A2[1] - A2[0] * r1) / det, (A1[0] * r1 - r0 * A1[1]) / det
 
 
+def forward_dynamics(model: ControllerModel, q, qd, f_c):
+    """Joint accelerations of the model under cylinder forces ``f_c``.
+
+    The inverse dynamics is affine in ``qdd``: ``f = A qdd + b``. ``b`` is the
+    chain at ``qdd = 0``; the columns of ``A`` are the distribution of the
+    net forces' derivatives along each joint acceleration (``Y theta`` is
+    linear in ``dV_r/dt``, see ``rigid_body_regressor``).
+    """
+    return _forward_dynamics(model.lean, q, qd, f_c)
+
+
 @dc.dataclass
 class Required:
     """Required quantities of both cylinders at one instant."""
@@ -443,23 +536,34 @@ class Required:
     f_pr: tuple
 
 
-def required_fields(m: _Lean, fn, kin, q, qd, d, friction_at_required=False, theta2=None):
-    """``required``'s fields as plain tuples, for the controllers' per-step paths.
+@register_jitable
+def _required(m, kin, q, qd, d, friction_at_required, theta2):
+    """``required``'s fields as plain tuples: the controllers' per-step path.
 
-    ``m``: ``model.lean``; ``fn``: ``math`` or ``cmath``; ``kin``: each
-    cylinder's ``piston(q)``; ``d``: ``x_d, xdot_d, xddot_d`` (6 values,
-    lift then tilt). The chain comes as ``ChainResult``'s fields, in order.
+    ``m``: ``model.lean``; ``kin``: each cylinder's ``piston(q)``; ``d``:
+    ``x_d, xdot_d, xddot_d`` (6 values, lift then tilt); ``theta2``: O2's
+    inertial parameters. The chain comes as ``ChainResult``'s fields, in order.
     """
     c1, c2 = m.cylinders
-    v1, xr1, w1, a1 = c1.rates(kin[0], qd[0], d[0], d[2], d[4])
-    v2, xr2, w2, a2 = c2.rates(kin[1], qd[1], d[1], d[3], d[5])
-    chain = _chain(m, fn, q, qd, (w1, w2), (a1, a2), m.K_A, theta2)
+    v1, xr1, w1, a1 = _rates(c1, kin[0], qd[0], d[0], d[2], d[4])
+    v2, xr2, w2, a2 = _rates(c2, kin[1], qd[1], d[1], d[3], d[5])
+    chain = _chain(m, _frames(m, q), qd, (w1, w2), (a1, a2), m.K_A, theta2)
     f_c1, f_c2 = chain[4]
     if friction_at_required:
-        f_pr = (f_c1 + c1.friction(xr1), f_c2 + c2.friction(xr2))  # eq. 16
+        f_pr = (f_c1 + _friction(c1, xr1), f_c2 + _friction(c2, xr2))  # eq. 16
     else:
-        f_pr = (f_c1 + c1.friction(v1), f_c2 + c2.friction(v2))
+        f_pr = (f_c1 + _friction(c1, v1), f_c2 + _friction(c2, v2))
     return (kin[0][0], kin[1][0]), (v1, v2), (xr1, xr2), (w1, w2), chain, f_pr
+
+
+def required_fields(m: Lean, fn, kin, q, qd, d, friction_at_required=False, theta2=None):
+    """``required``'s fields as plain tuples (see ``_required``); ``theta2`` may be None.
+
+    ``fn`` (``math`` or ``cmath``) is not needed any more: the elementary
+    functions pick by their arguments.
+    """
+    theta2 = m.theta2 if theta2 is None else tuple(theta2)
+    return _required(m, kin, q, qd, d, friction_at_required, theta2)
 
 
 def _as_required(fields):
@@ -480,15 +584,14 @@ def required(
     """
     m = model.lean
     d = (*x_d, *xd_d, *xdd_d)
-    fn = _module(*q, *qd, *d)
     kin = (m.cylinders[0].piston(q[0]), m.cylinders[1].piston(q[1]))
-    return _as_required(required_fields(m, fn, kin, q, qd, d, friction_at_required, theta2))
+    theta2 = m.theta2 if theta2 is None else tuple(theta2)
+    return _as_required(_required(m, kin, q, qd, d, friction_at_required, theta2))
 
 
-def required_along_fields(model: ControllerModel, eps, q, qd, qdd, desired, theta2, dtheta2):
-    """``required_along``'s fields as plain tuples (see ``required_fields``)."""
-    m, fn = model.lean, cmath if isinstance(eps, complex) else math
-    d = desired
+@register_jitable
+def _required_along(m, eps, q, qd, qdd, d, theta2, dtheta2):
+    """``required_along``'s fields as plain tuples (see ``_required``)."""
     q = (q[0] + eps * qd[0], q[1] + eps * qd[1])
     qd = (qd[0] + eps * qdd[0], qd[1] + eps * qdd[1])
     d = (
@@ -499,10 +602,23 @@ def required_along_fields(model: ControllerModel, eps, q, qd, qdd, desired, thet
         d[4] + eps * d[6],
         d[5] + eps * d[7],
     )
-    kin = (m.cylinders[0].piston(q[0]), m.cylinders[1].piston(q[1]))
-    if theta2 is not None:
-        theta2 = [t + eps * r for t, r in zip(theta2, dtheta2)]
-    return required_fields(m, fn, kin, q, qd, d, False, theta2)
+    c1, c2 = m.cylinders
+    kin = (c1.link.piston(q[0]), c2.link.piston(q[1]))
+    theta2 = (
+        theta2[0] + eps * dtheta2[0],
+        theta2[1] + eps * dtheta2[1],
+        theta2[2] + eps * dtheta2[2],
+        theta2[3] + eps * dtheta2[3],
+    )
+    return _required(m, kin, q, qd, d, False, theta2)
+
+
+def required_along_fields(model: ControllerModel, eps, q, qd, qdd, desired, theta2, dtheta2):
+    """``required_along``'s fields as plain tuples (see ``_required``)."""
+    m = model.lean
+    if theta2 is None:
+        theta2, dtheta2 = m.theta2, (0.0, 0.0, 0.0, 0.0)
+    return _required_along(m, eps, q, qd, qdd, desired, tuple(theta2), tuple(dtheta2))
 
 
 def required_along(model: ControllerModel, eps, q, qd, qdd, desired, theta2=None, dtheta2=None):
@@ -510,22 +626,37 @@ def required_along(model: ControllerModel, eps, q, qd, qdd, desired, theta2=None
 
     ``desired`` is ``[x_d, xdot_d, xddot_d, xdddot_d]`` (8 values), so each
     reference moves along the next derivative; with ``eps = i h`` this is the
-    complex step of the ideal controller.
+    complex step of the ideal controller. Without ``theta2`` the model's own
+    parameters are used, and they do not move.
     """
     return _as_required(required_along_fields(model, eps, q, qd, qdd, desired, theta2, dtheta2))
 
 
-def model_cylinder_forces(model: ControllerModel, pressures, xdot):
-    """``f_c = A_a p_a - A_b p_b - Y_f theta_f`` (eqs. 5-6) in the model."""
-    c1, c2 = model.lean.cylinders
-    (p_a1, p_b1), (p_a2, p_b2) = pressures
+@register_jitable
+def _model_cylinder_forces(m, p_a1, p_b1, p_a2, p_b2, xdot):
+    c1, c2 = m.cylinders
     return (
-        c1.area_a * p_a1 - c1.area_b * p_b1 - c1.friction(xdot[0]),
-        c2.area_a * p_a2 - c2.area_b * p_b2 - c2.friction(xdot[1]),
+        c1.area_a * p_a1 - c1.area_b * p_b1 - _friction(c1, xdot[0]),
+        c2.area_a * p_a2 - c2.area_b * p_b2 - _friction(c2, xdot[1]),
     )
 
 
+def model_cylinder_forces(model: ControllerModel, pressures, xdot):
+    """``f_c = A_a p_a - A_b p_b - Y_f theta_f`` (eqs. 5-6) in the model."""
+    (p_a1, p_b1), (p_a2, p_b2) = pressures
+    return _model_cylinder_forces(model.lean, p_a1, p_b1, p_a2, p_b2, xdot)
+
+
 # Pressure split policies: f_pr -> (p_ar, p_br) with A_a p_ar - A_b p_br = f_pr (eq. 17).
+# Each is a function of scalars (compiled with the laws) behind a small frozen dataclass.
+
+
+@register_jitable
+def _under(low, high, margin, p_supply):
+    """The upper bound, capped ``margin`` below a measured supply pressure (inf: none)."""
+    if p_supply - margin >= high:
+        return high
+    return max(low, p_supply - margin)
 
 
 @dc.dataclass(frozen=True)
@@ -538,11 +669,11 @@ class Bounds:
 
     def under(self, p_supply):
         """The upper bound, capped ``margin`` below a measured supply pressure."""
-        if p_supply is None or p_supply - self.margin >= self.high:
-            return self.high
-        return max(self.low, p_supply - self.margin)
+        ps = math.inf if p_supply is None else p_supply
+        return _under(self.low, self.high, self.margin, ps)
 
 
+@register_jitable
 def _clip(p, low, high):
     """``p`` held in ``[low, high]``, compared by its real part."""
     if p.real < low:
@@ -552,13 +683,68 @@ def _clip(p, low, high):
     return p
 
 
-def _hold_b(p_b, f_pr, cyl, low, high):
+@register_jitable
+def _hold_b(p_b, f_pr, area_a, area_b, low, high):
     """Hold chamber b at ``p_b`` and meet the force with chamber a."""
-    return _clip((f_pr + cyl.area_b * p_b) / cyl.area_a, low, high), p_b
+    return _clip((f_pr + area_b * p_b) / area_a, low, high), p_b
 
 
-def _hold_a(p_a, f_pr, cyl, low, high):
-    return p_a, _clip((cyl.area_a * p_a - f_pr) / cyl.area_b, low, high)
+@register_jitable
+def _hold_a(p_a, f_pr, area_a, area_b, low, high):
+    return p_a, _clip((area_a * p_a - f_pr) / area_b, low, high)
+
+
+@register_jitable
+def _floors(floor, pr, outflow_a, outflow_b, area_a, area_b, xdot_r):
+    retract = -xdot_r
+    out_a = area_a * (retract if retract.real >= 0.0 else 0.0) / outflow_a
+    out_b = area_b * (xdot_r if xdot_r.real >= 0.0 else 0.0) / outflow_b
+    floor_a, floor_b = pr + out_a * out_a, pr + out_b * out_b
+    return (
+        floor if floor >= floor_a.real else floor_a,
+        floor if floor >= floor_b.real else floor_b,
+    )
+
+
+@register_jitable
+def _min_pressure_split(s, f_pr, xdot_r, area_a, area_b, p_supply):
+    low, high = s.low, _under(s.low, s.high, s.margin, p_supply)
+    floor_a, floor_b = _floors(
+        s.floor, s.return_pressure, s.outflow_a, s.outflow_b, area_a, area_b, xdot_r
+    )
+    if f_pr.real >= (area_a * floor_a - area_b * floor_b).real:
+        return _hold_b(floor_b, f_pr, area_a, area_b, low, high)
+    return _hold_a(floor_a, f_pr, area_a, area_b, low, high)
+
+
+@register_jitable
+def _eq32_split(s, f_pr, area_a, area_b, p_supply):
+    low, high = s.low, _under(s.low, s.high, s.margin, p_supply)
+    p_ar = _clip(s.p_a0 + s.alpha * (f_pr - s.f_pr0), low, high)
+    p_br = (area_a * p_ar - f_pr) / area_b
+    if p_br.real < low:
+        return _hold_b(low, f_pr, area_a, area_b, low, high)
+    if p_br.real > high:
+        return _hold_b(high, f_pr, area_a, area_b, low, high)
+    return p_ar, p_br
+
+
+SplitParams = namedtuple(
+    "SplitParams",
+    "eq32 low high margin floor return_pressure outflow_a outflow_b alpha f_pr0 p_a0",
+)  # both policies' constants, for compiled code; ``eq32`` picks the policy
+
+
+@register_jitable
+def _split(s, f_pr, xdot_r, area_a, area_b, p_supply):
+    """``(p_ar, p_br)`` of the policy ``s`` (a ``SplitParams``)."""
+    if s.eq32:
+        return _eq32_split(s, f_pr, area_a, area_b, p_supply)
+    return _min_pressure_split(s, f_pr, xdot_r, area_a, area_b, p_supply)
+
+
+def _supply(p_supply):
+    return math.inf if p_supply is None else p_supply
 
 
 @dc.dataclass(frozen=True)
@@ -582,23 +768,38 @@ class MinPressureSplit:
     outflow_b: float
     name: str = "min_pressure"
 
+    @property
+    def params(self):
+        b = self.bounds
+        return SplitParams(
+            False,
+            b.low,
+            b.high,
+            b.margin,
+            self.floor,
+            self.return_pressure,
+            self.outflow_a,
+            self.outflow_b,
+            0.0,
+            0.0,
+            0.0,
+        )
+
     def floors(self, xdot_r, cyl):
-        floor, pr = self.floor, self.return_pressure
-        retract = -xdot_r
-        out_a = cyl.area_a * (retract if retract.real >= 0.0 else 0.0) / self.outflow_a
-        out_b = cyl.area_b * (xdot_r if xdot_r.real >= 0.0 else 0.0) / self.outflow_b
-        floor_a, floor_b = pr + out_a * out_a, pr + out_b * out_b
-        return (
-            floor if floor >= floor_a.real else floor_a,
-            floor if floor >= floor_b.real else floor_b,
+        return _floors(
+            self.floor,
+            self.return_pressure,
+            self.outflow_a,
+            self.outflow_b,
+            cyl.area_a,
+            cyl.area_b,
+            xdot_r,
         )
 
     def split(self, f_pr, xdot_r, cyl, p_supply=None):
-        low, high = self.bounds.low, self.bounds.under(p_supply)
-        floor_a, floor_b = self.floors(xdot_r, cyl)
-        if f_pr.real >= (cyl.area_a * floor_a - cyl.area_b * floor_b).real:
-            return _hold_b(floor_b, f_pr, cyl, low, high)
-        return _hold_a(floor_a, f_pr, cyl, low, high)
+        return _min_pressure_split(
+            self.params, f_pr, xdot_r, cyl.area_a, cyl.area_b, _supply(p_supply)
+        )
 
 
 @dc.dataclass(frozen=True)
@@ -616,15 +817,15 @@ class Eq32Split:
     bounds: Bounds
     name: str = "eq32"
 
+    @property
+    def params(self):
+        b = self.bounds
+        return SplitParams(
+            True, b.low, b.high, b.margin, 0.0, 0.0, 1.0, 1.0, self.alpha, self.f_pr0, self.p_a0
+        )
+
     def split(self, f_pr, xdot_r, cyl, p_supply=None):
-        low, high = self.bounds.low, self.bounds.under(p_supply)
-        p_ar = _clip(self.p_a0 + self.alpha * (f_pr - self.f_pr0), low, high)
-        p_br = (cyl.area_a * p_ar - f_pr) / cyl.area_b
-        if p_br.real < low:
-            return _hold_b(low, f_pr, cyl, low, high)
-        if p_br.real > high:
-            return _hold_b(high, f_pr, cyl, low, high)
-        return p_ar, p_br
+        return _eq32_split(self.params, f_pr, cyl.area_a, cyl.area_b, _supply(p_supply))
 
 
 OUTFLOW_HEADROOM = 0.7  # meter-out valves plan for 70 % of full opening
