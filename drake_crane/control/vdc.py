@@ -66,7 +66,7 @@ def _inv_root(c, dp):
 
 
 @register_jitable
-def _smimo(c, x, xdot, xdot_r, p_a, p_b, p_ar, p_br, dp_ar, dp_br, ps):
+def smimo_law(c, x, xdot, xdot_r, p_a, p_b, p_ar, p_br, dp_ar, dp_br, ps):
     """``u_1, u_2, u_fad, u_fbd`` of eqs. 18-21 (see ``smimo_commands``)."""
     A_a, A_b = c.area_a, c.area_b
     V_a, V_b = chamber_volumes(x, c.chambers)
@@ -100,7 +100,7 @@ def _smimo(c, x, xdot, xdot_r, p_a, p_b, p_ar, p_br, dp_ar, dp_br, ps):
 
 
 @register_jitable
-def _four_way(c, x, xdot, xdot_r, p_a, p_b, f_pr, df_pr, ps):
+def four_way_law(c, x, xdot, xdot_r, p_a, p_b, f_pr, df_pr, ps):
     """``u, u_f`` of the 4-way load-pressure law (see ``four_way_command``)."""
     A_a, A_b = c.area_a, c.area_b
     V_a, V_b = chamber_volumes(x, c.chambers)
@@ -141,8 +141,8 @@ class CylinderModel(
     friction = _friction
     rates = _rates
     inv_root = _inv_root
-    smimo = _smimo
-    four_way = _four_way
+    smimo = smimo_law
+    four_way = four_way_law
 
     def piston(self, q):
         return self.link.piston(q)
@@ -455,7 +455,7 @@ def _kappa(s, theta, low, high):
 
 
 @register_jitable
-def _adaptation_rate(V2, V2r, Y2, theta, rho, low, high):
+def adaptation_rate_of(V2, V2r, Y2, theta, rho, low, high):
     """``adaptation_rate`` on the chain's fields: O2's twists and regressor columns."""
     d0, d1, d2 = V2r[0] - V2[0], V2r[1] - V2[1], V2r[2] - V2[2]
     Ya, Yb, Yc, Yd = Y2
@@ -476,7 +476,7 @@ def adaptation_rate(chain: ChainResult, theta, adaptation):
     parameter-error terms cancel in its virtual-stability inequality.
     """
     return list(
-        _adaptation_rate(
+        adaptation_rate_of(
             chain.V[1],
             chain.V_r[1],
             chain.Y2,
@@ -495,7 +495,7 @@ def inverse_dynamics(model: ControllerModel, q, qd, qdd):
 
 
 @register_jitable
-def _forward_dynamics(m, q, qd, f_c):
+def forward_dynamics_of(m, q, qd, f_c):
     """``forward_dynamics`` on the lean constants."""
     frames = _frames(m, q)
     b = _chain(m, frames, qd, qd, (0.0, 0.0), 0.0, m.theta2)[4]
@@ -521,7 +521,7 @@ def forward_dynamics(model: ControllerModel, q, qd, f_c):
     net forces' derivatives along each joint acceleration (``Y theta`` is
     linear in ``dV_r/dt``, see ``rigid_body_regressor``).
     """
-    return _forward_dynamics(model.lean, q, qd, f_c)
+    return forward_dynamics_of(model.lean, q, qd, f_c)
 
 
 @dc.dataclass
@@ -537,7 +537,7 @@ class Required:
 
 
 @register_jitable
-def _required(m, kin, q, qd, d, friction_at_required, theta2):
+def required_tuple(m, kin, q, qd, d, friction_at_required, theta2):
     """``required``'s fields as plain tuples: the controllers' per-step path.
 
     ``m``: ``model.lean``; ``kin``: each cylinder's ``piston(q)``; ``d``:
@@ -557,13 +557,13 @@ def _required(m, kin, q, qd, d, friction_at_required, theta2):
 
 
 def required_fields(m: Lean, fn, kin, q, qd, d, friction_at_required=False, theta2=None):
-    """``required``'s fields as plain tuples (see ``_required``); ``theta2`` may be None.
+    """``required``'s fields as plain tuples (see ``required_tuple``); ``theta2`` may be None.
 
     ``fn`` (``math`` or ``cmath``) is not needed any more: the elementary
     functions pick by their arguments.
     """
     theta2 = m.theta2 if theta2 is None else tuple(theta2)
-    return _required(m, kin, q, qd, d, friction_at_required, theta2)
+    return required_tuple(m, kin, q, qd, d, friction_at_required, theta2)
 
 
 def _as_required(fields):
@@ -586,12 +586,12 @@ def required(
     d = (*x_d, *xd_d, *xdd_d)
     kin = (m.cylinders[0].piston(q[0]), m.cylinders[1].piston(q[1]))
     theta2 = m.theta2 if theta2 is None else tuple(theta2)
-    return _as_required(_required(m, kin, q, qd, d, friction_at_required, theta2))
+    return _as_required(required_tuple(m, kin, q, qd, d, friction_at_required, theta2))
 
 
 @register_jitable
-def _required_along(m, eps, q, qd, qdd, d, theta2, dtheta2):
-    """``required_along``'s fields as plain tuples (see ``_required``)."""
+def required_along_tuple(m, eps, q, qd, qdd, d, theta2, dtheta2):
+    """``required_along``'s fields as plain tuples (see ``required_tuple``)."""
     q = (q[0] + eps * qd[0], q[1] + eps * qd[1])
     qd = (qd[0] + eps * qdd[0], qd[1] + eps * qdd[1])
     d = (
@@ -610,15 +610,15 @@ def _required_along(m, eps, q, qd, qdd, d, theta2, dtheta2):
         theta2[2] + eps * dtheta2[2],
         theta2[3] + eps * dtheta2[3],
     )
-    return _required(m, kin, q, qd, d, False, theta2)
+    return required_tuple(m, kin, q, qd, d, False, theta2)
 
 
 def required_along_fields(model: ControllerModel, eps, q, qd, qdd, desired, theta2, dtheta2):
-    """``required_along``'s fields as plain tuples (see ``_required``)."""
+    """``required_along``'s fields as plain tuples (see ``required_tuple``)."""
     m = model.lean
     if theta2 is None:
         theta2, dtheta2 = m.theta2, (0.0, 0.0, 0.0, 0.0)
-    return _required_along(m, eps, q, qd, qdd, desired, tuple(theta2), tuple(dtheta2))
+    return required_along_tuple(m, eps, q, qd, qdd, desired, tuple(theta2), tuple(dtheta2))
 
 
 def required_along(model: ControllerModel, eps, q, qd, qdd, desired, theta2=None, dtheta2=None):
@@ -633,7 +633,7 @@ def required_along(model: ControllerModel, eps, q, qd, qdd, desired, theta2=None
 
 
 @register_jitable
-def _model_cylinder_forces(m, p_a1, p_b1, p_a2, p_b2, xdot):
+def model_cylinder_forces_of(m, p_a1, p_b1, p_a2, p_b2, xdot):
     c1, c2 = m.cylinders
     return (
         c1.area_a * p_a1 - c1.area_b * p_b1 - _friction(c1, xdot[0]),
@@ -644,7 +644,7 @@ def _model_cylinder_forces(m, p_a1, p_b1, p_a2, p_b2, xdot):
 def model_cylinder_forces(model: ControllerModel, pressures, xdot):
     """``f_c = A_a p_a - A_b p_b - Y_f theta_f`` (eqs. 5-6) in the model."""
     (p_a1, p_b1), (p_a2, p_b2) = pressures
-    return _model_cylinder_forces(model.lean, p_a1, p_b1, p_a2, p_b2, xdot)
+    return model_cylinder_forces_of(model.lean, p_a1, p_b1, p_a2, p_b2, xdot)
 
 
 # Pressure split policies: f_pr -> (p_ar, p_br) with A_a p_ar - A_b p_br = f_pr (eq. 17).
@@ -736,7 +736,7 @@ SplitParams = namedtuple(
 
 
 @register_jitable
-def _split(s, f_pr, xdot_r, area_a, area_b, p_supply):
+def split_pressures(s, f_pr, xdot_r, area_a, area_b, p_supply):
     """``(p_ar, p_br)`` of the policy ``s`` (a ``SplitParams``)."""
     if s.eq32:
         return _eq32_split(s, f_pr, area_a, area_b, p_supply)

@@ -6,8 +6,9 @@ that the integrator's stages run compiled arithmetic instead of Drake's tree
 walking evaluator (which builds a variable map per call and repeats every
 shared subexpression). The generated source has one assignment per distinct
 subexpression (common subexpressions, found by their printed form and
-confirmed by structural equality, are computed once) and evaluates sums and products in the order Drake's evaluator
-does. Branches (``if_then_else``) become conditional expressions.
+confirmed by structural equality, are computed once) and evaluates sums and
+products in the order Drake's evaluator does. Branches (``if_then_else``)
+become conditional expressions.
 
 The source is written to a cache directory under the SHA-256 of its text,
 which encodes every expression and constant, and compiled by numba with its
@@ -175,10 +176,6 @@ class KernelSource:
     tree_nodes: int
     operations: int
 
-    @property
-    def digest(self):
-        return hashlib.sha256(self.source.encode()).hexdigest()[:24]
-
 
 def kernel_source(name, arguments, outputs) -> KernelSource:
     """Source of a function that writes ``outputs`` of the ``arguments`` into ``out``.
@@ -226,24 +223,30 @@ def _import(path: Path, module_name):
     return module
 
 
-def load_kernel(source: KernelSource):
-    """The compiled ``kernel`` of ``source``: from the cache, or written and compiled now.
+def load_module(text, stem):
+    """Import the Python source ``text`` from the cache, written there if new.
 
-    The file is written atomically, so that parallel workers that build the
-    same model share it.
+    The file is named ``stem`` plus the hash of ``text`` and written
+    atomically, so that parallel workers that build the same model share it.
     """
+    digest = hashlib.sha256(text.encode()).hexdigest()[:24]
+    module_name = f"drake_crane_{stem}_{digest}"
+    if module_name in sys.modules:
+        return sys.modules[module_name]
     directory = cache_dir() / "kernels"
     directory.mkdir(parents=True, exist_ok=True)
-    module_name = f"drake_crane_kernel_{source.digest}"
-    if module_name in sys.modules:
-        return sys.modules[module_name].kernel
     path = directory / f"{module_name}.py"
-    if not path.exists() or path.read_text() != source.source:
+    if not path.exists() or path.read_text() != text:
         fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp")
         with os.fdopen(fd, "w") as f:
-            f.write(source.source)
+            f.write(text)
         os.replace(tmp, path)
-    return _import(path, module_name).kernel
+    return _import(path, module_name)
+
+
+def load_kernel(source: KernelSource):
+    """The compiled ``kernel`` of ``source``: from the cache, or written and compiled now."""
+    return load_module(source.source, "kernel").kernel
 
 
 def compile_kernel(name, arguments, outputs):
