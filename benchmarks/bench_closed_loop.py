@@ -21,6 +21,7 @@ from drake_crane.control import vdc
 from drake_crane.loop.build import build_diagram
 from drake_crane.loop.run import simulate
 from drake_crane.model.hydraulics import SmimoChamberPair
+from drake_crane.model.supplies.constant import ConstantPressureSource
 from drake_crane.studies.reproduce import reproduce
 
 
@@ -79,6 +80,8 @@ def chamber_eval_us(n):
     pis = builder.AddSystem(ConstantVectorSource([0.3, 0.05]))
     builder.Connect(cmd.get_output_port(), pair.GetInputPort("valve_command"))
     builder.Connect(pis.get_output_port(), pair.GetInputPort("piston_state"))
+    supply = builder.AddSystem(ConstantPressureSource(c.hydraulics.supply_pressure))
+    builder.Connect(supply.get_output_port(), pair.GetInputPort("supply_pressure"))
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     return _new_state_eval_us(pair, pair.GetMyMutableContextFromRoot(context), n)

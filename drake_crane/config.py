@@ -19,7 +19,6 @@ from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 DEFAULT_YAML = Path(__file__).with_name("default.yaml")
 MAX_RATED_PAYLOAD_KG = 475.0
 CYLINDERS = ("lift", "tilt")  # cylinder 1 and cylinder 2 of the paper
-VALVES = ("smimo", "four_way")
 MODES = ("ideal", "realistic")
 SPLIT_POLICIES = ("eq32", "min_pressure")
 
@@ -180,13 +179,22 @@ class SensorConfig:
 
 @dc.dataclass
 class TrajectoryConfig:
-    """Rectangle of four tool-point corners (x, z) in m, visited in order."""
+    """The reference path: ``kind`` names its plug-in (``drake_crane.control.references``).
 
+    ``rectangle`` (the paper's): four tool-point corners (x, z) in m, visited
+    in order, ``t_f`` per edge.
+    """
+
+    kind: str = "rectangle"
     t_f: float = 5.0
     corners: list[list[float]] = dc.field(
         default_factory=lambda: [[2.2, 0.2], [3.3, 0.2], [3.3, 1.4], [2.2, 1.4]]
     )
     stroke_margin: float = 0.02
+
+    def path_duration(self) -> float:
+        """The path's own time [s]: ``4 t_f`` for the rectangle."""
+        return 4 * self.t_f
 
 
 @dc.dataclass
@@ -203,9 +211,10 @@ class SimulationConfig:
     settle_time: float = 0.0
     stop_time: float = 0.0
 
-    def duration(self, t_f: float) -> float:
-        """Simulated time: ``stop_time`` if set (a short horizon), else ``4 t_f + settle_time``."""
-        return self.stop_time if self.stop_time > 0 else 4 * t_f + self.settle_time
+    def duration(self, path_duration: float) -> float:
+        """Simulated time: ``stop_time`` if set (a short horizon), else the path's time plus
+        ``settle_time``."""
+        return self.stop_time if self.stop_time > 0 else path_duration + self.settle_time
 
 
 @dc.dataclass
@@ -225,12 +234,25 @@ class FaultConfig:
 
 
 @dc.dataclass
+class SupplyConfig:
+    """What feeds the valves: ``kind`` names its plug-in (``drake_crane.model.supplies``).
+
+    ``constant``: an ideal source at ``hydraulics.supply_pressure``.
+    """
+
+    kind: str = "constant"
+
+
+@dc.dataclass
 class CraneConfig:
+    """The whole run. ``valve`` names the set-up plug-in (``drake_crane.control.setups``)."""
+
     valve: str = "smimo"
     mode: str = "realistic"
     payload_kg: float = 0.0
     allow_overload: bool = False  # explicit override of the 475 kg rating
     hydraulics: HydraulicsConfig = dc.field(default_factory=HydraulicsConfig)
+    supply: SupplyConfig = dc.field(default_factory=SupplyConfig)
     controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
     sensors: SensorConfig = dc.field(default_factory=SensorConfig)
     trajectory: TrajectoryConfig = dc.field(default_factory=TrajectoryConfig)
@@ -240,18 +262,18 @@ class CraneConfig:
     def cylinders(self):
         """The (name, cylinder, gains, model friction) of both cylinders.
 
-        The gains are those of the configured valve set-up: the 4-way loop
-        uses ``k_x_four_way`` as its ``k_x``.
+        The gains are the configured sections; a valve set-up may map them
+        (``ValveSetup.gains``: the 4-way loop uses ``k_x_four_way`` as ``k_x``).
         """
         h, c = self.hydraulics, self.controller
-
-        def gains(g):
-            return dc.replace(g, k_x=g.k_x_four_way) if self.valve == "four_way" else g
-
         return (
-            ("lift", h.lift, gains(c.lift), c.model_friction_lift),
-            ("tilt", h.tilt, gains(c.tilt), c.model_friction_tilt),
+            ("lift", h.lift, c.lift, c.model_friction_lift),
+            ("tilt", h.tilt, c.tilt, c.model_friction_tilt),
         )
+
+    def duration(self) -> float:
+        """Simulated time [s]: the path's time plus the settle time, or ``stop_time``."""
+        return self.simulation.duration(self.trajectory.path_duration())
 
 
 def run_config(valve="smimo", mode="realistic", t_f=5.0, stop_time=0.0) -> CraneConfig:
@@ -558,7 +580,7 @@ def _check_simulation(sim):
     _non_negative("simulation.simulator.target_realtime_rate", s.target_realtime_rate)
 
 
-def _check_faults(f, h, valve):
+def _check_faults(f, h):
     _require(
         0 <= f.supply_drop_fraction < 1,
         "faults.supply_drop_fraction",
@@ -574,24 +596,18 @@ def _check_faults(f, h, valve):
             f"< {1 - h.return_pressure / h.supply_pressure:g} (the dropped supply pressure "
             f"must stay above hydraulics.return_pressure = {h.return_pressure:g} Pa)",
         )
-    n_valves = 4 if valve == "smimo" else 2
-    _require(
-        f.stuck_valve == "" or f.stuck_valve in [str(i) for i in range(n_valves)],
-        "faults.stuck_valve",
-        f.stuck_valve,
-        f"'' or a valve index 0..{n_valves - 1}",
-    )
     _non_negative("faults.stuck_valve_limit", f.stuck_valve_limit)
 
 
 def validate(config: CraneConfig) -> None:
     """Check every field's type, range and physical consistency, before anything is built.
 
-    The rectangle is checked against the strokes and the pin geometry when the
-    diagram is built (``RectanglePath``), which needs the plant's frames.
+    The plug-in choices (``valve``, ``supply.kind``, ``trajectory.kind``) and
+    their own rules are checked by ``drake_crane.loop.build.validate``, which
+    knows the registries; the path is checked against the strokes and the pin
+    geometry when the diagram is built, which needs the plant's frames.
     """
     _check_type("", config, CraneConfig)
-    _require(config.valve in VALVES, "valve", config.valve, f"one of {VALVES}")
     _require(config.mode in MODES, "mode", config.mode, f"one of {MODES}")
     c, h = config.controller, config.hydraulics
     _check_payload(config, "payload_kg", config.payload_kg)
@@ -609,4 +625,4 @@ def validate(config: CraneConfig) -> None:
     _require(config.sensors.seed >= 0, "sensors.seed", config.sensors.seed, "an integer >= 0")
     _check_trajectory(config.trajectory)
     _check_simulation(config.simulation)
-    _check_faults(config.faults, h, config.valve)
+    _check_faults(config.faults, h)

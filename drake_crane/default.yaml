@@ -8,7 +8,7 @@
 #         initializeFrictionData.m, InitializeSimulationParameters.m.
 #   [D]   This package's own choice, explained in README "Model assumptions".
 
-valve: smimo                  # smimo | four_way
+valve: smimo                  # smimo | four_way (drake_crane.control.setups)
 mode: realistic               # ideal | realistic
 payload_kg: 0.0               # [P] Sec. I: rated payload 475 kg; the experiments' payload is not stated
 allow_overload: false         # [D] true accepts payload_kg above the rated 475 kg
@@ -119,7 +119,11 @@ sensors:
   pressure_noise_std: 2.0e+4  # [D] 0.2 bar, about 0.1 % of a 250 bar transducer's range
   seed: 20160708              # [D] fixed seed: runs are bit-reproducible
 
+supply:
+  kind: constant              # [P] Sec. VI: an ideal source at hydraulics.supply_pressure
+
 trajectory:
+  kind: rectangle             # [P] Sec. VII: the rectangle of Figs. 5-7
   t_f: 5.0                    # [P] point-to-point time: 2.5, 5 or 10 s
   corners:                    # [D] tool point (x, z) [m]; uses 71 % of the lift and 60 % of the tilt stroke
     - [2.2, 0.2]

@@ -3,6 +3,7 @@
 import pytest
 
 from drake_crane.config import CraneConfig
+from drake_crane.control.setups import setup_for
 from drake_crane.control.vdc import controller_model
 from drake_crane.model.geometry import crane_geometry
 from drake_crane.model.plant import body_params, make_plant, set_payload
@@ -33,5 +34,6 @@ def model_and_plant(request, plant, geometry, config):
         geometry,
         body_params(plant, ctx, ["lift_boom"]),
         body_params(plant, ctx, ["tilt_boom", "payload"]),
+        setup_for(config.valve).cylinder_gains(config),
     )
     return model, ctx

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from drake_crane.config import CraneConfig, FaultConfig
+from drake_crane.config import CraneConfig
 from drake_crane.model import friction
 from drake_crane.model.cylinders import CylinderForceApplication, end_stop_force
 from drake_crane.model.hydraulics import (
@@ -23,6 +23,7 @@ from drake_crane.model.hydraulics import (
     smimo_flows,
     throttling_power,
 )
+from drake_crane.model.supplies.constant import ConstantPressureSource
 
 H = CraneConfig().hydraulics
 RNG = np.random.default_rng(7)
@@ -30,9 +31,10 @@ RNG = np.random.default_rng(7)
 
 @pytest.mark.parametrize("kind", [SmimoChamberPair, FourWayCylinder], ids=["smimo", "four_way"])
 def test_chamber_pair_derivatives_are_the_float_model(kind):
-    faults = FaultConfig(supply_drop_time=0.5, supply_drop_fraction=0.3)
+    supply = ConstantPressureSource(H.supply_pressure, drop_time=0.5, drop_fraction=0.3)
+    supply_context = supply.CreateDefaultContext()
     n, p0 = kind.NUM_COMMANDS, (9e6, 4e6)
-    pair = kind("pair", H.tilt, H, p0, faults=faults, spool=H.spool, opening_limits=(4.0,) * n)
+    pair = kind("pair", H.tilt, H, p0, spool=H.spool, opening_limits=(4.0,) * n)
     context = pair.CreateDefaultContext()
     valves = pair.GetSubsystemByName("valves")
     chamber = pair.GetSubsystemByName("chamber")
@@ -44,6 +46,10 @@ def test_chamber_pair_derivatives_are_the_float_model(kind):
         p = RNG.uniform(0.5e6, 20e6, 2)
         spool = RNG.uniform(-6.0, 6.0, 2 * n)
         context.SetTime(t)
+        supply_context.SetTime(t)
+        ps = H.supply_pressure * (0.7 if t >= 0.5 else 1.0)
+        assert supply.GetOutputPort("supply_pressure").Eval(supply_context)[0] == ps
+        pair.GetInputPort("supply_pressure").FixValue(context, [ps])
         pair.GetInputPort("valve_command").FixValue(context, u)
         pair.GetInputPort("piston_state").FixValue(context, [x, xdot])
         vc = valves.GetMyMutableContextFromRoot(context)
@@ -53,7 +59,6 @@ def test_chamber_pair_derivatives_are_the_float_model(kind):
         z[:2] = p / MPA - np.array(p0) / MPA
         cc.SetContinuousState(z)
 
-        ps = H.supply_pressure * (0.7 if t >= 0.5 else 1.0)
         pa, pb = (min(max(v, H.return_pressure), H.supply_pressure) for v in p)
         opening = [min(max(s, -4.0), 4.0) for s in spool[0::2]]
         if kind is SmimoChamberPair:
@@ -64,7 +69,6 @@ def test_chamber_pair_derivatives_are_the_float_model(kind):
         np.testing.assert_allclose(
             pair.GetOutputPort("pressures").Eval(context), [pa, pb], rtol=1e-15
         )
-        assert pair.GetOutputPort("supply_pressure").Eval(context)[0] == ps
 
         rates = chamber_rates(pa, pb, flows[0], flows[1], x, xdot, H.tilt, H.bulk_modulus)
         held = []

@@ -20,6 +20,7 @@ from drake_crane.loop.energy import (
 from drake_crane.loop.run import simulate
 from drake_crane.model.hydraulics import FourWayCylinder, SmimoChamberPair
 from drake_crane.model.plant import set_payload
+from drake_crane.model.supplies.constant import ConstantPressureSource
 
 P_S, P_R = 19e6, 1e6
 P_A, P_B = 10e6, 5e6  # held chamber pressures [Pa]
@@ -35,6 +36,8 @@ def _hold(system, command, xdot):
     x = builder.AddSystem(ConstantVectorSource(np.array([0.2, xdot])))
     builder.Connect(u.get_output_port(), plant.GetInputPort("valve_command"))
     builder.Connect(x.get_output_port(), plant.GetInputPort("piston_state"))
+    supply = builder.AddSystem(ConstantPressureSource(P_S))
+    builder.Connect(supply.get_output_port(), plant.GetInputPort("supply_pressure"))
     diagram = builder.Build()
     simulator = Simulator(diagram)
     simulator.AdvanceTo(T)

@@ -19,6 +19,7 @@ from drake_crane.model.hydraulics import (
     orifice_root,
     smimo_flows,
 )
+from drake_crane.model.supplies.constant import ConstantPressureSource
 
 H = HydraulicsConfig()
 LIFT = H.lift
@@ -78,6 +79,8 @@ def _run_chamber(system_cls, command, p0, piston, t_end, cyl=LIFT):
     pis = builder.AddSystem(ConstantVectorSource(piston))
     builder.Connect(cmd.get_output_port(), pair.GetInputPort("valve_command"))
     builder.Connect(pis.get_output_port(), pair.GetInputPort("piston_state"))
+    supply = builder.AddSystem(ConstantPressureSource(H.supply_pressure))
+    builder.Connect(supply.get_output_port(), pair.GetInputPort("supply_pressure"))
     diagram = builder.Build()
     sim = Simulator(diagram)
     sim.AdvanceTo(t_end)

@@ -11,6 +11,7 @@ from pydrake.systems.analysis import Simulator
 
 from drake_crane.config import ConfigError, CraneConfig, HydraulicsConfig
 from drake_crane.control import vdc
+from drake_crane.control.setups import setup_for
 from drake_crane.loop.build import build_diagram
 from drake_crane.model import friction
 from drake_crane.model.geometry import rot
@@ -145,7 +146,7 @@ def test_lemma1_identity_smimo(model_and_plant, k):
     f_pr = A[0] * p_r[0] - A[1] * p_r[1]
     f_p = A[0] * p[0] - A[1] * p[1]
     state = CylinderState(p, p_r, f_pr, f_pr - f_f, f_p - f_f, xdot, xdot_r)
-    v_fd, loss, coupling, e = cylinder_terms("smimo", state, cyl, model.gains[k], beta)
+    v_fd, loss, coupling, e = cylinder_terms(setup_for("smimo"), state, cyl, model.gains[k], beta)
     assert v_fd == pytest.approx(
         sum(A[i] ** 2 / (2 * beta) * (p_r[i] - p[i]) ** 2 for i in range(2))
     )
@@ -166,8 +167,10 @@ def test_lemma1_identity_four_way(model_and_plant, k):
     f_p = cyl.area_a * p[0] - cyl.area_b * p[1]
     df_p = cyl.area_a * dp[0] - cyl.area_b * dp[1]
     dv = (f_pr - f_p) * (df_pr - df_p) / h.bulk_modulus
-    state = CylinderState(p, (0.0, 0.0), f_pr, f_pr - f_f, f_p - f_f, xdot, xdot_r)
-    v_fd, loss, coupling, _ = cylinder_terms("four_way", state, cyl, model.gains[k], h.bulk_modulus)
+    state = CylinderState(p, (f_pr,), f_pr, f_pr - f_f, f_p - f_f, xdot, xdot_r)
+    v_fd, loss, coupling, _ = cylinder_terms(
+        setup_for("four_way"), state, cyl, model.gains[k], h.bulk_modulus
+    )
     assert v_fd == pytest.approx((f_pr - f_p) ** 2 / (2 * h.bulk_modulus))
     assert dv == pytest.approx(-loss - coupling, rel=1e-9)
 

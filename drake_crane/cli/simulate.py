@@ -9,6 +9,7 @@ from drake_crane.cli.options import add_common_arguments, config_from_args
 from drake_crane.loop.metrics import summary
 from drake_crane.loop.run import simulate
 from drake_crane.studies.progress import progress_bar
+from drake_crane.viz.style import DPI
 
 
 def add_arguments(parser):
@@ -25,9 +26,9 @@ def run(args) -> int:
         args.out.mkdir(parents=True, exist_ok=True)
         stem = f"{config.valve}_{config.mode}_tf{config.trajectory.t_f:g}"
         np.savez_compressed(args.out / f"{stem}.npz", times=results.times, **results.logs)
-        from drake_crane.viz.plots import plot_run  # noqa: PLC0415
+        from drake_crane.viz.figures import run_figure  # noqa: PLC0415
 
-        plot_run(results, args.out / f"{stem}.png")
+        run_figure(results).savefig(args.out / f"{stem}.png", dpi=DPI)
         report["outputs"] = [str(args.out / f"{stem}.npz"), str(args.out / f"{stem}.png")]
     if args.json:
         print(json.dumps(report))

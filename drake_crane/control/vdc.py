@@ -176,8 +176,11 @@ class ControllerModel:
         object.__setattr__(self, "lean", _Lean(self))
 
 
-def controller_model(config: CraneConfig, geometry, lift_body, tilt_body) -> ControllerModel:
-    """The controller's model, with the configured deliberate model errors."""
+def controller_model(config: CraneConfig, geometry, lift_body, tilt_body, gains) -> ControllerModel:
+    """The controller's model, with the configured deliberate model errors.
+
+    ``gains``: both cylinders' ``CylinderGains`` as the valve set-up uses them.
+    """
     c, h = config.controller, config.hydraulics
     cylinders = []
     for _, cyl, _, _ in config.cylinders():
@@ -190,7 +193,7 @@ def controller_model(config: CraneConfig, geometry, lift_body, tilt_body) -> Con
         lift_body=lift_body.scaled(c.model_mass_scale),
         tilt_body=tilt_body.scaled(c.model_mass_scale),
         K_A=c.K_A,
-        gains=tuple(g for _, _, g, _ in config.cylinders()),
+        gains=tuple(gains),
         cylinders=tuple(cylinders),
         frictions=(c.model_friction_lift, c.model_friction_tilt),
         bulk_modulus=h.bulk_modulus if c.model_bulk_modulus is None else c.model_bulk_modulus,

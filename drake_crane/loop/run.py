@@ -14,7 +14,8 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import EventStatus
 
 from drake_crane.config import CYLINDERS, CraneConfig
-from drake_crane.control.controller import SampledVdcController
+from drake_crane.control.controller import SampledVdcController, control_log_view
+from drake_crane.control.setups import setup_for
 from drake_crane.loop.build import Handles, build_diagram
 from drake_crane.model.plant import set_payload
 
@@ -42,6 +43,10 @@ class Results:
     def series(self, name):
         return self.logs[name]
 
+    def control_log(self):
+        """The controller's ``control`` log, its rows by name (``control_log_fields``)."""
+        return control_log_view(setup_for(self.config.valve))(self.logs["control"])
+
 
 def held_episodes(held_time):
     """How many times each make-up or relief valve started to act, from logged held times.
@@ -60,7 +65,7 @@ def _monitor(handles):
     A failed ``EventStatus`` names the cause and gives a hint.
     """
     diagram, plant = handles.diagram, handles.plant
-    watched = [plant, *handles.chambers, handles.controller]
+    watched = [plant, *handles.chambers, handles.supply, handles.controller]
     cache = {}
 
     def bad_state(context):
@@ -108,7 +113,7 @@ def simulate(config: CraneConfig, handles: Handles = None, progress=None) -> Res
     set_payload(plant, plant_context, config.payload_kg)
     plant.SetPositions(plant_context, handles.q0)
     monitor = _monitor(handles)
-    duration = config.simulation.duration(config.trajectory.t_f)
+    duration = config.duration()
     start = time.perf_counter()
     simulator.Initialize()
     # The monitor runs between chunks rather than at every step, so that the

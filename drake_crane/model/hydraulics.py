@@ -113,8 +113,9 @@ def add_named(builder, system, name):
 class _ChamberPair(Diagram):
     """Shared valve and chamber dynamics; subclasses supply the valve flows.
 
-    Inputs: ``valve_command`` [V] and ``piston_state`` ``[x, xdot]``.
-    Outputs: ``pressures`` [Pa], ``supply_pressure`` [Pa], ``pressure_force``
+    Inputs: ``valve_command`` [V], ``piston_state`` ``[x, xdot]`` and
+    ``supply_pressure`` [Pa] (from the supply system, ``drake_crane.model.supplies``).
+    Outputs: ``pressures`` [Pa], ``pressure_force``
     (eq. 6) [N], ``energy`` ``[E (eq. 33) J, supply volume m^3]``,
     ``held_time`` (seconds at ``[a return, a supply, b return, b supply]``),
     ``throttling_loss`` (energy lost across chamber a's and b's valve
@@ -137,20 +138,10 @@ class _ChamberPair(Diagram):
     NUM_COMMANDS = 0
 
     def __init__(
-        self,
-        name,
-        cyl: CylinderConfig,
-        h: HydraulicsConfig,
-        p0,
-        faults=None,
-        spool=None,
-        opening_limits=None,
+        self, name, cyl: CylinderConfig, h: HydraulicsConfig, p0, spool=None, opening_limits=None
     ):
         super().__init__()
         self.cyl, self.h = cyl, h
-        self.drop_time, self.drop = -1.0, 0.0
-        if faults is not None and faults.supply_drop_time >= 0:
-            self.drop_time, self.drop = faults.supply_drop_time, faults.supply_drop_fraction
         n = self.NUM_COMMANDS
         limits = opening_limits or (math.inf,) * n
         pr = h.return_pressure
@@ -175,14 +166,12 @@ class _ChamberPair(Diagram):
             state=y, input=v, dynamics=valve_rates, output=[*flows, *opening, y[0] * 1e-3]
         )
 
-        # Chamber: [Q_a, Q_b, Q_sa, Q_sb, x, xdot] -> pressures and energy books.
-        t = sym.Variable("t")
+        # Chamber: [Q_a, Q_b, Q_sa, Q_sb, x, xdot, p_s] -> pressures and energy books.
         z = sym.MakeVectorVariable(10, "z")
-        w = sym.MakeVectorVariable(6, "w")
-        q_a, q_b, qs_a, qs_b, x, xdot = w
+        w = sym.MakeVectorVariable(7, "w")
+        q_a, q_b, qs_a, qs_b, x, xdot, ps = w
         raw = [p0[0] / MPA + z[0], p0[1] / MPA + z[1]]
         p_a, p_b = (clamp(r, lo, hi) * MPA for r in raw)
-        ps = self.supply_pressure(sym.Expression(t))
         dp = chamber_rates(p_a, p_b, q_a, q_b, x, xdot, cyl, h.bulk_modulus)
         rates = [held_rate(r, d / MPA, lo, hi) for r, d in zip(raw, dp)]
         power = p_a * maximum(qs_a, 0.0) + p_b * maximum(qs_b, 0.0)  # eq. 33 integrand
@@ -190,28 +179,28 @@ class _ChamberPair(Diagram):
         rates += [where(b, 1.0, 0.0) for r in raw for b in (r <= lo, r >= hi)]
         rates += [loss * 1e-3 for loss in throttling_power(p_a, p_b, w[:4], ps, pr)]
         force = cyl.area_a * p_a - cyl.area_b * p_b  # eq. 6
-        outputs = [p_a, p_b, ps, force, z[2] * 1e3, z[3] * 1e-3, *z[4:8], z[8] * 1e3, z[9] * 1e3]
-        chamber = SymbolicVectorSystem(time=t, state=z, input=w, dynamics=rates, output=outputs)
+        outputs = [p_a, p_b, force, z[2] * 1e3, z[3] * 1e-3, *z[4:8], z[8] * 1e3, z[9] * 1e3]
+        chamber = SymbolicVectorSystem(state=z, input=w, dynamics=rates, output=outputs)
 
         builder = DiagramBuilder()
         valve_in = add_named(builder, Multiplexer([n, 2, 1]), "valve_inputs")
         valves = add_named(builder, valves, "valves")
         valve_out = add_named(builder, Demultiplexer([4, n, 1]), "valve_outputs")
-        chamber_in = add_named(builder, Multiplexer([4, 2]), "chamber_inputs")
+        chamber_in = add_named(builder, Multiplexer([4, 2, 1]), "chamber_inputs")
         chamber = add_named(builder, chamber, "chamber")
-        chamber_out = add_named(builder, Demultiplexer([2, 1, 1, 2, 4, 2]), "chamber_outputs")
+        chamber_out = add_named(builder, Demultiplexer([2, 1, 2, 4, 2]), "chamber_outputs")
         builder.ExportInput(valve_in.get_input_port(0), "valve_command")
         builder.ExportInput(chamber_in.get_input_port(1), "piston_state")
+        supply = builder.ExportInput(valve_in.get_input_port(2), "supply_pressure")
+        builder.ConnectInput(supply, chamber_in.get_input_port(2))
         builder.Connect(valve_in.get_output_port(), valves.get_input_port())
         builder.Connect(valves.get_output_port(), valve_out.get_input_port())
         builder.Connect(valve_out.get_output_port(0), chamber_in.get_input_port(0))
         builder.Connect(chamber_in.get_output_port(), chamber.get_input_port())
         builder.Connect(chamber.get_output_port(), chamber_out.get_input_port())
         builder.Connect(chamber_out.get_output_port(0), valve_in.get_input_port(1))
-        builder.Connect(chamber_out.get_output_port(1), valve_in.get_input_port(2))
         chamber_ports = (
             "pressures",
-            "supply_pressure",
             "pressure_force",
             "energy",
             "held_time",
@@ -226,13 +215,6 @@ class _ChamberPair(Diagram):
 
     def flows(self, command, p_a, p_b, ps):
         raise NotImplementedError
-
-    def supply_pressure(self, t):
-        """The plant's supply pressure at time ``t``, with the configured drop fault."""
-        ps = self.h.supply_pressure
-        if self.drop_time < 0:
-            return ps
-        return where(t >= self.drop_time, (1.0 - self.drop) * ps, ps)
 
 
 class SmimoChamberPair(_ChamberPair):

@@ -12,7 +12,7 @@ from tqdm import tqdm
 @contextlib.contextmanager
 def progress_bar(config, quiet=False, desc=None):
     """Yield a ``progress(t)`` callback for ``simulate``, or ``None`` when quiet."""
-    duration = config.simulation.duration(config.trajectory.t_f)
+    duration = config.duration()
     if quiet or not sys.stderr.isatty():
         yield None
         return

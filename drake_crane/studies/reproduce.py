@@ -26,14 +26,16 @@ from pydrake.common.yaml import yaml_dump_typed
 from tqdm import tqdm
 
 from drake_crane.config import CYLINDERS, CraneConfig, load_config, validate
+from drake_crane.control.setups import setup_for
 from drake_crane.loop.energy import LS_MARGIN, run_supply_energy
 from drake_crane.loop.metrics import energy_kJ, indicator, tracking_error
 from drake_crane.loop.run import Results, simulate
 from drake_crane.studies import paper_data
 from drake_crane.studies.pool import resolve_jobs
 
-VALVES = ("four_way", "smimo")
-VALVE_LABEL = {"four_way": "4-way", "smimo": "SMIMO"}
+# The paper's comparison: the conventional 4-way valve against SMIMO.
+BASELINE, CANDIDATE = "four_way", "smimo"
+VALVES = (BASELINE, CANDIDATE)
 MAX_TRACE_POINTS = 4000  # samples kept per trace for the figures
 
 
@@ -46,18 +48,19 @@ def traces(results: Results, max_points=MAX_TRACE_POINTS) -> dict:
     """The figures' signals, every ``n``-th sample so that at most ``max_points`` remain."""
     logs = results.logs
     step = max(1, math.ceil(results.times.size / max_points))
-    n = 4 if results.config.valve == "smimo" else 2
-    control = logs["control"]
-    refs = [control[n + 8 * k + j] for k in range(2) for j in (4, 5)]  # LOG_FIELDS p_ar, p_br
+    setup = setup_for(results.config.valve)
+    control = results.control_log()
+    n = setup.num_commands()
     out = {
         "t": results.times,
         "error_m": np.vstack([tracking_error(results, k) for k in range(2)]),
         "velocity_m_s": np.vstack([logs[f"{name}_piston"][1] for name in CYLINDERS]),
         "velocity_desired_m_s": logs["desired"][2:4],
-        "command_V": control[:n],
+        "command_V": logs["control"][:n],
         "pressures_Pa": np.vstack([logs[f"{name}_pressures"] for name in CYLINDERS]),
     }
-    if results.config.valve == "smimo":
+    if setup.pressure_references:
+        refs = [getattr(control, f"{c}_{r}") for c in CYLINDERS for r in setup.pressure_references]
         out["pressure_refs_Pa"] = np.vstack(refs)
     return {key: np.ascontiguousarray(v[..., ::step]) for key, v in out.items()}
 
@@ -114,7 +117,7 @@ def run_cases(configs, jobs=None, quiet=False, keep_traces=True) -> list:
     counts simulated seconds, on a terminal and unless ``quiet``.
     """
     jobs = resolve_jobs(jobs)
-    durations = [c.simulation.duration(c.trajectory.t_f) for c in configs]
+    durations = [c.duration() for c in configs]
     order = sorted(range(len(configs)), key=lambda i: -durations[i])
     texts = [yaml_dump_typed(c) for c in configs]
     bar = None
@@ -169,7 +172,7 @@ class Reproduction:
 
     def savings(self, t_f, policy=None):
         """SMIMO's eq. 33 saving over 4-way in %: ``(cylinder 1, cylinder 2, total)``."""
-        fw, sm = self.energies("four_way", t_f), self.energies("smimo", t_f, policy)
+        fw, sm = self.energies(BASELINE, t_f), self.energies(CANDIDATE, t_f, policy)
         return (
             *(paper_data.saving_percent(a, b) for a, b in zip(fw, sm)),
             paper_data.saving_percent(sum(fw), sum(sm)),
@@ -188,7 +191,7 @@ class Reproduction:
                     "supply_energy_kJ": c["supply_energy_kJ"],
                 }
                 for c in self.cases
-                if c["policy"] == self.policy or c["valve"] == "four_way"
+                if c["policy"] == self.policy or c["valve"] == BASELINE
             ],
             "saving_total_percent": {tf_key(t): self.savings(t, self.policy)[2] for t in self.t_fs},
         }
@@ -209,8 +212,8 @@ def reproduce(
     """
     validate(config)
     policies = policies or (config.controller.split_policy,)
-    configs = [case_config(config, "four_way", t) for t in t_fs]
-    configs += [case_config(config, "smimo", t, p) for p in policies for t in t_fs]
+    configs = [case_config(config, BASELINE, t) for t in t_fs]
+    configs += [case_config(config, CANDIDATE, t, p) for p in policies for t in t_fs]
     jobs = resolve_jobs(jobs)
     start = time.perf_counter()
     cases = run_cases(configs, jobs, quiet, keep_traces)
@@ -252,14 +255,14 @@ def format_table_ii(rep: Reproduction) -> str:
             for k in range(2):
                 ref = f"{paper[k]:.4f}" if paper else "-"
                 cells.append(f"{ours[valve][k]:.4f} / {ref}")
-        ratio = [s / f for s, f in zip(ours["smimo"], ours["four_way"])]
+        ratio = [s / f for s, f in zip(ours[CANDIDATE], ours[BASELINE])]
         cells.append(f"{ratio[0]:.2f}, {ratio[1]:.2f}")
         lines.append(_row(cells, widths))
     return "\n".join(lines)
 
 
 def _paper_savings(t_f):
-    fw, sm = paper_data.ENERGY_KJ["four_way"].get(t_f), paper_data.ENERGY_KJ["smimo"].get(t_f)
+    fw, sm = paper_data.ENERGY_KJ[BASELINE].get(t_f), paper_data.ENERGY_KJ[CANDIDATE].get(t_f)
     if fw is None:
         return None
     return (
@@ -270,8 +273,8 @@ def _paper_savings(t_f):
 
 def overall_savings(rep: Reproduction, policy=None):
     """SMIMO's saving in % summed over all ``t_f``: ``(cylinder 1, cylinder 2, total)``."""
-    fw = np.sum([rep.energies("four_way", t) for t in rep.t_fs], axis=0)
-    sm = np.sum([rep.energies("smimo", t, policy or rep.policy) for t in rep.t_fs], axis=0)
+    fw = np.sum([rep.energies(BASELINE, t) for t in rep.t_fs], axis=0)
+    sm = np.sum([rep.energies(CANDIDATE, t, policy or rep.policy) for t in rep.t_fs], axis=0)
     return (
         *(paper_data.saving_percent(a, b) for a, b in zip(fw, sm)),
         paper_data.saving_percent(fw.sum(), sm.sum()),
@@ -318,9 +321,9 @@ def format_supply(rep: Reproduction, p_s: float) -> str:
         _row(("t_f [s]", "eq. 33 (Table III)", "constant pressure", "load sensing"), widths),
     ]
     for t in rep.t_fs:
-        fw, sm = rep.case("four_way", t), rep.case("smimo", t, rep.policy)
+        fw, sm = rep.case(BASELINE, t), rep.case(CANDIDATE, t, rep.policy)
         cells = [f"{t:g}"]
-        pairs = [(sum(rep.energies("four_way", t)), sum(rep.energies("smimo", t, rep.policy)))]
+        pairs = [(sum(rep.energies(BASELINE, t)), sum(rep.energies(CANDIDATE, t, rep.policy)))]
         pairs += [
             (fw["supply_energy_kJ"][key], sm["supply_energy_kJ"][key])
             for key in ("constant_pressure", "load_sensing")
@@ -349,12 +352,12 @@ def format_policy_study(rep: Reproduction) -> str:
             widths,
         ),
     ]
-    policies = sorted({c["policy"] for c in rep.cases if c["valve"] == "smimo"})
+    policies = sorted({c["policy"] for c in rep.cases if c["valve"] == CANDIDATE})
     for policy in policies:
         for t in rep.t_fs:
-            case = rep.case("smimo", t, policy)
+            case = rep.case(CANDIDATE, t, policy)
             ind = [c["indicator_s"] for c in case["cylinders"]]
-            e = rep.energies("smimo", t, policy)
+            e = rep.energies(CANDIDATE, t, policy)
             lines.append(
                 _row(
                     (
@@ -374,8 +377,8 @@ def format_policy_study(rep: Reproduction) -> str:
 
 def format_timing(rep: Reproduction) -> str:
     per_case = ", ".join(
-        f"{VALVE_LABEL[c['valve']]}"
-        + (f" {c['policy']}" if c["valve"] == "smimo" else "")
+        f"{setup_for(c['valve']).label}"
+        + (f" {c['policy']}" if c["valve"] == CANDIDATE else "")
         + f" {c['t_f']:g} s: {c['wall_time_s']:.0f} s"
         for c in rep.cases
     )

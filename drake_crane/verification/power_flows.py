@@ -60,7 +60,7 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from drake_crane.config import CYLINDERS, ConfigError, CraneConfig
 from drake_crane.control import vdc
-from drake_crane.control.controller import LOG_FIELDS
+from drake_crane.control.setups import ValveSetup
 from drake_crane.model.geometry import cross, perp, rot
 
 VCPS = ("BCC1", "B1", "T1", "B2", "T2", "B3", "T3", "B4", "T4", "G")
@@ -446,7 +446,7 @@ class CylinderState:
     """One cylinder's actual and required hydraulic quantities."""
 
     p: tuple  # (p_a, p_b), plant
-    p_r: tuple  # (p_ar, p_br) (SMIMO); unused for 4-way
+    refs: tuple  # the set-up's references (SMIMO: p_ar, p_br; 4-way: f_pr)
     f_pr: float
     f_cr: float
     f_c: float
@@ -454,7 +454,7 @@ class CylinderState:
     xdot_r: float
 
 
-def cylinder_terms(valve, c: CylinderState, cyl, gains, beta):
+def cylinder_terms(setup: ValveSetup, c: CylinderState, cyl, gains, beta):
     """``(v_fd, loss, coupling, force errors)`` of one cylinder (Lemma 1).
 
     SMIMO: ``v_fd = A_a^2/(2 beta)(p_ar - p_a)^2 + A_b^2/(2 beta)(p_br - p_b)^2``
@@ -462,15 +462,11 @@ def cylinder_terms(valve, c: CylinderState, cyl, gains, beta):
     ``e_b = f_br - f_b``. 4-way: ``v_fd = e^2 / (2 beta)``, ``loss = k_f e^2`` with
     ``e = f_pr - f_p``. Both: ``coupling = k_x (xdot_r - xdot)(f_cr - f_c)``, and
     eq. 27 reads ``dv_fd/dt <= -loss - coupling``. The cylinder's own function
-    is ``v_fd / k_x`` with dissipation ``loss / k_x`` (eqs. 28-29).
+    is ``v_fd / k_x`` with dissipation ``loss / k_x`` (eqs. 28-29). The force
+    errors and the loss are the set-up's (``ValveSetup.force_errors``).
     """
     coupling = gains.k_x * (c.xdot_r - c.xdot) * (c.f_cr - c.f_c)
-    if valve == "smimo":
-        e = (cyl.area_a * (c.p_r[0] - c.p[0]), cyl.area_b * (c.p_r[1] - c.p[1]))
-        loss = gains.k_fa * e[0] ** 2 + gains.k_fb * e[1] ** 2
-    else:
-        e = (c.f_pr - (cyl.area_a * c.p[0] - cyl.area_b * c.p[1]), 0.0)
-        loss = gains.k_f * e[0] ** 2
+    e, loss = setup.force_errors(cyl, gains, c.p, c.f_pr, c.refs)
     return (e[0] ** 2 + e[1] ** 2) / (2 * beta), loss, coupling, e
 
 
@@ -479,7 +475,8 @@ class PowerFlowRecorder(LeafSystem):
 
     Inputs: ``plant_state``, ``reaction_forces`` (the plant's), ``cylinder_force``
     (what the plant got), ``lift_pressures``, ``tilt_pressures``,
-    ``desired_piston``, and in realistic mode ``controller_state``. Output:
+    ``desired_piston``, ``supply_pressure`` (what the controller measures), and
+    in realistic mode ``controller_state``. Output:
     ``power_flows``, laid out by ``Layout``; a logger samples it.
     """
 
@@ -496,7 +493,8 @@ class PowerFlowRecorder(LeafSystem):
         self.truth = handles.plant_model  # the plant's own bodies give M
         self.model = handles.controller_model
         self.law = handles.controller.law
-        self.supply = handles.chambers[0].supply_pressure  # what the controller measures
+        self.setup = handles.setup
+        self.gains = handles.setup.cylinder_gains(config)
         self.path = handles.path
         self.controller = handles.controller
         self.K_A = config.controller.K_A if options.K_A is None else options.K_A
@@ -508,6 +506,7 @@ class PowerFlowRecorder(LeafSystem):
         self._fc = self.DeclareVectorInputPort("cylinder_force", 2)
         self._pressures = [self.DeclareVectorInputPort(f"{n}_pressures", 2) for n in CYLINDERS]
         self._desired = self.DeclareVectorInputPort("desired_piston", 8)
+        self._supply = self.DeclareVectorInputPort("supply_pressure", 1)
         self._ctrl = self._theta = None
         if config.mode == "ideal" and config.controller.adaptation.enabled:
             self._theta = self.DeclareVectorInputPort("theta_hat", 4)
@@ -538,6 +537,9 @@ class PowerFlowRecorder(LeafSystem):
         builder.Connect(
             handles.trajectory.GetOutputPort("desired_piston"), self.GetInputPort("desired_piston")
         )
+        builder.Connect(
+            handles.supply.GetOutputPort("supply_pressure"), self.GetInputPort("supply_pressure")
+        )
         if self._ctrl is not None:
             builder.Connect(handles.controller.GetOutputPort("controller_state"), self._ctrl)
         if self._theta is not None:
@@ -546,27 +548,24 @@ class PowerFlowRecorder(LeafSystem):
     def _required(self, context, q, qd):
         """The controller's required quantities: ``(Required, rows, theta_hat)`` or ``None``.
 
-        ``rows`` per cylinder: ``(xdot_r, f_cr, f_pr, p_ar, p_br)``; ``theta_hat``:
-        O2's adapted parameters, or ``None`` without adaptation.
+        ``rows`` per cylinder: ``(xdot_r, f_cr, f_pr, refs)`` with the set-up's
+        references; ``theta_hat``: O2's adapted parameters, or ``None`` without
+        adaptation.
         """
         if self._ctrl is None:
             theta = None if self._theta is None else tuple(self._theta.Eval(context))
             d = self._desired.Eval(context)
             req = vdc.required(self.model, q, qd, d[0:2], d[2:4], d[4:6], theta2=theta)
-            refs = self.law.references(req.f_pr, req.xdot_r, self.supply(context.get_time()))
-            rows = []
-            for k in range(2):
-                p_r = refs[k] if self.config.valve == "smimo" else (0.0, 0.0)
-                rows.append((req.xdot_r[k], req.chain.f_c[k], req.f_pr[k], *p_r))
+            refs = self.law.references(req.f_pr, req.xdot_r, self._supply.Eval(context)[0])
+            rows = [
+                (req.xdot_r[k], req.chain.f_c[k], req.f_pr[k], tuple(refs[k])) for k in range(2)
+            ]
             return req, rows, theta
-        # The sampled controller's discrete state after its last sample:
-        # [log row | x | xdot_f | ref_prev | rate_f | started, saturations | theta_hat].
-        z = self._ctrl.Eval(context)
-        L = self.controller._layout
-        if z[L[4]] < 0.5:  # it has not run yet
+        # What the sampled controller holds after its last sample.
+        held = self.controller.held(self._ctrl.Eval(context))
+        if not held.started:
             return None
-        x, xdot = z[L[0] : L[1]], z[L[1] : L[2]]
-        theta = tuple(z[L[6] : L[7]]) if self.config.controller.adaptation.enabled else None
+        x, xdot, theta = held.x, held.xdot, held.theta
         cyls = self.model.geometry.cylinders
         q_k = [cyls[k].joint_angle(x[k]) for k in range(2)]
         qd_k = [xdot[k] / cyls[k].piston(q_k[k])[1] for k in range(2)]
@@ -575,11 +574,8 @@ class PowerFlowRecorder(LeafSystem):
         t_k = max(0.0, T * (math.ceil(context.get_time() / T - 1e-6) - 1))
         d = self.path.piston(t_k)
         req = vdc.required(self.model, q_k, qd_k, *d[:3], friction_at_required=True, theta2=theta)
-        n_cmd, n_f = self.law.num_commands, len(LOG_FIELDS)
-        rows = []
-        for k in range(2):
-            row = z[n_cmd + n_f * k : n_cmd + n_f * (k + 1)]
-            rows.append((row[0], row[1], row[2], row[4], row[5]))
+        names = self.setup.reference_names
+        rows = [(r["xdot_r"], r["f_cr"], r["f_pr"], tuple(r[n] for n in names)) for r in held.rows]
         return req, rows, theta
 
     def snapshot(self, context):
@@ -669,20 +665,18 @@ class PowerFlowRecorder(LeafSystem):
             true = self.truth.tilt_body.theta
             y[L["O2.v"]] += 0.5 * sum((a - b) ** 2 / r for a, b, r in zip(theta, true, rho))
         h = self.config.hydraulics
-        for k, (name, cyl, gains, _) in enumerate(self.config.cylinders()):
-            xdot_r, f_cr, f_pr, p_ar, p_br = rows[k]
+        for k, ((name, cyl, _, _), gains) in enumerate(zip(self.config.cylinders(), self.gains)):
+            xdot_r, f_cr, f_pr, refs = rows[k]
             c = CylinderState(
                 p=tuple(self._pressures[k].Eval(context)),
-                p_r=(p_ar, p_br),
+                refs=refs,
                 f_pr=f_pr,
                 f_cr=f_cr,
                 f_c=s.f_c[k],
                 xdot=s.xdot[k],
                 xdot_r=xdot_r,
             )
-            v_fd, loss, coupling, e = cylinder_terms(
-                self.config.valve, c, cyl, gains, h.bulk_modulus
-            )
+            v_fd, loss, coupling, e = cylinder_terms(self.setup, c, cyl, gains, h.bulk_modulus)
             y[L[f"{name}.v_fd"]] = v_fd
             y[L[f"{name}.loss"]] = loss
             y[L[f"{name}.coupling"]] = coupling

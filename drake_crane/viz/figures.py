@@ -1,15 +1,19 @@
-"""The paper's figures from a reproduction, 4-way on the left and SMIMO on the right.
+"""The paper's figures, each drawn by one function that the CLI, the README images
+and the notebooks all call.
 
+* ``run_figure`` (one run, ``drake-crane simulate --out``): the layouts of
+  Figs. 5-7 and 8-10 in one column.
 * ``tracking_figure`` (Figs. 5-7, one per ``t_f``): piston position error,
-  piston velocity with its desired value, and valve voltages.
+  piston velocity with its desired value, and valve voltages, 4-way on the
+  left and SMIMO on the right.
 * ``pressure_figure`` (Figs. 8-10): chamber pressures per cylinder, with the
-  SMIMO required pressures of the split policy (the 4-way valve has none).
+  required pressures of a set-up that tracks them (SMIMO's split policy).
 * ``energy_figure``: eq. 33 energy per cylinder, 4-way against SMIMO, with the
   paper's Table III values marked; and the supply-side energy of both supplies.
 
-Colours as in the paper: cylinder 1 red, cylinder 2 blue, references black;
-in Figs. 8-10 chamber a red and chamber b blue. Figures are built without
-pyplot, so they neither need a display nor change the backend.
+All draw on the traces of ``drake_crane.studies.reproduce.traces``, with the
+colours of ``style``. Figures are built without pyplot, so they neither need a
+display nor change the backend.
 """
 
 from pathlib import Path
@@ -17,10 +21,11 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from drake_crane.control.setups import setup_for
 from drake_crane.studies import paper_data
-from drake_crane.viz.plots import COLOURS
+from drake_crane.studies.reproduce import VALVES, traces
+from drake_crane.viz.style import COLOURS, DPI, REFERENCE
 
-VALVE_TITLE = {"four_way": "4-way servo VDC", "smimo": "SMIMO VDC"}
 PAPER_FIGURE = {2.5: (5, 8), 5.0: (6, 9), 10.0: (7, 10)}  # t_f -> (Figs. 5-7, Figs. 8-10)
 
 
@@ -31,30 +36,74 @@ def _caption(kind, t_f):
     return f"t_f = {t_f:g} s (paper Fig. {number[kind]})"
 
 
+def _finish(axes):
+    for a in axes:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7, loc="upper right")
+
+
+def _tracking_column(ax, tr, setup):
+    """Figs. 5-7 for one case: error, velocity (desired dashed), valve voltages."""
+    t = tr["t"]
+    names = setup.command_names
+    per = len(names)
+    for k in range(2):
+        c = COLOURS[k]
+        ax[0].plot(t, tr["error_m"][k] * 1e3, color=c, lw=0.8, label=f"cylinder {k + 1}")
+        ax[1].plot(t, tr["velocity_m_s"][k], color=c, lw=0.8, label=f"cylinder {k + 1}")
+        ax[1].plot(t, tr["velocity_desired_m_s"][k], "--", color=REFERENCE, lw=0.6)
+        for j, name in enumerate(names):
+            label = f"cylinder {k + 1}" + (f", {name}" if per > 1 else "")
+            ax[2].plot(t, tr["command_V"][per * k + j], color=c, lw=0.7, ls="-:"[j], label=label)
+    ax[1].plot([], [], "--", color=REFERENCE, lw=0.6, label="desired")
+    ax[0].set_title(setup.title)
+    ax[2].set_xlabel("time [s]")
+    _finish(ax)
+
+
+def _pressure_axes(axes, tr, setup):
+    """Figs. 8-10 for one case: each cylinder's chamber pressures, and any pressure
+    references its set-up tracks."""
+    t = tr["t"]
+    for k, ax in enumerate(axes):
+        p = tr["pressures_Pa"][2 * k : 2 * k + 2] / 1e6
+        ax.plot(t, p[0], color=COLOURS[0], lw=0.8, label=f"p_a{k + 1}")
+        ax.plot(t, p[1], color=COLOURS[1], lw=0.8, label=f"p_b{k + 1}")
+        if "pressure_refs_Pa" in tr:
+            n = len(setup.pressure_references)
+            ref = tr["pressure_refs_Pa"][n * k : n * (k + 1)] / 1e6
+            ref = np.where(ref == 0.0, np.nan, ref)  # before the controller's first sample
+            label = "required " + ", ".join(setup.pressure_references)
+            for j in range(n):
+                ax.plot(t, ref[j], "-", color=REFERENCE, lw=0.5, label=None if j else label)
+        ax.set_title(f"{setup.title}, cylinder {k + 1}")
+        ax.set_ylabel("chamber pressure [MPa]")
+    axes[-1].set_xlabel("time [s]")
+    _finish(axes)
+
+
+def run_figure(results) -> Figure:
+    """One run in the layouts of Figs. 5-7 (top three rows) and 8-10 (bottom two)."""
+    c = results.config
+    setup = setup_for(c.valve)
+    fig = Figure(figsize=(8, 12), layout="constrained")
+    axes = fig.subplots(5, 1, sharex=True)
+    tr = traces(results)
+    _tracking_column(axes[:3], tr, setup)
+    _pressure_axes(axes[3:], tr, setup)
+    axes[0].set_ylabel("position error [mm]")
+    axes[1].set_ylabel("piston velocity [m/s]")
+    axes[2].set_ylabel("valve voltage [V]")
+    fig.suptitle(f"{setup.title}, {c.mode} mode, t_f = {c.trajectory.t_f:g} s")
+    return fig
+
+
 def tracking_figure(rep, t_f) -> Figure:
     """Piston position error [mm], piston velocity [m/s] and valve voltages [V] (Figs. 5-7)."""
     fig = Figure(figsize=(11, 8), layout="constrained")
     axes = fig.subplots(3, 2, sharex=True, sharey="row")
-    for col, valve in enumerate(("four_way", "smimo")):
-        tr = rep.case(valve, t_f, rep.policy)["traces"]
-        t = tr["t"]
-        ax = axes[:, col]
-        for k in range(2):
-            c = COLOURS[k]
-            ax[0].plot(t, tr["error_m"][k] * 1e3, color=c, lw=0.8, label=f"cylinder {k + 1}")
-            ax[1].plot(t, tr["velocity_m_s"][k], color=c, lw=0.8, label=f"cylinder {k + 1}")
-            ax[1].plot(t, tr["velocity_desired_m_s"][k], "k--", lw=0.6)
-            u = tr["command_V"]
-            per = u.shape[0] // 2
-            for j in range(per):
-                label = f"cylinder {k + 1}" + (f", valve {'ab'[j]}" if per == 2 else "")
-                ax[2].plot(t, u[per * k + j], color=c, lw=0.7, ls="-:"[j], label=label)
-        ax[1].plot([], [], "k--", lw=0.6, label="desired")
-        ax[0].set_title(VALVE_TITLE[valve])
-        ax[2].set_xlabel("time [s]")
-        for a in ax:
-            a.grid(alpha=0.3)
-            a.legend(fontsize=7, loc="upper right")
+    for col, valve in enumerate(VALVES):
+        _tracking_column(axes[:, col], rep.case(valve, t_f, rep.policy)["traces"], setup_for(valve))
     axes[0, 0].set_ylabel("piston position error [mm]")
     axes[1, 0].set_ylabel("piston velocity [m/s]")
     axes[2, 0].set_ylabel("valve voltage [V]")
@@ -66,25 +115,8 @@ def pressure_figure(rep, t_f) -> Figure:
     """Chamber pressures [MPa]: 4-way left, SMIMO right with its references (Figs. 8-10)."""
     fig = Figure(figsize=(11, 6.5), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True, sharey=True)
-    for col, valve in enumerate(("four_way", "smimo")):
-        tr = rep.case(valve, t_f, rep.policy)["traces"]
-        t = tr["t"]
-        for k in range(2):
-            ax = axes[k, col]
-            p = tr["pressures_Pa"][2 * k : 2 * k + 2] / 1e6
-            ax.plot(t, p[0], color=COLOURS[0], lw=0.8, label=f"p_a{k + 1}")
-            ax.plot(t, p[1], color=COLOURS[1], lw=0.8, label=f"p_b{k + 1}")
-            if "pressure_refs_Pa" in tr:
-                ref = tr["pressure_refs_Pa"][2 * k : 2 * k + 2] / 1e6
-                ref = np.where(ref == 0.0, np.nan, ref)  # before the controller's first sample
-                ax.plot(t, ref[0], "k-", lw=0.5, label="required p_ar, p_br")
-                ax.plot(t, ref[1], "k-", lw=0.5)
-            ax.set_title(f"{VALVE_TITLE[valve]}, cylinder {k + 1}")
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=7, loc="upper right")
-        axes[1, col].set_xlabel("time [s]")
-    for k in range(2):
-        axes[k, 0].set_ylabel("chamber pressure [MPa]")
+    for col, valve in enumerate(VALVES):
+        _pressure_axes(axes[:, col], rep.case(valve, t_f, rep.policy)["traces"], setup_for(valve))
     fig.suptitle(f"Chamber pressures, {rep.mode} mode, {_caption(1, t_f)}")
     return fig
 
@@ -96,7 +128,7 @@ def energy_figure(rep) -> Figure:
     ax, ax_s = fig.subplots(1, 2, width_ratios=(3, 2))
     x = np.arange(len(t_fs))
     width = 0.2
-    bars = [(k, valve) for k in range(2) for valve in ("four_way", "smimo")]
+    bars = [(k, valve) for k in range(2) for valve in VALVES]
     for i, (k, valve) in enumerate(bars):
         offset = (i - 1.5) * width
         ours = [rep.energies(valve, t, rep.policy)[k] for t in t_fs]
@@ -105,11 +137,11 @@ def energy_figure(rep) -> Figure:
             ours,
             width,
             color=COLOURS[k],
-            alpha=0.45 if valve == "four_way" else 1.0,
-            hatch="//" if valve == "four_way" else None,
+            alpha=1.0 if i % 2 else 0.45,  # the baseline (4-way) hatched and pale
+            hatch=None if i % 2 else "//",
             edgecolor="k",
             lw=0.5,
-            label=f"cylinder {k + 1}, {VALVE_TITLE[valve].split()[0]}",
+            label=f"cylinder {k + 1}, {setup_for(valve).label}",
         )
         paper = [paper_data.ENERGY_KJ[valve].get(t, (np.nan, np.nan))[k] for t in t_fs]
         ax.plot(x + offset, paper, "k_", ms=14, mew=2, label="paper" if i == 0 else None)
@@ -120,7 +152,7 @@ def energy_figure(rep) -> Figure:
     ax.set_ylim(top=1.2 * ax.get_ylim()[1])
     ax.legend(fontsize=7, ncols=3, loc="upper left")
     kinds = ("eq. 33", "constant pressure", "load sensing")
-    for j, valve in enumerate(("four_way", "smimo")):
+    for j, valve in enumerate(VALVES):
         totals = []
         for t in t_fs:
             case = rep.case(valve, t, rep.policy)
@@ -138,7 +170,7 @@ def energy_figure(rep) -> Figure:
                 edgecolor="k",
                 lw=0.5,
                 hatch=(None, "..", "xx")[m],
-                label=f"{VALVE_TITLE[valve].split()[0]}, {kind}",
+                label=f"{setup_for(valve).label}, {kind}",
             )
     ax_s.set_xticks(x, [f"t_f = {t:g} s" for t in t_fs])
     ax_s.set_ylabel("energy, both cylinders [kJ]")
@@ -157,9 +189,9 @@ def write_figures(rep, out_dir) -> list:
     for t_f in rep.t_fs:
         for name, make in (("tracking", tracking_figure), ("pressures", pressure_figure)):
             path = out_dir / f"{name}_tf{t_f:g}.png"
-            make(rep, t_f).savefig(path, dpi=110)
+            make(rep, t_f).savefig(path, dpi=DPI)
             paths.append(path)
     path = out_dir / "energy.png"
-    energy_figure(rep).savefig(path, dpi=110)
+    energy_figure(rep).savefig(path, dpi=DPI)
     paths.append(path)
     return paths

@@ -3,9 +3,11 @@
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from drake_crane.verification.checks import Verification, subsystem_terms, trapezoid
 from drake_crane.verification.power_flows import LABELS, SUBSYSTEMS, VCPS
+from drake_crane.viz.style import COLOURS, DPI
 
 
 def _stem(v: Verification):
@@ -15,13 +17,12 @@ def _stem(v: Verification):
 
 def plot_bound(v: Verification):
     """The whole system's ``v(t)`` (eq. 30) against ``v(0) - int dissipation`` (eq. 31)."""
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
     log, ok = v.log, v.log.valid
     t, names = log.times[ok], list(SUBSYSTEMS)
     total = sum(log.v(n)[ok] for n in names)
     spent = np.cumsum(trapezoid(t, sum(log.dissipation(n)[ok] for n in names)))
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig = Figure(figsize=(8, 4), layout="constrained")
+    ax = fig.subplots()
     ax.plot(t, total, "k-", label="v(t), eq. 30")
     ax.plot(t, total[0] - np.concatenate([[0.0], spent]), "k--", label="v(0) - int dissipation")
     ax.set_xlabel("time [s]")
@@ -29,21 +30,17 @@ def plot_bound(v: Verification):
     ax.legend()
     ax.grid(alpha=0.3)
     fig.suptitle(f"{_stem(v)}: whole-system bound (eq. 31)")
-    fig.tight_layout()
     return fig
 
 
 def plot_vpfs(v: Verification):
     """The VPF at each VCP from both sides (lift side red, tilt side blue, as the paper)."""
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
-    from drake_crane.viz.plots import COLOURS  # noqa: PLC0415
-
     colour = {n: COLOURS[0] for n in ("B1", "T1", "B2", "T2")}
     colour.update({n: COLOURS[1] for n in ("B3", "T3", "B4", "T4")})
     log, ok = v.log, v.log.valid
     t = log.times[ok]
-    fig, axes = plt.subplots(5, 2, figsize=(10, 11), sharex=True)
+    fig = Figure(figsize=(10, 11), layout="constrained")
+    axes = fig.subplots(5, 2, sharex=True)
     for ax, vcp in zip(axes.T.flat, VCPS):
         ax.plot(t, log[f"{vcp}.p_driving"][ok], color=colour.get(vcp, "k"), label="driving side")
         ax.plot(t, log[f"{vcp}.p_driven"][ok], "k:", lw=1.0, label="driven side")
@@ -54,17 +51,15 @@ def plot_vpfs(v: Verification):
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     fig.suptitle(f"{_stem(v)}: virtual power flows (eq. 1)")
-    fig.tight_layout()
     return fig
 
 
 def plot_balances(v: Verification):
     """Each subsystem's ``v(t) - v(0)`` against the integral of eq. 3's right-hand side."""
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
     log, ok = v.log, v.log.valid
     t, names = log.times[ok], list(SUBSYSTEMS)
-    fig, axes = plt.subplots(len(names), 1, figsize=(8, 2 * len(names)), sharex=True)
+    fig = Figure(figsize=(8, 2 * len(names)), layout="constrained")
+    axes = fig.subplots(len(names), 1, sharex=True)
     for ax, name in zip(axes, names):
         vs, diss, net, _ = (x[ok] for x in subsystem_terms(log, name))
         ax.plot(t, vs - vs[0], "k-", label="v(t) - v(0)")
@@ -76,23 +71,16 @@ def plot_balances(v: Verification):
     axes[0].legend(fontsize=7)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(f"{_stem(v)}: subsystem balances (eq. 3)")
-    fig.tight_layout()
     return fig
 
 
 def write_plots(v: Verification, out: Path) -> list:
     """Save the three figures as PNGs in ``out``; returns their paths."""
-    import matplotlib  # noqa: PLC0415
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     for kind, plot in (("bound", plot_bound), ("vpf", plot_vpfs), ("balance", plot_balances)):
         fig = plot(v)
         paths.append(out / f"{_stem(v)}_{kind}.png")
-        fig.savefig(paths[-1], dpi=110)
-        plt.close(fig)
+        fig.savefig(paths[-1], dpi=DPI)
     return paths

@@ -1,0 +1,11 @@
+"""Reference paths as plug-ins (``trajectory.kind``): the paper's rectangle by default.
+
+Add one: a module with a ``ToolPath`` subclass decorated with
+``@register_path``, imported below.
+"""
+
+from drake_crane.control.references import rectangle  # noqa: F401  (registers "rectangle")
+from drake_crane.control.references.base import PathSource, ToolPath
+from drake_crane.control.references.registry import PATHS, make_path, register_path
+
+__all__ = ["PATHS", "PathSource", "ToolPath", "make_path", "register_path"]

@@ -1,0 +1,104 @@
+"""What a reference path is: a tool-point motion in the x-z plane, and its piston image.
+
+A path gives ``tool(t)``: the tool point and its first three time
+derivatives (the ideal controller needs the third to differentiate the
+required acceleration). ``ToolPath`` maps it to piston space through the
+closed-form inverse kinematics, and ``PathSource`` serves it to the loop.
+"""
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from drake_crane.config import ConfigError
+from drake_crane.model.geometry import CraneGeometry
+
+
+class ToolPath:
+    """A tool-point path over ``[0, duration]``, at rest before and after.
+
+    Subclasses set ``duration`` and ``start`` and implement ``tool(t)``.
+    """
+
+    kind = ""
+    duration = 0.0
+    start = (0.0, 0.0)
+
+    def __init__(self, geometry: CraneGeometry):
+        self.geometry = geometry
+
+    def tool(self, t):
+        """``[p, dp, ddp, dddp]`` at time ``t``, each an ``(x, z)`` pair."""
+        raise NotImplementedError
+
+    def flat_piston(self, t):
+        """``piston(t)`` as one list ``[x_d, xdot_d, xddot_d, xdddot_d]`` of 8 values."""
+        p, dp, ddp, dddp = self.tool(t)
+        g = self.geometry
+        q = g.joint_angles(p)
+        dq, ddq, dddq = g.tool_derivatives_to_joint(q, dp, ddp, dddp)
+        out = [0.0] * 8
+        for k, cyl in enumerate(g.cylinders):
+            ell, l1, l2, l3 = cyl.length_derivatives(q[k])
+            w, a, j = dq[k], ddq[k], dddq[k]
+            out[k] = ell - cyl.dead_length
+            out[2 + k] = l1 * w
+            out[4 + k] = l2 * w * w + l1 * a
+            out[6 + k] = l3 * w**3 + 3 * l2 * w * a + l1 * j
+        return out
+
+    def piston(self, t):
+        """``(x_d, xdot_d, xddot_d, xdddot_d)``, each a pair over the two cylinders."""
+        d = self.flat_piston(t)
+        return d[0:2], d[2:4], d[4:6], d[6:8]
+
+    def check_point(self, p, field, margin, along=""):
+        """A ``ConfigError`` naming ``field`` unless tool point ``p`` is reachable with both
+        pistons at least ``margin`` inside their strokes (``along``: what leaves, e.g. an
+        edge)."""
+        try:
+            q = self.geometry.joint_angles(p)
+        except ValueError:
+            raise ConfigError(
+                f"{field}: {along}leaves the workspace at ({p[0]:.3f}, {p[1]:.3f}) m"
+            ) from None
+        for cyl, qk in zip(self.geometry.cylinders, q):
+            x = cyl.piston(qk)[0]
+            lo, hi = cyl.geometric_range
+            lo, hi = lo + margin, hi - margin
+            if not lo <= x <= hi:
+                raise ConfigError(
+                    f"{field}: at ({p[0]:.3f}, {p[1]:.3f}) m the {cyl.name} piston is at "
+                    f"{x:.4f} m, outside the usable stroke [{lo:.4f}, {hi:.4f}] m"
+                )
+
+
+class PathSource(LeafSystem):
+    """Source of the desired motion of a ``ToolPath``.
+
+    Outputs ``desired_piston`` [x_d, xdot_d, xddot_d, xdddot_d] (8: each for
+    lift then tilt) and ``desired_tool`` [x, z, xdot, zdot].
+    """
+
+    def __init__(self, path: ToolPath):
+        super().__init__()
+        self.set_name(f"{path.kind}_trajectory")
+        self.path = path
+        time = {self.time_ticket()}
+        self.DeclareVectorOutputPort(
+            "desired_piston",
+            8,
+            lambda c, o: o.SetFromVector(path.flat_piston(c.get_time())),
+            prerequisites_of_calc=time,
+        )
+        self.DeclareVectorOutputPort("desired_tool", 4, self._calc_tool, prerequisites_of_calc=time)
+
+    def _calc_tool(self, context, out):
+        (x, z), (xdot, zdot) = self.path.tool(context.get_time())[:2]
+        out.SetFromVector((x, z, xdot, zdot))
+
+
+def sample_segment(a, b, samples=101):
+    """Points of the straight segment from ``a`` to ``b`` (validation samples)."""
+    return [
+        (a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])) for s in np.linspace(0, 1, samples)
+    ]

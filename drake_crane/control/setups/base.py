@@ -1,0 +1,101 @@
+"""What a valve set-up is: everything that differs between valve topologies.
+
+A set-up names its commands and its logged reference fields, builds one
+chamber-pair system per cylinder, gives the standstill pressures, owns its
+control law (the split of ``f_pr`` into references and their inversion into
+valve commands) and its terms of Lemma 1 (eqs. 26-27). The closed loop, the
+controllers, the recorder and the studies see only this interface; a new
+topology is one module with a subclass and ``@register_setup``
+(``drake_crane.control.setups.registry``).
+"""
+
+from drake_crane.config import ConfigError, CraneConfig, CylinderConfig, CylinderGains
+
+# Logged for every cylinder, whatever the set-up: the required piston velocity
+# (section 3), the required cylinder force (eq. 22) and pressure force (eq. 23).
+COMMON_LOG_FIELDS = ("xdot_r", "f_cr", "f_pr")
+
+
+class CylinderLaw:
+    """One cylinder's set-up-specific control law.
+
+    ``references`` turns the required pressure force into the set-up's
+    references; ``command`` inverts them into valve commands (no saturation);
+    ``log_values`` are the set-up's ``extra_log_fields`` for the log row.
+    """
+
+    def references(self, cyl, f_pr, xdot_r, ps) -> tuple:
+        raise NotImplementedError
+
+    def command(self, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps) -> tuple:
+        raise NotImplementedError
+
+    def log_values(self, refs, rates) -> tuple:
+        raise NotImplementedError
+
+
+class ValveSetup:
+    """A valve topology: its plant systems, its law and its bookkeeping.
+
+    Class attributes: ``name`` (the config's ``valve`` value), ``label`` (for
+    tables), ``title`` (for figures), ``command_names`` (per cylinder),
+    ``reference_names`` (the references its law tracks, per cylinder; those
+    that are chamber pressures also in ``pressure_references``) and
+    ``extra_log_fields`` (logged per cylinder after ``COMMON_LOG_FIELDS``).
+    """
+
+    name = ""
+    label = ""
+    title = ""
+    command_names: tuple = ()
+    reference_names: tuple = ()
+    pressure_references: tuple = ()  # those of reference_names that are chamber pressures
+    extra_log_fields: tuple = ()
+
+    @property
+    def commands_per_cylinder(self) -> int:
+        return len(self.command_names)
+
+    def num_commands(self, cylinders: int = 2) -> int:
+        return cylinders * self.commands_per_cylinder
+
+    def log_fields(self) -> tuple:
+        """The per-cylinder fields of the controller's log row."""
+        return COMMON_LOG_FIELDS + self.extra_log_fields
+
+    def gains(self, g: CylinderGains) -> CylinderGains:
+        """The gains this set-up's loop uses for one cylinder."""
+        return g
+
+    def chamber_pair(self, name: str, cyl: CylinderConfig, config: CraneConfig, p0, **valve):
+        """The plant system of one cylinder (inputs ``valve_command``, ``piston_state``,
+        ``supply_pressure``)."""
+        raise NotImplementedError
+
+    def system_name(self, cylinder: str) -> str:
+        raise NotImplementedError
+
+    def laws(self, config: CraneConfig, f_pr0) -> list:
+        """One ``CylinderLaw`` per cylinder, anchored at the model's standstill ``f_pr0``."""
+        raise NotImplementedError
+
+    def initial_pressures(self, law: CylinderLaw, f_c0: float, cyl, config: CraneConfig):
+        """``(p_a, p_b)`` at rest, carrying the plant's standstill force ``f_c0``."""
+        raise NotImplementedError
+
+    def force_errors(self, cyl, gains: CylinderGains, p, f_pr, refs):
+        """``(e, loss)`` of Lemma 1: the force errors (two entries) and ``k e^2`` (eq. 27)."""
+        raise NotImplementedError
+
+    def validate(self, config: CraneConfig) -> None:
+        """Set-up-specific cross-field rules (a ``ConfigError`` naming the field)."""
+        n = self.num_commands()
+        stuck = config.faults.stuck_valve
+        if stuck != "" and stuck not in [str(i) for i in range(n)]:
+            raise ConfigError(
+                f"faults.stuck_valve = {stuck!r}: must be '' or a valve index 0..{n - 1}"
+            )
+
+    def cylinder_gains(self, config: CraneConfig) -> tuple:
+        """Both cylinders' gains as this set-up uses them."""
+        return tuple(self.gains(g) for _, _, g, _ in config.cylinders())

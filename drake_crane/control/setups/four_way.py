@@ -1,0 +1,58 @@
+"""The conventional 4-way servo valve: one spool meters both chambers.
+
+The law tracks the required pressure force ``f_pr`` (eq. 23) with Zhu &
+Piedboeuf's load-pressure law, inverted through the orifice law; its gains
+use ``k_x_four_way`` as ``k_x``. At rest a critically lapped spool leaks
+equally across both lands (``held_pressures``).
+"""
+
+import dataclasses as dc
+
+from drake_crane.config import CraneConfig
+from drake_crane.control.setups.base import CylinderLaw, ValveSetup
+from drake_crane.control.setups.registry import register_setup
+from drake_crane.model.hydraulics import FourWayCylinder, held_pressures
+
+
+class FourWayLaw(CylinderLaw):
+    """The load-pressure law for one cylinder: reference ``f_pr``, command ``u``."""
+
+    def references(self, cyl, f_pr, xdot_r, ps):
+        return (f_pr,)
+
+    def command(self, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps):
+        u, _ = cyl.four_way(x, xdot, xdot_r, p_a, p_b, refs[0], rates[0], ps)
+        return (u,)
+
+    def log_values(self, refs, rates):
+        return tuple(rates)
+
+
+@register_setup
+class FourWay(ValveSetup):
+    name = "four_way"
+    label = "4-way"
+    title = "4-way servo VDC"
+    command_names = ("u",)
+    reference_names = ("f_pr",)
+    extra_log_fields = ("df_pr",)
+
+    def gains(self, g):
+        return dc.replace(g, k_x=g.k_x_four_way)
+
+    def chamber_pair(self, name, cyl, config: CraneConfig, p0, **valve):
+        return FourWayCylinder(self.system_name(name), cyl, config.hydraulics, p0, **valve)
+
+    def system_name(self, cylinder):
+        return f"{cylinder}_four_way_cylinder"
+
+    def laws(self, config, f_pr0):
+        return [FourWayLaw() for _ in f_pr0]
+
+    def initial_pressures(self, law, f_c0, cyl, config):
+        return held_pressures(f_c0, cyl, config.hydraulics)
+
+    def force_errors(self, cyl, gains, p, f_pr, refs):
+        # the load-pressure error e = f_pr - f_p and its k_f e^2
+        e = (f_pr - (cyl.area_a * p[0] - cyl.area_b * p[1]), 0.0)
+        return e, gains.k_f * e[0] ** 2

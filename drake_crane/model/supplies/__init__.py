@@ -1,0 +1,11 @@
+"""Supplies as plug-ins: what feeds the valves' P ports (``supply.kind``).
+
+Add one: a module with a ``Supply`` subclass decorated with
+``@register_supply``, imported below.
+"""
+
+from drake_crane.model.supplies import constant  # noqa: F401  (registers "constant")
+from drake_crane.model.supplies.base import SUPPLY_INPUTS, Supply
+from drake_crane.model.supplies.registry import SUPPLIES, make_supply, register_supply
+
+__all__ = ["SUPPLIES", "SUPPLY_INPUTS", "Supply", "make_supply", "register_supply"]

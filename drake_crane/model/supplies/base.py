@@ -1,0 +1,29 @@
+"""What a supply is: the system that sets the pressure at the valves' P ports.
+
+A supply's ``system()`` is a Drake system named ``supply`` with the output
+port ``supply_pressure`` [Pa] and, only where it needs them, the input ports
+``supply_flows`` (4: each chamber's flow drawn from supply, ``[Q_sa, Q_sb]``
+of lift then tilt [m^3/s]), ``chamber_pressures`` (4: ``[p_a, p_b]`` of lift
+then tilt [Pa]) and ``pressure_setpoint`` (1, from the controller's
+``supply_pressure_demand``). The loop connects whichever it declares, feeds
+``supply_pressure`` to every chamber pair and to the controller's transducer,
+and logs every other output port as ``supply_<port>``. A dynamic supply keeps
+its pressure as a state, so ``supply_pressure`` has no direct feedthrough.
+"""
+
+SUPPLY_INPUTS = ("supply_flows", "chamber_pressures", "pressure_setpoint")
+
+
+class Supply:
+    """A supply plug-in, built from the whole configuration."""
+
+    kind = ""
+
+    def __init__(self, config):
+        self.config = config
+
+    def system(self):
+        raise NotImplementedError
+
+    def validate(self) -> None:
+        """Kind-specific rules (a ``ConfigError`` naming the field)."""
