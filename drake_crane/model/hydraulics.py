@@ -110,8 +110,11 @@ def add_named(builder, system, name):
     return builder.AddSystem(system)
 
 
-class _ChamberPair(Diagram):
-    """Shared valve and chamber dynamics; subclasses supply the valve flows.
+class ChamberPair(Diagram):
+    """Shared valve and chamber dynamics; subclasses supply the valve flows (``flows``).
+
+    The base of every topology's plant system: a new valve set-up subclasses it
+    with its own ``NUM_COMMANDS`` and orifice flows.
 
     Inputs: ``valve_command`` [V], ``piston_state`` ``[x, xdot]`` and
     ``supply_pressure`` [Pa] (from the supply system, ``drake_crane.model.supplies``).
@@ -217,7 +220,7 @@ class _ChamberPair(Diagram):
         raise NotImplementedError
 
 
-class SmimoChamberPair(_ChamberPair):
+class SmimoChamberPair(ChamberPair):
     """One cylinder's two chambers, each fed by its own 3-way servo valve.
 
     Input ``valve_command``: ``[u_a, u_b]`` in V (spool position, eqs. 7-8).
@@ -229,7 +232,7 @@ class SmimoChamberPair(_ChamberPair):
         return smimo_flows(command[0], command[1], p_a, p_b, self.cyl, self.h, ps)
 
 
-class FourWayCylinder(_ChamberPair):
+class FourWayCylinder(ChamberPair):
     """One cylinder driven by one 4-way servo valve. Input ``valve_command``: ``[u]`` in V."""
 
     NUM_COMMANDS = 1
