@@ -1,6 +1,6 @@
 """Virtual Decomposition Control of the crane: the math, free of Drake systems.
 
-Decomposition (paper Fig. 4, DESIGN.md section 3): base O0 -> lift joint
+Decomposition (paper Fig. 4, docs/design.md): base O0 -> lift joint
 chain (B1 -> T1) and lift cylinder (B2 -> T2) -> lift boom O1 -> tilt joint
 chain (B3 -> T3) and tilt cylinder (B4 -> T4) -> tilt boom O2 -> free end G.
 

@@ -1,6 +1,6 @@
 """Virtual power flows at every virtual cutting point, recorded inside the diagram.
 
-The decomposition is the paper's Fig. 4 (DESIGN.md section 3): the world
+The decomposition is the paper's Fig. 4 (docs/design.md): the world
 drives the base O0 through BCC1; O0 drives the lift joint (open chain 1,
 B1 -> T1) and the lift cylinder (open chain 2, B2 -> T2); both drive the lift
 boom O1; O1 drives the tilt joint (chain 3, B3 -> T3) and the tilt cylinder
