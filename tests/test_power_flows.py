@@ -187,16 +187,20 @@ def test_realistic_recorder_uses_what_the_sampled_controller_held():
     simulator.Initialize()
     rc = recorder.GetMyContextFromRoot(context)
     assert recorder.snapshot(rc) is None  # the t = 0 publish precedes the first sample
-    checked = 0
+    held = []
     for t in (0.001, 0.0015, 0.002, 0.0102, 0.02, 0.0305):
         simulator.AdvanceTo(t)
         state = recorder.GetInputPort("plant_state").Eval(rc)
-        req, rows, _ = recorder._required(rc, tuple(state[:2]), tuple(state[2:]))
+        req, rows, _ = recorder.required_quantities(rc, tuple(state[:2]), tuple(state[2:]))
         for k in range(2):
             assert req.chain.f_c[k] == pytest.approx(rows[k][1], rel=1e-12)
             assert req.xdot_r[k] == pytest.approx(rows[k][0], rel=1e-12)
-        checked += 1
-    assert checked == 6
+        held.append(rows[1][1])
+    # The rows are the controller's latest sample: 1.5 ms and 2 ms see the same one
+    # (a publish at a sample instant precedes that sample's update), every other
+    # instant a new one, carrying the tilt boom's gravity load (about 0.86 kN).
+    assert held[1] == held[2] and len(set(held)) == 5
+    assert all(800.0 < f < 900.0 for f in held)
 
 
 def test_layout_is_unique_and_complete():

@@ -545,7 +545,7 @@ class PowerFlowRecorder(LeafSystem):
         if self._theta is not None:
             builder.Connect(handles.controller.GetOutputPort("adapted_parameters"), self._theta)
 
-    def _required(self, context, q, qd):
+    def required_quantities(self, context, q, qd):
         """The controller's required quantities: ``(Required, rows, theta_hat)`` or ``None``.
 
         ``rows`` per cylinder: ``(xdot_r, f_cr, f_pr, refs)`` with the set-up's
@@ -582,7 +582,7 @@ class PowerFlowRecorder(LeafSystem):
         """The ``Snapshot`` and the per-cylinder rows at this instant (``None`` before control)."""
         state = self._state.Eval(context)
         q, qd = (float(state[0]), float(state[1])), (float(state[2]), float(state[3]))
-        found = self._required(context, q, qd)
+        found = self.required_quantities(context, q, qd)
         if found is None:
             return None
         req, rows, theta = found
