@@ -76,17 +76,31 @@ def _number(value):
 class _Writer:
     """Emits one assignment per distinct subexpression."""
 
-    def __init__(self, arguments):
+    def __init__(self, arguments, bindings=()):
         self.lines = []
         self.names = {}  # printed form -> [(expression or formula, name)]
         self.variables = {}  # variable id -> name
         self.tree_nodes = {}  # name -> nodes in the (unshared) tree below it
+        self.bound = {}  # variable id -> its expression, emitted where first read
+        self.bound_nodes = 0
+        for variables, expressions in bindings:
+            for v, e in zip(variables, expressions):
+                self.bound[v.get_id()] = e
         for a, group in enumerate(arguments):
             for i, v in enumerate(group):
                 name = f"a{a}_{i}"
                 self.variables[v.get_id()] = name
                 self.lines.append(f"{name} = arg{a}[{i}]")
                 self.tree_nodes[name] = 1
+
+    def variable(self, v):
+        """The name of variable ``v``: an argument, or a binding evaluated on first use."""
+        key = v.get_id()
+        if key not in self.variables:
+            name, nodes = self.operand(self.bound.pop(key))
+            self.variables[key] = name
+            self.bound_nodes += nodes
+        return self.variables[key]
 
     def _bind(self, e, text, nodes):
         name = f"t{len(self.lines)}"
@@ -100,14 +114,14 @@ class _Writer:
         if isinstance(e, (float, int)):
             return _number(e), 1
         if isinstance(e, sym.Variable):
-            return self.variables[e.get_id()], 1
+            return self.variable(e), 1
         if isinstance(e, sym.Formula):
             return self.formula(e)
         kind = e.get_kind()
         if kind == _E.Constant:
             return _number(e.Evaluate()), 1
         if kind == _E.Var:
-            return self.variables[e.Unapply()[1][0].get_id()], 1
+            return self.variable(e.Unapply()[1][0]), 1
         for other, name in self.names.get(e.to_string(), ()):
             if other.EqualTo(e):
                 return name, self.tree_nodes[name]
@@ -115,8 +129,9 @@ class _Writer:
         parts = [self.operand(a) for a in args]
         nodes = 1 + sum(n for _, n in parts)
         ops = [p for p, _ in parts]
-        if kind == _E.Add:  # constant + term + term ..., left to right (Drake's order)
-            terms = ops[1:] if float(args[0]) == 0.0 else ops
+        if kind == _E.Add:  # constant + term * coefficient + ..., left to right, as Drake does
+            terms = [ops[0]] if float(args[0]) != 0.0 else []
+            terms += [self.term(a) for a in args[1:]]
             text = " + ".join(terms)
         elif kind == _E.Mul:  # constant * factor * factor ...
             text = " * ".join(ops)
@@ -135,6 +150,21 @@ class _Writer:
         else:
             raise NotImplementedError(f"codegen: expression kind {kind} is not supported")
         return self._bind(e, text, nodes), nodes
+
+    def term(self, e):
+        """A term of a sum as Drake's evaluator computes it: ``(factors) * coefficient``.
+
+        A sum keeps each term as a coefficient and a product without constant;
+        ``Unapply`` folds them back into one product, which evaluated in its
+        own order (constant first) can round differently.
+        """
+        if isinstance(e, sym.Expression) and e.get_kind() == _E.Mul:
+            _, args = e.Unapply()
+            coefficient = float(args[0])
+            if coefficient != 1.0:
+                factors = [self.operand(a)[0] for a in args[1:]]
+                return " * ".join([*factors, _number(coefficient)])
+        return self.operand(e)[0]
 
     def formula(self, f):
         kind = f.get_kind()
@@ -177,13 +207,17 @@ class KernelSource:
     operations: int
 
 
-def kernel_source(name, arguments, outputs) -> KernelSource:
+def kernel_source(name, arguments, outputs, bindings=()) -> KernelSource:
     """Source of a function that writes ``outputs`` of the ``arguments`` into ``out``.
 
     ``arguments``: a sequence of variable vectors, one array argument each;
     ``outputs``: expressions (or floats) in those variables only.
+    ``bindings``: ``(variables, expressions)`` pairs, each variable standing
+    for its expression (evaluated once, where first read). They chain
+    systems as a Diagram does: one system's inputs bound to another's
+    outputs, each evaluated exactly as Drake evaluates it alone.
     """
-    writer = _Writer(arguments)
+    writer = _Writer(arguments, bindings)
     results, total = [], 0
     for e in outputs:
         op, nodes = writer.operand(e)
@@ -208,7 +242,7 @@ def kernel_source(name, arguments, outputs) -> KernelSource:
             "",
         ]
     )
-    return KernelSource(name, source, total, len(writer.lines) - reads)
+    return KernelSource(name, source, total + writer.bound_nodes, len(writer.lines) - reads)
 
 
 def _import(path: Path, module_name):
@@ -249,6 +283,6 @@ def load_kernel(source: KernelSource):
     return load_module(source.source, "kernel").kernel
 
 
-def compile_kernel(name, arguments, outputs):
-    """``load_kernel(kernel_source(name, arguments, outputs))``."""
-    return load_kernel(kernel_source(name, arguments, outputs))
+def compile_kernel(name, arguments, outputs, bindings=()):
+    """``load_kernel(kernel_source(name, arguments, outputs, bindings))``."""
+    return load_kernel(kernel_source(name, arguments, outputs, bindings))

@@ -1,10 +1,10 @@
-"""Valve orifices and chamber pressure dynamics (paper eqs. 6-13), compiled to C++.
+"""Valve orifices and chamber pressure dynamics (paper eqs. 6-13), compiled.
 
 The model functions are written once over any scalar type (``scalar``).
 ``SmimoChamberPair`` (two 3-way valves, eqs. 7-8) and ``FourWayCylinder``
-(one 4-way valve) evaluate them once on Drake symbolic variables and wrap the
-expressions in C++ ``SymbolicVectorSystem`` s, so the integrator never calls
-back into Python. Pressure states are in MPa, so that Drake's absolute error
+(one 4-way valve) evaluate them once on Drake symbolic variables and run the
+expressions as generated numba code (``CompiledSystem``), with their state in
+a C++ integrator. Pressure states are in MPa, so that Drake's absolute error
 control weighs them like the mechanical states. Each chamber is held inside
 ``[p_return, p_supply]``: below, an anti-cavitation make-up check valve from
 the return line holds it; above, a port relief valve set at supply pressure.
@@ -14,10 +14,9 @@ The time each spends acting is integrated, never silently dropped.
 import math
 
 from pydrake import symbolic as sym
-from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Demultiplexer, Multiplexer, SymbolicVectorSystem
 
 from drake_crane.config import CylinderConfig, HydraulicsConfig
+from drake_crane.model.compiled_system import CompiledSystem
 from drake_crane.model.scalar import clamp, maximum, minimum, sqrt, where
 
 MPA = 1e6
@@ -104,13 +103,7 @@ def held_rate(raw, rate, lo, hi):
     return where(raw <= lo, maximum(rate, 0.0), where(raw >= hi, minimum(rate, 0.0), rate))
 
 
-def add_named(builder, system, name):
-    """``builder.AddSystem(system)`` under ``name``."""
-    system.set_name(name)
-    return builder.AddSystem(system)
-
-
-class ChamberPair(Diagram):
+class ChamberPair(CompiledSystem):
     """Shared valve and chamber dynamics; subclasses supply the valve flows (``flows``).
 
     The base of every topology's plant system: a new valve set-up subclasses it
@@ -123,19 +116,22 @@ class ChamberPair(Diagram):
     ``held_time`` (seconds at ``[a return, a supply, b return, b supply]``),
     ``throttling_loss`` (energy lost across chamber a's and b's valve
     orifices) [J], ``flows`` ``[Q_a, Q_b, Q_sa, Q_sb]``, ``valve_opening`` [V]
-    and ``return_volume`` (passed to the return line) [m^3].
+    and ``return_volume`` (passed to the return line) [m^3]. The outputs of
+    the state alone (pressures, force and the books) have no direct
+    feedthrough.
 
-    Two C++ systems, as the hardware divides. ``valves``: the orifice flows
-    from the openings and the pressures (eqs. 7-9); its state is the return
-    volume [L] and, with ``spool``, each valve's spool position ``s`` and
-    scaled rate ``r = s'/w``: ``s' = w r``, ``r' = w (u - s) - 2 zeta w r``
-    (both in V, so that error control sees them on one scale). Without
-    ``spool`` the opening follows the command at once (ideal valves).
-    ``opening_limits`` caps each valve's opening magnitude (a stuck-valve
-    fault). ``chamber``: eqs. 10-11 from the flows, which Drake's cache
-    computes once per stage, and the piston motion; its state is ``p_a, p_b``
-    as MPa offsets from ``p0``, ``E`` [kJ], the supply volume [L], the four
-    held times [s] and the two throttling losses [kJ].
+    One compiled block (``CompiledSystem``) of the two systems the hardware
+    divides into, wired inside it: ``valves``, the orifice flows from the
+    openings and the pressures (eqs. 7-9), and ``chamber``, eqs. 10-11 from
+    the flows and the piston motion; one pass, common subexpressions computed
+    once. The state: the return volume
+    [L]; with ``spool``, each valve's spool position ``s`` and scaled rate
+    ``r = s'/w``: ``s' = w r``, ``r' = w (u - s) - 2 zeta w r`` (both in V,
+    so that error control sees them on one scale; without ``spool`` the
+    opening follows the command at once: ideal valves); ``p_a, p_b`` as MPa
+    offsets from ``p0``, ``E`` [kJ], the supply volume [L], the four held
+    times [s] and the two throttling losses [kJ]. ``opening_limits`` caps
+    each valve's opening magnitude (a stuck-valve fault).
     """
 
     NUM_COMMANDS = 0
@@ -143,7 +139,6 @@ class ChamberPair(Diagram):
     def __init__(
         self, name, cyl: CylinderConfig, h: HydraulicsConfig, p0, spool=None, opening_limits=None
     ):
-        super().__init__()
         self.cyl, self.h = cyl, h
         n = self.NUM_COMMANDS
         limits = opening_limits or (math.inf,) * n
@@ -165,9 +160,7 @@ class ChamberPair(Diagram):
             for i in range(n):
                 s, r = y[1 + 2 * i], y[2 + 2 * i]
                 valve_rates += [om * r, om * (u[i] - s) - 2 * spool.damping * om * r]
-        valves = SymbolicVectorSystem(
-            state=y, input=v, dynamics=valve_rates, output=[*flows, *opening, y[0] * 1e-3]
-        )
+        valve_outputs = [*flows, *opening, y[0] * 1e-3]
 
         # Chamber: [Q_a, Q_b, Q_sa, Q_sb, x, xdot, p_s] -> pressures and energy books.
         z = sym.MakeVectorVariable(10, "z")
@@ -182,39 +175,35 @@ class ChamberPair(Diagram):
         rates += [where(b, 1.0, 0.0) for r in raw for b in (r <= lo, r >= hi)]
         rates += [loss * 1e-3 for loss in throttling_power(p_a, p_b, w[:4], ps, pr)]
         force = cyl.area_a * p_a - cyl.area_b * p_b  # eq. 6
-        outputs = [p_a, p_b, force, z[2] * 1e3, z[3] * 1e-3, *z[4:8], z[8] * 1e3, z[9] * 1e3]
-        chamber = SymbolicVectorSystem(state=z, input=w, dynamics=rates, output=outputs)
 
-        builder = DiagramBuilder()
-        valve_in = add_named(builder, Multiplexer([n, 2, 1]), "valve_inputs")
-        valves = add_named(builder, valves, "valves")
-        valve_out = add_named(builder, Demultiplexer([4, n, 1]), "valve_outputs")
-        chamber_in = add_named(builder, Multiplexer([4, 2, 1]), "chamber_inputs")
-        chamber = add_named(builder, chamber, "chamber")
-        chamber_out = add_named(builder, Demultiplexer([2, 1, 2, 4, 2]), "chamber_outputs")
-        builder.ExportInput(valve_in.get_input_port(0), "valve_command")
-        builder.ExportInput(chamber_in.get_input_port(1), "piston_state")
-        supply = builder.ExportInput(valve_in.get_input_port(2), "supply_pressure")
-        builder.ConnectInput(supply, chamber_in.get_input_port(2))
-        builder.Connect(valve_in.get_output_port(), valves.get_input_port())
-        builder.Connect(valves.get_output_port(), valve_out.get_input_port())
-        builder.Connect(valve_out.get_output_port(0), chamber_in.get_input_port(0))
-        builder.Connect(chamber_in.get_output_port(), chamber.get_input_port())
-        builder.Connect(chamber.get_output_port(), chamber_out.get_input_port())
-        builder.Connect(chamber_out.get_output_port(0), valve_in.get_input_port(1))
-        chamber_ports = (
-            "pressures",
-            "pressure_force",
-            "energy",
-            "held_time",
-            "throttling_loss",
+        # The two wired as one block: each evaluated as it would be alone.
+        command = sym.MakeVectorVariable(n, "command")
+        piston = sym.MakeVectorVariable(2, "piston")
+        supply = sym.MakeVectorVariable(1, "supply")
+        bindings = [
+            (v, [*command, p_a, p_b, supply[0]]),
+            (w, [*(valve_outputs[:4]), piston[0], piston[1], supply[0]]),
+        ]
+        outputs = [
+            ("pressures", [p_a, p_b]),
+            ("pressure_force", [force]),
+            ("energy", [z[2] * 1e3, z[3] * 1e-3]),
+            ("held_time", list(z[4:8])),
+            ("throttling_loss", [z[8] * 1e3, z[9] * 1e3]),
+            ("flows", valve_outputs[:4]),
+            ("valve_opening", valve_outputs[4 : 4 + n]),
+            ("return_volume", valve_outputs[4 + n :]),
+        ]
+        state_only = ["pressures", "pressure_force", "energy", "held_time", "throttling_loss"]
+        super().__init__(
+            name,
+            [*y, *z],
+            [("valve_command", command), ("piston_state", piston), ("supply_pressure", supply)],
+            [*valve_rates, *rates],
+            outputs,
+            [*state_only, "return_volume"],
+            bindings,
         )
-        for i, port in enumerate(chamber_ports):
-            builder.ExportOutput(chamber_out.get_output_port(i), port)
-        for i, port in enumerate(("flows", "valve_opening", "return_volume")):
-            builder.ExportOutput(valve_out.get_output_port(i), port)
-        builder.BuildInto(self)
-        self.set_name(name)
 
     def flows(self, command, p_a, p_b, ps):
         raise NotImplementedError
