@@ -1,9 +1,10 @@
-"""The C++ systems equal the float models they are compiled from, state by state.
+"""The compiled systems equal the float models they are generated from, state by state.
 
-The chamber pairs and the cylinders are ``SymbolicVectorSystem`` s built from
+The chamber pairs and the cylinders are ``CompiledSystem`` s generated from
 the same functions the hand-computed tests check on floats. Here random
 states and inputs go through both: the compiled derivatives and outputs, and
-the float functions called directly.
+the float functions called directly. Their code also equals Drake's own
+symbolic evaluator, bit for bit (``test_kernels``).
 """
 
 import math
@@ -36,8 +37,6 @@ def test_chamber_pair_derivatives_are_the_float_model(kind):
     n, p0 = kind.NUM_COMMANDS, (9e6, 4e6)
     pair = kind("pair", H.tilt, H, p0, spool=H.spool, opening_limits=(4.0,) * n)
     context = pair.CreateDefaultContext()
-    valves = pair.GetSubsystemByName("valves")
-    chamber = pair.GetSubsystemByName("chamber")
     for _ in range(20):
         t = RNG.uniform(0.0, 1.0)
         u = RNG.uniform(-8.0, 8.0, n)
@@ -52,12 +51,11 @@ def test_chamber_pair_derivatives_are_the_float_model(kind):
         pair.GetInputPort("supply_pressure").FixValue(context, [ps])
         pair.GetInputPort("valve_command").FixValue(context, u)
         pair.GetInputPort("piston_state").FixValue(context, [x, xdot])
-        vc = valves.GetMyMutableContextFromRoot(context)
-        cc = chamber.GetMyMutableContextFromRoot(context)
-        vc.SetContinuousState([0.0, *spool])
         z = np.zeros(10)
         z[:2] = p / MPA - np.array(p0) / MPA
-        cc.SetContinuousState(z)
+        pair.set_state(context, [0.0, *spool, *z])
+        derivatives = pair.derivatives(context)
+        dv, d = derivatives[: 1 + 2 * n], derivatives[1 + 2 * n :]
 
         pa, pb = (min(max(v, H.return_pressure), H.supply_pressure) for v in p)
         opening = [min(max(s, -4.0), 4.0) for s in spool[0::2]]
@@ -78,14 +76,12 @@ def test_chamber_pair_derivatives_are_the_float_model(kind):
             elif raw >= H.supply_pressure:
                 rate = min(rate, 0.0)
             held.append(rate / MPA)
-        d = chamber.EvalTimeDerivatives(cc).CopyToVector()
         np.testing.assert_allclose(d[:2], held, rtol=1e-12, atol=1e-12)
         power = pa * max(flows[2], 0.0) + pb * max(flows[3], 0.0)  # eq. 33
         assert d[2] == pytest.approx(power * 1e-3, rel=1e-12, abs=1e-15)
         lost = throttling_power(pa, pb, flows, ps, H.return_pressure)
         np.testing.assert_allclose(d[8:10], np.array(lost) * 1e-3, rtol=1e-12, atol=1e-15)
         w = 2 * math.pi * H.spool.natural_frequency_hz
-        dv = valves.EvalTimeDerivatives(vc).CopyToVector()
         for i in range(n):
             s, r = spool[2 * i], spool[2 * i + 1]
             assert dv[1 + 2 * i] == pytest.approx(w * r, rel=1e-14)

@@ -46,13 +46,13 @@ def test_every_system_has_a_meaningful_name(config):
 @pytest.mark.parametrize("config", setups())
 def test_every_port_has_a_meaningful_name(config):
     """Every block of the closed loop names its ports; inside the compiled
-    hydraulics only Drake's own primitives keep their positional names."""
+    blocks only Drake's own primitives keep their positional names."""
     diagram = build_full(config).diagram
     assert default_names(diagram.GetGraphvizString(max_depth=1)) == []
     inner = {type(s).__name__ for s in diagram_export.walk(diagram)} - {
         type(s).__name__ for s in diagram.GetSystems()
     }
-    assert inner == {"Multiplexer", "Demultiplexer", "SymbolicVectorSystem", "ConstantVectorSource"}
+    assert inner == {"CompiledKernel", "Integrator", "Demultiplexer", "ConstantVectorSource"}
 
 
 def test_default_names_are_found():

@@ -1,44 +1,114 @@
-"""The controllers' per-step work as compiled functions of the ``vdc`` laws.
+"""The controllers' per-step work, once, for numba and for Python alike.
 
-``sampled_update`` is one 1 kHz step of the sampled controller after its
-encoders (the joint angles from the quantized piston positions): filtered
-backward-difference velocities, the VDC chain, adaptation, the split policy,
-filtered reference rates, the valve laws and saturation, on the discrete state
-layout ``[commands, log row | x_prev, xdot_f | ref_prev | rate_f | started,
-saturations | theta_hat]``. ``ideal_output`` is the ideal controller's output:
-the model's forward dynamics, the complex step through the whole chain (the
-required pressures' or ``f_pr``'s exact rates along the state) and the valve
-laws. ``ideal_adaptation_rate`` is its adaptation law.
+``sampled_update`` is one step of the sampled controller after its encoders
+(the joint angles from the quantized piston positions): filtered
+backward-difference velocities, the VDC chain (``vdc``), adaptation, the
+valve set-up's references, their filtered rates, the set-up's valve laws
+and saturation, on the discrete state of ``sampled_state_fields``.
+``ideal_output`` is the ideal controller's output: the model's forward
+dynamics, the complex step through the whole chain (the references' exact
+rates along the state) and the valve laws; ``ideal_adaptation_rate`` its
+adaptation law.
 
-All of them are ``register_jitable`` Python over the ``vdc`` functions (so
-they run as they read, for tests), and ``CompiledLaw`` compiles them with
-numba on a model's constants (``model.jit.compile_entry_points``).
+The valve set-up enters through ``law_references``, ``law_command`` and
+``law_log``, which call its ``CylinderLaw``. A set-up whose law keeps its
+constants in a named tuple registered with ``register_compiled_law`` (with
+``register_jitable`` functions that its ``CylinderLaw`` methods call too)
+is compiled: ``CompiledLaw`` runs these functions through numba on the
+law's constants. Any other set-up runs the same functions as Python.
 """
 
 from collections import namedtuple
 
 import numpy as np
-from numba.extending import register_jitable
+from numba.extending import overload, register_jitable
 
 from drake_crane.control import vdc
 from drake_crane.model import jit
 
-LOG_FIELDS = ("xdot_r", "f_cr", "f_pr", "df_pr", "p_ar", "p_br", "dp_ar", "dp_br")
 COMPLEX_STEP = 1e-30  # the imaginary step h of ``vdc.complex_step``
+COMMON_LOG = 3  # the log row's common fields per cylinder: xdot_r, f_cr, f_pr (the set-ups')
 
 LawParams = namedtuple(
     "LawParams",
-    "lean splits smimo limit adapting rho theta_min theta_max period filter",
-)  # a ``VdcLaw``'s constants; ``period``/``filter``: the sampled controller's T and a
+    "lean laws commands references extra_log limit adapting rho theta_min theta_max period filter",
+)  # a ``VdcLaw``: the model, each cylinder's law (or its constants), the set-up's
+# sizes per cylinder, the command limit, adaptation, and the sample period and filter gain
+
+_COMPILED_LAWS = {}  # constants class -> (references, command, log_values)
+
+
+def register_compiled_law(constants_class, references, command, log_values):
+    """Compile a set-up's law: its constants' class and its ``register_jitable`` functions.
+
+    ``references(c, cyl, f_pr, xdot_r, ps)``, ``command(c, cyl, x, xdot, xdot_r,
+    p_a, p_b, refs, rates, ps)`` and ``log_values(c, refs, rates)`` return
+    tuples, as ``CylinderLaw``'s methods do (``c``: the constants).
+    """
+    _COMPILED_LAWS[constants_class] = (references, command, log_values)
+
+
+def compilable(laws) -> bool:
+    """Whether every law's constants are registered (``register_compiled_law``)."""
+    return all(type(getattr(law, "constants", None)) in _COMPILED_LAWS for law in laws)
+
+
+def law_references(law, cyl, f_pr, xdot_r, ps):
+    """The set-up's references for one cylinder (``CylinderLaw.references``)."""
+    impl = _COMPILED_LAWS.get(type(law))
+    if impl is None:
+        return law.references(cyl, f_pr, xdot_r, ps)
+    return impl[0](law, cyl, f_pr, xdot_r, ps)
+
+
+def law_command(law, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps):
+    """The set-up's valve commands for one cylinder (``CylinderLaw.command``)."""
+    impl = _COMPILED_LAWS.get(type(law))
+    if impl is None:
+        return law.command(cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps)
+    return impl[1](law, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps)
+
+
+def law_log(law, refs, rates):
+    """The set-up's extra log values for one cylinder (``CylinderLaw.log_values``)."""
+    impl = _COMPILED_LAWS.get(type(law))
+    if impl is None:
+        return law.log_values(refs, rates)
+    return impl[2](law, refs, rates)
+
+
+@overload(law_references)
+def _compiled_references(law, cyl, f_pr, xdot_r, ps):
+    impl = _COMPILED_LAWS[law.instance_class][0]
+    return lambda law, cyl, f_pr, xdot_r, ps: impl(law, cyl, f_pr, xdot_r, ps)
+
+
+@overload(law_command)
+def _compiled_command(law, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps):
+    impl = _COMPILED_LAWS[law.instance_class][1]
+
+    def command(law, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps):
+        return impl(law, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps)
+
+    return command
+
+
+@overload(law_log)
+def _compiled_log(law, refs, rates):
+    impl = _COMPILED_LAWS[law.instance_class][2]
+    return lambda law, refs, rates: impl(law, refs, rates)
 
 
 def law_params(law, period=1.0, filter_gain=1.0) -> LawParams:
-    """The constants of ``law`` (a ``VdcLaw``) for the compiled functions."""
-    a = law.adaptation
+    """``law`` (a ``VdcLaw``) for these functions: its laws' constants where registered."""
+    a, setup = law.adaptation, law.setup
+    laws = tuple(w.constants for w in law.laws) if compilable(law.laws) else tuple(law.laws)
     return LawParams(
         lean=law.model.lean,
-        splits=tuple(s.params for s in law.splits),
-        smimo=law.valve == "smimo",
+        laws=laws,
+        commands=setup.commands_per_cylinder,
+        references=len(setup.reference_names),
+        extra_log=len(setup.extra_log_fields),
         limit=float(law.limit),
         adapting=bool(a.enabled),
         rho=tuple(map(float, a.rho)),
@@ -51,60 +121,43 @@ def law_params(law, period=1.0, filter_gain=1.0) -> LawParams:
 
 @register_jitable
 def sizes(P):
-    """``(commands, references, log row)`` sizes of the valve set-up."""
-    n = 4 if P.smimo else 2
-    return n, n, n + 2 * len(LOG_FIELDS)
+    """``(commands, references, log row)`` sizes for both cylinders."""
+    n = 2 * P.commands
+    return n, 2 * P.references, n + 2 * (COMMON_LOG + P.extra_log)
 
 
 @register_jitable
 def references(P, f_pr, xdot_r, ps, out):
-    """``out``: per cylinder ``(p_ar, p_br)`` (SMIMO, eq. 17 by the split) or ``f_pr`` (4-way)."""
-    if P.smimo:
-        for k in range(2):
-            c = P.lean.cylinders[k]
-            p_ar, p_br = vdc.split_pressures(
-                P.splits[k], f_pr[k], xdot_r[k], c.area_a, c.area_b, ps
-            )
-            out[2 * k] = p_ar
-            out[2 * k + 1] = p_br
-    else:
-        out[0] = f_pr[0]
-        out[1] = f_pr[1]
+    """``out``: each cylinder's references (``law_references``), lift then tilt."""
+    m = P.references
+    for k in range(2):
+        refs = law_references(P.laws[k], P.lean.cylinders[k], f_pr[k], xdot_r[k], ps)
+        for i in range(m):
+            out[k * m + i] = refs[i]
 
 
 @register_jitable
 def commands(P, x, xdot, xdot_r, f_cr, f_pr, p, refs, rates, ps, out):
-    """``out``: the unsaturated valve commands, then the log row (``LOG_FIELDS`` per cylinder).
+    """``out``: the unsaturated valve commands, then the log row.
 
-    ``refs``/``rates``: as ``references`` writes them, and their rates.
+    The row is ``xdot_r, f_cr, f_pr`` (the set-ups' ``COMMON_LOG_FIELDS``)
+    and the set-up's extra fields, per cylinder; ``refs``/``rates``: as
+    ``references`` writes them, and their rates; ``p``: ``[p_a1, p_b1, p_a2,
+    p_b2]``.
     """
     n, _, _ = sizes(P)
+    m, per, row = P.references, P.commands, COMMON_LOG + P.extra_log
     for k in range(2):
-        c = P.lean.cylinders[k]
-        p_a, p_b = p[2 * k], p[2 * k + 1]
-        row = n + 8 * k
-        out[row] = xdot_r[k]
-        out[row + 1] = f_cr[k]
-        if P.smimo:
-            p_ar, p_br, dp_ar, dp_br = refs[2 * k], refs[2 * k + 1], rates[2 * k], rates[2 * k + 1]
-            u1, u2, _, _ = vdc.smimo_law(
-                c, x[k], xdot[k], xdot_r[k], p_a, p_b, p_ar, p_br, dp_ar, dp_br, ps
-            )
-            out[2 * k] = u1
-            out[2 * k + 1] = u2
-            out[row + 2] = f_pr[k]
-            out[row + 3] = 0.0
-            out[row + 4] = p_ar
-            out[row + 5] = p_br
-            out[row + 6] = dp_ar
-            out[row + 7] = dp_br
-        else:
-            u, _ = vdc.four_way_law(c, x[k], xdot[k], xdot_r[k], p_a, p_b, refs[k], rates[k], ps)
-            out[k] = u
-            out[row + 2] = refs[k]
-            out[row + 3] = rates[k]
-            for i in range(4, 8):
-                out[row + i] = 0.0
+        law, cyl = P.laws[k], P.lean.cylinders[k]
+        r, dr = refs[k * m : (k + 1) * m], rates[k * m : (k + 1) * m]
+        u = law_command(law, cyl, x[k], xdot[k], xdot_r[k], p[2 * k], p[2 * k + 1], r, dr, ps)
+        for i in range(per):
+            out[k * per + i] = u[i]
+        at = n + k * row
+        out[at], out[at + 1], out[at + 2] = xdot_r[k], f_cr[k], f_pr[k]
+        extra = law_log(law, r, dr)
+        for i in range(P.extra_log):
+            out[at + 3 + i] = extra[i]
 
 
 @register_jitable
@@ -122,14 +175,14 @@ def sampled_update(P, z, x, q, pressures, noise, ps, d, new):
     """
     lean, T, a = P.lean, P.period, P.filter
     n, n_ref, n_log = sizes(P)
-    L0 = n_log
-    L1, L2 = L0 + 2, L0 + 4
-    L3 = L2 + n_ref
-    L4 = L3 + n_ref
-    L5, L6 = L4 + 1, L4 + 2
-    started = z[L4] > 0
-    xp0, xp1 = (z[L0], z[L0 + 1]) if started else (x[0], x[1])
-    v1, v2 = z[L1], z[L1 + 1]
+    X, XD = n_log, n_log + 2
+    PREV = XD + 2
+    RATE = PREV + n_ref
+    S = RATE + n_ref
+    TH = S + 2
+    started = z[S] > 0
+    xp0, xp1 = (z[X], z[X + 1]) if started else (x[0], x[1])
+    v1, v2 = z[XD], z[XD + 1]
     xdot0 = v1 + a * ((x[0] - xp0) / T - v1)
     xdot1 = v2 + a * ((x[1] - xp1) / T - v2)
     c1, c2 = lean.cylinders
@@ -141,7 +194,7 @@ def sampled_update(P, z, x, q, pressures, noise, ps, d, new):
         pressures[2] + noise[2],
         pressures[3] + noise[3],
     )
-    theta = (z[L6], z[L6 + 1], z[L6 + 2], z[L6 + 3])
+    theta = (z[TH], z[TH + 1], z[TH + 2], z[TH + 3])
     desired = (d[0], d[1], d[2], d[3], d[4], d[5])
     fields = vdc.required_tuple(
         lean, kin, (q[0], q[1]), qd, desired, True, theta if P.adapting else lean.theta2
@@ -161,24 +214,24 @@ def sampled_update(P, z, x, q, pressures, noise, ps, d, new):
     references(P, f_pr, xdot_r, ps, flat)
     rate = np.empty(n_ref)
     for i in range(n_ref):
-        prev = z[L2 + i] if started else flat[i]
-        f = z[L3 + i]
+        prev = z[PREV + i] if started else flat[i]
+        f = z[RATE + i]
         rate[i] = f + a * ((flat[i] - prev) / T - f)
     row = np.empty(n_log)
     commands(P, x_m, xdot_m, xdot_r, chain[4], f_pr, p, flat, rate, ps, row)
-    saturations = z[L5]
+    saturations = z[S + 1]
     for i in range(n):
         u = saturate(row[i], P.limit)
         saturations += u != row[i]
         new[i] = u
     new[n:n_log] = row[n:]
-    new[L0], new[L0 + 1] = x[0], x[1]
-    new[L1], new[L1 + 1] = xdot0, xdot1
-    new[L2:L3] = flat
-    new[L3:L4] = rate
-    new[L4], new[L5] = 1.0, saturations
+    new[X], new[X + 1] = x[0], x[1]
+    new[XD], new[XD + 1] = xdot0, xdot1
+    new[PREV:RATE] = flat
+    new[RATE:S] = rate
+    new[S], new[S + 1] = 1.0, saturations
     for i in range(4):
-        new[L6 + i] = theta[i]
+        new[TH + i] = theta[i]
 
 
 @register_jitable
@@ -204,10 +257,10 @@ def ideal_output(P, s, pressures, ps, d, theta, dtheta, out):
     """``out``: the ideal controller's saturated commands, then its log row.
 
     ``s``: the plant state; ``theta``/``dtheta``: O2's adapted parameters and
-    their rates (ignored unless adapting).
+    their rates (read only when adapting).
     """
     lean = P.lean
-    n, n_ref, n_log = sizes(P)
+    n, m, n_log = sizes(P)
     c1, c2 = lean.cylinders
     q, qd = (s[0], s[1]), (s[2], s[3])
     p = (pressures[0], pressures[1], pressures[2], pressures[3])
@@ -222,16 +275,15 @@ def ideal_output(P, s, pressures, ps, d, theta, dtheta, out):
     h = COMPLEX_STEP
     fields = vdc.required_along_tuple(lean, complex(0.0, h), q, qd, qdd, d, th, dth)
     x, xdot_a, xdot_r, _, chain, f_pr = fields
-    z = np.empty(n_ref + 10, dtype=np.complex128)
+    z = np.empty(m + 10, dtype=np.complex128)
     references(P, f_pr, xdot_r, ps, z)
     for k in range(2):
-        z[n_ref + k] = x[k]
-        z[n_ref + 2 + k] = xdot_a[k]
-        z[n_ref + 4 + k] = xdot_r[k]
-        z[n_ref + 6 + k] = chain[4][k]
-        z[n_ref + 8 + k] = f_pr[k]
+        z[m + k] = x[k]
+        z[m + 2 + k] = xdot_a[k]
+        z[m + 4 + k] = xdot_r[k]
+        z[m + 6 + k] = chain[4][k]
+        z[m + 8 + k] = f_pr[k]
     value, rate = z.real.copy(), z.imag / h
-    m = n_ref
     row = np.empty(n_log)
     commands(
         P,
@@ -252,20 +304,30 @@ def ideal_output(P, s, pressures, ps, d, theta, dtheta, out):
 
 
 class CompiledLaw:
-    """The compiled per-step functions on one law's constants.
+    """The per-step functions on one law's constants: compiled where the set-up allows.
 
-    Each takes arrays (and floats) only, so that a call costs no more than
-    numba's dispatch; ``params`` keeps the constants as named tuples.
+    Each takes arrays (and floats) only, so that a compiled call costs no
+    more than numba's dispatch; ``compiled`` says whether numba runs them.
     """
 
     def __init__(self, params: LawParams):
         self.params = params
-        self.constants = jit.flatten(params)
-        module = jit.compile_entry_points(
-            params, (sampled_update, ideal_output, ideal_adaptation_rate)
-        )
         self.sizes = sizes(params)
-        c = self.constants
-        self.sampled_update = lambda *args: module.sampled_update(c, *args)
-        self.ideal_output = lambda *args: module.ideal_output(c, *args)
-        self.ideal_adaptation_rate = lambda *args: module.ideal_adaptation_rate(c, *args)
+        functions = (sampled_update, ideal_output, ideal_adaptation_rate)
+        self.compiled = all(type(c) in _COMPILED_LAWS for c in params.laws)
+        if self.compiled:
+            module = jit.compile_entry_points(params, functions)
+            constants = jit.flatten(params)
+            bound = [getattr(module, f.__name__) for f in functions]
+        else:
+            constants, bound = params, functions
+        self.sampled_update, self.ideal_output, self.ideal_adaptation_rate = (
+            _bind(f, constants) for f in bound
+        )
+
+
+def _bind(function, constants):
+    def call(*args):
+        return function(constants, *args)
+
+    return call

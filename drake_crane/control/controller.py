@@ -23,7 +23,7 @@ from pydrake.common.containers import namedview
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from drake_crane.config import CYLINDERS, CraneConfig
-from drake_crane.control import vdc
+from drake_crane.control import compiled, vdc
 from drake_crane.control.setups import ValveSetup
 
 THETA_FIELDS = ("theta_m", "theta_mx", "theta_mz", "theta_I")  # O2's inertial parameters
@@ -41,7 +41,11 @@ def control_log_view(setup: ValveSetup):
 
 
 class VdcLaw:
-    """Eqs. 16-23 (``vdc``) with the set-up's per-cylinder laws on top."""
+    """Eqs. 16-23 (``vdc``) with the set-up's per-cylinder laws on top.
+
+    ``steps`` are the controllers' per-step functions (``control.compiled``)
+    on this law's constants, compiled where the set-up's laws are.
+    """
 
     def __init__(self, config: CraneConfig, model: vdc.ControllerModel, setup: ValveSetup, laws):
         self.setup = setup
@@ -51,34 +55,15 @@ class VdcLaw:
         self.num_commands = setup.num_commands(len(laws))
         self.adaptation = config.controller.adaptation
         self.theta0 = model.tilt_body.theta
+        c = config.controller
+        self.period = c.sample_period
+        self.filter = 1.0 - math.exp(-2 * math.pi * c.rate_filter_hz * c.sample_period)
+        self.steps = compiled.CompiledLaw(compiled.law_params(self, self.period, self.filter))
 
     def references(self, f_pr, xdot_r, ps):
         """Per cylinder, the set-up's reference tuple under supply pressure ``ps``."""
         cyls = self.model.lean.cylinders
         return [law.references(cyls[k], f_pr[k], xdot_r[k], ps) for k, law in enumerate(self.laws)]
-
-    def commands(self, x, xdot, xdot_r, f_cr, f_pr, pressures, refs, rates, ps):
-        """Unsaturated valve commands and the log row (``control_log_fields`` after the
-        commands)."""
-        u, log = [], []
-        for k, (law, cyl) in enumerate(zip(self.laws, self.model.lean.cylinders)):
-            p_a, p_b = pressures[k]
-            u += law.command(cyl, x[k], xdot[k], xdot_r[k], p_a, p_b, refs[k], rates[k], ps)
-            log += (xdot_r[k], f_cr[k], f_pr[k], *law.log_values(refs[k], rates[k]))
-        return u, log
-
-    def saturate(self, u):
-        lim = self.limit
-        return [-lim if v < -lim else lim if v > lim else v for v in u]
-
-
-def _split(flat, sizes):
-    """``flat`` cut into consecutive tuples of ``sizes``."""
-    out, i = [], 0
-    for n in sizes:
-        out.append(tuple(flat[i : i + n]))
-        i += n
-    return out
 
 
 class _Inputs:
@@ -92,7 +77,8 @@ class _Inputs:
         self.supply = system.DeclareVectorInputPort("supply_pressure", 1)
 
     def pressures_of(self, context):
-        return [p.Eval(context).tolist() for p in self.pressures]
+        """``[p_a1, p_b1, p_a2, p_b2]``."""
+        return np.concatenate([p.Eval(context) for p in self.pressures])
 
 
 def _command_outputs(system, law, log_port, per_cylinder=True):
@@ -145,51 +131,36 @@ class IdealVdcController(LeafSystem):
             prerequisites_of_calc=everything,
         )
         _command_outputs(self, law, self.log_port)
-        self.ref_sizes = [len(law.setup.reference_names)] * len(law.laws)
+        self.no_theta = np.zeros(4)
 
     def _theta(self, context):
         if not self.adapting:
-            return None
-        return tuple(context.get_continuous_state_vector().CopyToVector())
+            return self.no_theta
+        return context.get_continuous_state_vector().CopyToVector()
 
     def _calc_rate(self, context, out):
-        s = self.inputs.state.Eval(context)
-        d = self.inputs.desired.Eval(context)
-        theta = self._theta(context)
-        req = vdc.required(self.law.model, s[:2], s[2:], d[0:2], d[2:4], d[4:6], theta2=theta)
-        out.SetFromVector(vdc.adaptation_rate(req.chain, theta, self.law.adaptation))
+        self.law.steps.ideal_adaptation_rate(
+            self.inputs.state.Eval(context),
+            self.inputs.desired.Eval(context),
+            self._theta(context),
+            out.get_mutable_value(),
+        )
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         if self.adapting:
             derivatives.get_mutable_vector().SetFromVector(self.rate_port.Eval(context))
 
     def _calc(self, context, out):
-        q1, q2, w1, w2 = self.inputs.state.Eval(context).tolist()
-        q, qd = (q1, q2), (w1, w2)
-        p = self.inputs.pressures_of(context)
-        ps = self.inputs.supply.Eval(context).item()
-        d = self.inputs.desired.Eval(context).tolist()
-        law = self.law
-        model = law.model
-        theta = self._theta(context)
-        dtheta = self.rate_port.Eval(context).tolist() if self.adapting else None
-        c1, c2 = model.lean.cylinders
-        xdot = (c1.piston(q1)[1] * w1, c2.piston(q2)[1] * w2)
-        qdd = vdc.forward_dynamics(model, q, qd, vdc.model_cylinder_forces(model, p, xdot))
-
-        def along(eps):
-            x, xdot, xdot_r, _, chain, f_pr = vdc.required_along_fields(
-                model, eps, q, qd, qdd, d, theta, dtheta
-            )
-            refs = law.references(f_pr, xdot_r, ps)
-            return (*(r for ref in refs for r in ref), *x, *xdot, *xdot_r, *chain[4], *f_pr)
-
-        value, rate = vdc.complex_step(along)
-        m = sum(self.ref_sizes)
-        refs, rates = _split(value[:m], self.ref_sizes), _split(rate[:m], self.ref_sizes)
-        kin = [value[m + 2 * i : m + 2 * i + 2] for i in range(5)]  # x, xdot, xdot_r, f_cr, f_pr
-        u, log = law.commands(*kin, p, refs, rates, ps)
-        out.SetFromVector(law.saturate(u) + log)
+        inputs = self.inputs
+        self.law.steps.ideal_output(
+            inputs.state.Eval(context),
+            inputs.pressures_of(context),
+            inputs.supply.Eval(context)[0],
+            inputs.desired.Eval(context),
+            self._theta(context),
+            self.rate_port.Eval(context) if self.adapting else self.no_theta,
+            out.get_mutable_value(),
+        )
 
 
 @dc.dataclass
@@ -242,26 +213,18 @@ class SampledVdcController(LeafSystem):
         c = config.controller
         self.T = c.sample_period
         self.resolution = config.sensors.encoder_resolution
-        self.filter = 1.0 - math.exp(-2 * math.pi * c.rate_filter_hz * self.T)
+        self.filter = law.filter
         steps = int(math.ceil(duration / self.T)) + 2
         rng = np.random.default_rng(config.sensors.seed)
-        noise = rng.normal(0.0, config.sensors.pressure_noise_std, size=(steps, 4))
-        self.noise = [tuple(row) for row in noise.tolist()]
+        self.noise = rng.normal(0.0, config.sensors.pressure_noise_std, size=(steps, 4))
         self.inputs = _Inputs(self)
         self.fields = sampled_state_fields(setup)
         self.State = namedview("SampledControllerState", self.fields)
         at = {name: i for i, name in enumerate(self.fields)}
         self.n_log = len(control_log_fields(setup))
-        self.ref_sizes = [len(setup.reference_names)] * len(law.laws)
-        # Offsets of the state groups, used only inside this class's update.
-        c0 = CYLINDERS[0]
-        n_ref = sum(self.ref_sizes)
-        self._x, self._xdot = at[f"{c0}_x"], at[f"{c0}_xdot"]
-        self._prev = at["started"] - 2 * n_ref
-        self._rate = at["started"] - n_ref
-        self._started, self._theta = at["started"], at[THETA_FIELDS[0]]
+        theta_at = at[THETA_FIELDS[0]]
         z0 = np.zeros(len(self.fields))
-        z0[self._theta :] = law.theta0
+        z0[theta_at:] = law.theta0
         self.state_group = self.DeclareDiscreteState(BasicVector(z0))
         # Each cylinder's held commands also get a state group of their own, so
         # that the chambers read them through C++ state ports at every stage.
@@ -298,57 +261,29 @@ class SampledVdcController(LeafSystem):
         return self.held(context.get_discrete_state(0).value()).saturations
 
     def _update(self, context, discrete_state):
-        z = context.get_discrete_state(0).value().tolist()
-        law = self.law
-        lean = law.model.lean
-        T, a = self.T, self.filter
-        X, XD, PREV, RATE, S, TH = (
-            self._x,
-            self._xdot,
-            self._prev,
-            self._rate,
-            self._started,
-            self._theta,
-        )
+        z = context.get_discrete_state(0).value()
+        inputs, law = self.inputs, self.law
         # Encoders: piston position quantized; joint angle by the closed-form inverse.
-        c1, c2 = lean.cylinders
-        s1, s2, _, _ = self.inputs.state.Eval(context).tolist()
-        x = [c1.piston(s1)[0], c2.piston(s2)[0]]
+        s1, s2, _, _ = inputs.state.Eval(context)
+        links = law.model.geometry.cylinders
+        x = [links[0].piston(s1)[0], links[1].piston(s2)[0]]
         r = self.resolution
         if r > 0:
             x = [round(x[0] / r) * r, round(x[1] / r) * r]
-        links = law.model.geometry.cylinders
-        q = (links[0].joint_angle(x[0]), links[1].joint_angle(x[1]))
-        started = z[S] > 0
-        x_prev = z[X : X + 2] if started else x
-        v1, v2 = z[XD], z[XD + 1]
-        xdot = [v1 + a * ((x[0] - x_prev[0]) / T - v1), v2 + a * ((x[1] - x_prev[1]) / T - v2)]
-        kin = (c1.piston(q[0]), c2.piston(q[1]))
-        qd = (xdot[0] / kin[0][1], xdot[1] / kin[1][1])
-        n = self.noise[min(round(context.get_time() / T), len(self.noise) - 1)]
-        (pa1, pb1), (pa2, pb2) = self.inputs.pressures_of(context)
-        p = [(pa1 + n[0], pb1 + n[1]), (pa2 + n[2], pb2 + n[3])]
-        ps = self.inputs.supply.Eval(context).item()
-        d = self.inputs.desired.Eval(context).tolist()
-        adapting = law.adaptation.enabled
-        theta = z[TH:]
-        x_m, xdot_m, xdot_r, _, chain, f_pr = vdc.required_fields(
-            lean, math, kin, q, qd, d, True, theta if adapting else None
+        q = np.array([links[0].joint_angle(x[0]), links[1].joint_angle(x[1])])
+        noise = self.noise[min(round(context.get_time() / self.T), len(self.noise) - 1)]
+        new = np.empty(len(z))
+        law.steps.sampled_update(
+            z,
+            np.array(x),
+            q,
+            inputs.pressures_of(context),
+            noise,
+            inputs.supply.Eval(context)[0],
+            inputs.desired.Eval(context),
+            new,
         )
-        if adapting:
-            dtheta = vdc.adaptation_rate(vdc.ChainResult(*chain), theta, law.adaptation)
-            theta = [t + T * v for t, v in zip(theta, dtheta)]
-        refs = law.references(f_pr, xdot_r, ps)
-        flat = [r for ref in refs for r in ref]
-        prev = z[PREV:RATE] if started else flat
-        rate = [f + a * ((v - w) / T - f) for f, v, w in zip(z[RATE:S], flat, prev)]
-        u, log = law.commands(
-            x_m, xdot_m, xdot_r, chain[4], f_pr, p, refs, _split(rate, self.ref_sizes), ps
-        )
-        us = law.saturate(u)
-        sat = z[S + 1] + sum([v != w for v, w in zip(u, us)])
-        new = us + log + x + xdot + flat + rate + [1.0, sat] + theta
         discrete_state.get_mutable_vector(0).SetFromVector(new)
-        discrete_state.get_mutable_vector(1).SetFromVector(us[: self.per])
-        discrete_state.get_mutable_vector(2).SetFromVector(us[self.per :])
+        discrete_state.get_mutable_vector(1).SetFromVector(new[: self.per])
+        discrete_state.get_mutable_vector(2).SetFromVector(new[self.per : 2 * self.per])
         return EventStatus.Succeeded()

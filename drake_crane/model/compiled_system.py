@@ -56,9 +56,7 @@ class CompiledKernel(LeafSystem):
         if not _variables(held, bindings) <= allowed:
             raise ValueError(f"{label}: outputs {sorted(state_only)} must read the state alone")
         arguments = [state, *(variables for _, variables in inputs)]
-        self._evaluate = codegen.compile_kernel(
-            label, arguments, [*dynamics, *signals], bindings
-        )
+        self._evaluate = codegen.compile_kernel(label, arguments, [*dynamics, *signals], bindings)
         self._state_only = codegen.compile_kernel(
             f"{label} (state signals)", [state], held, bindings
         )
@@ -96,9 +94,7 @@ class CompiledSystem(Diagram):
         state_only = set(state_only)
         builder = DiagramBuilder()
         kernel = builder.AddSystem(
-            CompiledKernel(
-                name, list(state), inputs, list(dynamics), outputs, state_only, bindings
-            )
+            CompiledKernel(name, list(state), inputs, list(dynamics), outputs, state_only, bindings)
         )
         integrator = builder.AddSystem(Integrator(len(state)))
         integrator.set_name("state")

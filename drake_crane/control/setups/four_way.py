@@ -7,25 +7,56 @@ equally across both lands (``held_pressures``).
 """
 
 import dataclasses as dc
+from collections import namedtuple
+
+from numba.extending import register_jitable
 
 from drake_crane.config import CraneConfig
+from drake_crane.control import compiled, vdc
 from drake_crane.control.setups.base import CylinderLaw, ValveSetup
 from drake_crane.control.setups.registry import register_setup
 from drake_crane.model.hydraulics import FourWayCylinder, held_pressures
 
+FourWayConstants = namedtuple("FourWayConstants", "unused")  # the law has no constants
+
+
+@register_jitable
+def four_way_references(c, cyl, f_pr, xdot_r, ps):
+    return (f_pr,)
+
+
+@register_jitable
+def four_way_command(c, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps):
+    u, _ = vdc.four_way_law(cyl, x, xdot, xdot_r, p_a, p_b, refs[0], rates[0], ps)
+    return (u,)
+
+
+@register_jitable
+def four_way_log(c, refs, rates):
+    return (rates[0],)
+
+
+compiled.register_compiled_law(
+    FourWayConstants, four_way_references, four_way_command, four_way_log
+)
+
 
 class FourWayLaw(CylinderLaw):
-    """The load-pressure law for one cylinder: reference ``f_pr``, command ``u``."""
+    """The load-pressure law for one cylinder: reference ``f_pr``, command ``u``.
+
+    Compiled (``control.compiled``): its methods are the registered functions.
+    """
+
+    constants = FourWayConstants(0.0)
 
     def references(self, cyl, f_pr, xdot_r, ps):
-        return (f_pr,)
+        return four_way_references(self.constants, cyl, f_pr, xdot_r, ps)
 
     def command(self, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps):
-        u, _ = cyl.four_way(x, xdot, xdot_r, p_a, p_b, refs[0], rates[0], ps)
-        return (u,)
+        return four_way_command(self.constants, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps)
 
     def log_values(self, refs, rates):
-        return tuple(rates)
+        return four_way_log(self.constants, refs, rates)
 
 
 @register_setup

@@ -5,28 +5,60 @@ configured policy: ``min_pressure`` or the reconstructed eq. 32) and drives
 each chamber's pressure to its reference (eqs. 18-21).
 """
 
+from collections import namedtuple
+
+from numba.extending import register_jitable
+
 from drake_crane.config import CraneConfig
-from drake_crane.control import vdc
+from drake_crane.control import compiled, vdc
 from drake_crane.control.setups.base import CylinderLaw, ValveSetup
 from drake_crane.control.setups.registry import register_setup
 from drake_crane.model.hydraulics import SmimoChamberPair
 
+SmimoConstants = namedtuple("SmimoConstants", "split")  # the split's ``SplitParams``
+
+
+@register_jitable
+def smimo_references(c, cyl, f_pr, xdot_r, ps):
+    """``(p_ar, p_br)``: eq. 17 by the split policy (or the reconstructed eq. 32)."""
+    return vdc.split_pressures(c.split, f_pr, xdot_r, cyl.area_a, cyl.area_b, ps)
+
+
+@register_jitable
+def smimo_command(c, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps):
+    """``(u_a, u_b)`` of eqs. 18-21."""
+    u1, u2, _, _ = vdc.smimo_law(
+        cyl, x, xdot, xdot_r, p_a, p_b, refs[0], refs[1], rates[0], rates[1], ps
+    )
+    return u1, u2
+
+
+@register_jitable
+def smimo_log(c, refs, rates):
+    return refs[0], refs[1], rates[0], rates[1]
+
+
+compiled.register_compiled_law(SmimoConstants, smimo_references, smimo_command, smimo_log)
+
 
 class SmimoLaw(CylinderLaw):
-    """Eqs. 17-21 for one cylinder: ``(p_ar, p_br)`` from the split, then ``u_a, u_b``."""
+    """Eqs. 17-21 for one cylinder: ``(p_ar, p_br)`` from the split, then ``u_a, u_b``.
+
+    Compiled (``control.compiled``): its methods are the registered functions.
+    """
 
     def __init__(self, split):
         self.split = split
+        self.constants = SmimoConstants(split.params)
 
     def references(self, cyl, f_pr, xdot_r, ps):
-        return self.split.split(f_pr, xdot_r, cyl, ps)  # eq. 17 / reconstructed eq. 32
+        return smimo_references(self.constants, cyl, f_pr, xdot_r, ps)
 
     def command(self, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps):
-        u1, u2, _, _ = cyl.smimo(x, xdot, xdot_r, p_a, p_b, *refs, *rates, ps)  # eqs. 18-21
-        return u1, u2
+        return smimo_command(self.constants, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps)
 
     def log_values(self, refs, rates):
-        return (*refs, *rates)
+        return smimo_log(self.constants, refs, rates)
 
 
 @register_setup
