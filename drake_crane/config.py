@@ -208,6 +208,7 @@ class SimulationConfig:
         )
     )
     log_period: float = 1e-3
+    ideal_log_period: float = 1e-2
     settle_time: float = 0.0
     stop_time: float = 0.0
 
@@ -274,6 +275,12 @@ class CraneConfig:
     def duration(self) -> float:
         """Simulated time [s]: the path's time plus the settle time, or ``stop_time``."""
         return self.simulation.duration(self.trajectory.path_duration())
+
+    def log_period(self) -> float:
+        """The loop's log period [s]: ``simulation.log_period``, or in ideal mode
+        ``simulation.ideal_log_period`` (the continuous loop's steps are not bounded by it)."""
+        s = self.simulation
+        return s.ideal_log_period if self.mode == "ideal" else s.log_period
 
 
 def run_config(valve="smimo", mode="realistic", t_f=5.0, stop_time=0.0) -> CraneConfig:
@@ -553,6 +560,7 @@ def _check_trajectory(t):
 
 def _check_simulation(sim):
     _positive("simulation.log_period", sim.log_period)
+    _positive("simulation.ideal_log_period", sim.ideal_log_period)
     _non_negative("simulation.settle_time", sim.settle_time)
     _require(
         sim.stop_time == 0 or sim.stop_time >= sim.log_period,

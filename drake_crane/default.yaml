@@ -140,4 +140,6 @@ simulation:
     accuracy: 1.0e-3          # [D] 10x tighter changes the pinned figures < 1e-4 (tests)
     use_error_control: true
   log_period: 1.0e-3
+  ideal_log_period: 1.0e-2    # [D] ideal mode logs every 10 ms: a 1 ms log would bound its steps
+                              #     (40071 instead of about 5400 per 40 s); verify records at 1 ms
   settle_time: 0.0

@@ -23,7 +23,7 @@ from drake_crane.control import vdc
 from drake_crane.control.controller import IdealVdcController, SampledVdcController, VdcLaw
 from drake_crane.control.references import PATHS, PathSource, ToolPath, make_path
 from drake_crane.control.setups import ValveSetup, setup_for
-from drake_crane.model.cylinders import CylinderForceApplication
+from drake_crane.model.cylinders import CylinderForceApplication, CylinderMechanics
 from drake_crane.model.geometry import CraneGeometry, crane_geometry
 from drake_crane.model.plant import body_params, make_plant, set_payload
 from drake_crane.model.supplies import SUPPLY_INPUTS, make_supply
@@ -57,7 +57,7 @@ class Handles:
     controller: IdealVdcController | SampledVdcController
     plant_model: vdc.ControllerModel
     controller_model: vdc.ControllerModel
-    loggers: dict[str, VectorLogSink]
+    loggers: dict  # name -> LoggedRows (or a VectorLogSink an ``extend`` hook added)
     q0: tuple
 
 
@@ -109,17 +109,20 @@ def _law(config: CraneConfig, setup: ValveSetup, models: _Models, q0):
     return VdcLaw(config, models.controller_model, setup, laws), p_init
 
 
-def _add_cylinder_forces(builder, plant, geometry, config: CraneConfig):
-    forces = builder.AddSystem(CylinderForceApplication(geometry, config.hydraulics))
-    builder.Connect(plant.get_state_output_port(), forces.GetInputPort("plant_state"))
+def _add_cylinder_forces(builder, plant, geometry):
+    forces = builder.AddSystem(CylinderForceApplication(geometry))
     builder.Connect(
         forces.GetOutputPort("generalized_force"), plant.get_applied_generalized_force_input_port()
     )
     return forces
 
 
-def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, forces):
-    """One chamber-pair system per cylinder, between its piston and its force."""
+def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, plant, forces):
+    """One chamber-pair system per cylinder, with its cylinder's kinematics and force.
+
+    Each pair reads the plant state and sends its cylinder's force to the
+    force application, which applies both to the plant.
+    """
     per = setup.commands_per_cylinder
     limits = [math.inf] * setup.num_commands(len(CYLINDERS))
     if config.faults.stuck_valve != "":
@@ -127,6 +130,9 @@ def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, for
     spool = config.hydraulics.spool if config.mode == "realistic" else None
     chambers = []
     for k, (name, cyl, _, _) in enumerate(config.cylinders()):
+        mechanics = CylinderMechanics(
+            forces.geometry.cylinders[k], k, cyl.friction, config.hydraulics
+        )
         system = setup.chamber_pair(
             name,
             cyl,
@@ -134,14 +140,11 @@ def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, for
             p_init[k],
             spool=spool,
             opening_limits=limits[k * per : (k + 1) * per],
+            mechanics=mechanics,
         )
         system = builder.AddSystem(system)
-        builder.Connect(
-            forces.GetOutputPort(f"{name}_piston_state"), system.GetInputPort("piston_state")
-        )
-        builder.Connect(
-            system.GetOutputPort("pressure_force"), forces.GetInputPort(f"{name}_pressure_force")
-        )
+        builder.Connect(plant.get_state_output_port(), system.GetInputPort("plant_state"))
+        builder.Connect(system.GetOutputPort("cylinder"), forces.GetInputPort(f"{name}_cylinder"))
         chambers.append(system)
     return chambers
 
@@ -216,15 +219,41 @@ def _add_reference(builder, path: ToolPath, controller):
     return trajectory
 
 
+class LoggedRows:
+    """The rows of one signal in the loop's multiplexed logger; ``FindLog`` as a logger's.
+
+    ``FindLog(context)`` gives an object with ``sample_times()`` and ``data()``
+    (those rows), as a ``VectorLogSink``'s log does.
+    """
+
+    def __init__(self, logger: VectorLogSink, start: int, stop: int):
+        self.logger, self.start, self.stop = logger, start, stop
+
+    def FindLog(self, context):
+        return _Rows(self.logger.FindLog(context), self.start, self.stop)
+
+
+class _Rows:
+    def __init__(self, log, start, stop):
+        self.log, self.start, self.stop = log, start, stop
+
+    def sample_times(self):
+        return self.log.sample_times()
+
+    def data(self):
+        return self.log.data()[self.start : self.stop]
+
+
 def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
-    """Every signal of interest, on ``simulation.log_period``, by name."""
-    period = config.simulation.log_period
-    loggers = {}
+    """Every signal of interest, on the mode's log period (``CraneConfig.log_period``).
+
+    One ``VectorLogSink`` (``log``) behind one multiplexer (``logged_signals``)
+    records them all, one publish event per sample; each name maps to its rows.
+    """
+    ports = {}
 
     def log(name, port):
-        logger = LogVectorOutput(port, builder, period)
-        logger.set_name(f"log_{name}")
-        loggers[name] = logger
+        ports[name] = port
 
     plant, forces, controller = h.plant, h.forces, h.controller
     log("plant_state", plant.get_state_output_port())
@@ -253,6 +282,16 @@ def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
         port = h.supply.get_output_port(i)
         if port.get_name() != "supply_pressure":
             log(f"supply_{port.get_name()}", port)
+    gather = builder.AddSystem(Multiplexer([port.size() for port in ports.values()]))
+    gather.set_name("logged_signals")
+    for i, port in enumerate(ports.values()):
+        builder.Connect(port, gather.get_input_port(i))
+    logger = LogVectorOutput(gather.get_output_port(), builder, config.log_period())
+    logger.set_name("log")
+    loggers, start = {}, 0
+    for name, port in ports.items():
+        loggers[name] = LoggedRows(logger, start, start + port.size())
+        start += port.size()
     return loggers
 
 
@@ -272,8 +311,8 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
     path = make_path(geometry, config.trajectory)
     q0 = geometry.joint_angles(path.start)  # at rest at the path's start, holding the load
     law, p_init = _law(config, setup, models, q0)
-    forces = _add_cylinder_forces(builder, plant, geometry, config)
-    chambers = _add_hydraulics(builder, config, setup, p_init, forces)
+    forces = _add_cylinder_forces(builder, plant, geometry)
+    chambers = _add_hydraulics(builder, config, setup, p_init, plant, forces)
     supply = _add_supply(builder, config, chambers)
     controller = _add_controller(builder, config, law, plant, chambers, supply)
     trajectory = _add_reference(builder, path, controller)

@@ -16,7 +16,7 @@ algebraic loop, as a ``SymbolicVectorSystem``'s state-only outputs may.
 import numpy as np
 from pydrake import symbolic as sym
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Demultiplexer, Integrator
+from pydrake.systems.primitives import Demultiplexer, Integrator, Multiplexer
 
 from drake_crane.model import codegen
 
@@ -41,8 +41,10 @@ def _variables(expressions, bindings):
 
 
 class CompiledKernel(LeafSystem):
-    """Calls the compiled code: input ``state`` and the named inputs; two output ports.
+    """Calls the compiled code; two output ports, each from one input port.
 
+    Inputs ``arguments`` (the state, then the block's inputs, gathered by a
+    C++ multiplexer so that a call reads one port) and ``state``. Outputs
     ``evaluation``: the derivatives, then the input-dependent outputs in
     order; ``state_signals``: the state-only outputs in order.
     """
@@ -55,13 +57,13 @@ class CompiledKernel(LeafSystem):
         allowed = {v.get_id() for v in state}
         if not _variables(held, bindings) <= allowed:
             raise ValueError(f"{label}: outputs {sorted(state_only)} must read the state alone")
-        arguments = [state, *(variables for _, variables in inputs)]
-        self._evaluate = codegen.compile_kernel(label, arguments, [*dynamics, *signals], bindings)
+        arguments = [*state, *(v for _, variables in inputs for v in variables)]
+        self._evaluate = codegen.compile_kernel(label, [arguments], [*dynamics, *signals], bindings)
         self._state_only = codegen.compile_kernel(
             f"{label} (state signals)", [state], held, bindings
         )
+        self._arguments = self.DeclareVectorInputPort("arguments", len(arguments))
         self._x = self.DeclareVectorInputPort("state", len(state))
-        self._inputs = [self.DeclareVectorInputPort(n, len(v)) for n, v in inputs]
         self.DeclareVectorOutputPort("evaluation", len(dynamics) + len(signals), self._calc)
         self.DeclareVectorOutputPort(
             "state_signals",
@@ -71,9 +73,7 @@ class CompiledKernel(LeafSystem):
         )
 
     def _calc(self, context, out):
-        self._evaluate(
-            self._x.Eval(context), *[p.Eval(context) for p in self._inputs], out.get_mutable_value()
-        )
+        self._evaluate(self._arguments.Eval(context), out.get_mutable_value())
 
     def _calc_state(self, context, out):
         self._state_only(self._x.Eval(context), out.get_mutable_value())
@@ -105,8 +105,12 @@ class CompiledSystem(Diagram):
         builder.Connect(kernel.GetOutputPort("evaluation"), split.get_input_port())
         builder.Connect(split.get_output_port(0), integrator.get_input_port())
         builder.Connect(integrator.get_output_port(), kernel.GetInputPort("state"))
-        for port, _ in inputs:
-            builder.ExportInput(kernel.GetInputPort(port), port)
+        gather = builder.AddSystem(Multiplexer([len(state)] + [len(v) for _, v in inputs]))
+        gather.set_name("arguments")
+        builder.Connect(integrator.get_output_port(), gather.get_input_port(0))
+        builder.Connect(gather.get_output_port(), kernel.GetInputPort("arguments"))
+        for i, (port, _) in enumerate(inputs):
+            builder.ExportInput(gather.get_input_port(1 + i), port)
         for i, (port, _) in enumerate(signals):
             builder.ExportOutput(split.get_output_port(1 + i), port)
         if held:

@@ -5,15 +5,17 @@ Each cylinder is a two-force member. Its output force ``f_c`` (eq. 5:
 pin-to-pin line, which is exactly the generalized force
 ``tau_k = J_x,k(q_k) f_c,k`` on its joint, because ``x_k`` depends on ``q_k``
 alone. The continuous plant ignores joint limits, so the stroke's ends are a
-stiff, damped contact here. The closed-form kinematics are evaluated once on
-symbolic joint variables and run as generated numba code (``CompiledSystem``).
+stiff, damped contact here. The closed-form kinematics and the forces are
+evaluated once on symbolic variables (``CylinderMechanics``) and compiled
+into each cylinder's chamber pair.
 """
 
 from pydrake import symbolic as sym
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer, Multiplexer
 
 from drake_crane.config import HydraulicsConfig
 from drake_crane.model import friction
-from drake_crane.model.compiled_system import CompiledSystem
 from drake_crane.model.geometry import CraneGeometry
 from drake_crane.model.scalar import maximum, minimum, where
 
@@ -25,71 +27,91 @@ def end_stop_force(x, xdot, stroke, h: HydraulicsConfig):
     return where(x < 0.0, below, where(x > stroke, above, 0.0))
 
 
-class CylinderForceApplication(CompiledSystem):
-    """Maps the plant state to piston space, and the piston forces back to joints.
+# One cylinder's signals, as its chamber pair outputs them (``cylinder``) for the force
+# application: piston state, generalized force, cylinder, friction and end-stop forces [N],
+# friction and end-stop work [J].
+CYLINDER_SIGNALS = (
+    "x",
+    "xdot",
+    "generalized_force",
+    "cylinder_force",
+    "friction_force",
+    "end_stop_force",
+    "friction_work",
+    "end_stop_work",
+)
 
-    Inputs: ``plant_state`` [q1, q2, v1, v2], ``lift_pressure_force``,
-    ``tilt_pressure_force`` (eq. 6). Outputs: ``lift_piston_state`` and
-    ``tilt_piston_state`` [x, xdot], ``generalized_force`` (J_x^T f_c),
-    ``cylinder_force`` [f_c1, f_c2], ``friction_force`` [f_f1, f_f2],
-    ``end_stop_force``, ``friction_work`` (the seals' dissipation,
-    ``integral f_f xdot dt``) and ``end_stop_work`` (``integral f_e xdot dt``)
-    [J]. One compiled block (``CompiledSystem``) of two systems wired inside
-    it: ``piston_kinematics`` (``x, xdot, J_x``; it integrates the end-stop
-    work) and ``cylinder_forces`` (it integrates the friction work), the
-    kinematics computed once per stage. The integrals are states in kJ.
+
+class CylinderMechanics:
+    """One cylinder's kinematics and force on its joint, as symbolic expressions.
+
+    Two systems, as they would run alone: ``piston_kinematics`` (``x, xdot,
+    J_x`` from the joint state by the law of cosines; it integrates the
+    end-stop work) and ``cylinder_forces`` (eq. 5 from the piston state and
+    the pressure force; it integrates the seals' friction work), chained by
+    bindings (``codegen``). A chamber pair compiles them into its block, so
+    that one call per stage serves the cylinder's hydraulics and mechanics.
     """
 
-    def __init__(self, geometry: CraneGeometry, h: HydraulicsConfig):
-        self.geometry, self.h = geometry, h
-        frictions = (h.lift.friction, h.tilt.friction)
-        cylinders = list(zip(geometry.cylinders, frictions))
+    def __init__(self, linkage, joint: int, friction_config, h: HydraulicsConfig):
+        self.linkage, self.joint, self.fc, self.h = linkage, joint, friction_config, h
 
-        # Kinematics: plant state -> [x1, xdot1, x2, xdot2, J1, J2]; end-stop work.
-        s = sym.MakeVectorVariable(4, "s")  # q1, q2, v1, v2
-        stop_work = sym.MakeVectorVariable(2, "stop_work")
-        pistons, jacobians, stop_power = [], [], []
-        for k, (cyl, _) in enumerate(cylinders):
-            x, J, _ = cyl.piston(sym.Expression(s[k]))
-            xdot = J * s[2 + k]
-            pistons += [x, xdot]
-            jacobians.append(J)
-            stop_power.append(end_stop_force(x, xdot, cyl.stroke, h) * xdot * 1e-3)
+    def expressions(self, plant_state, pressure_force):
+        """``(piston, state, dynamics, signals, bindings)`` at the plant-state variables.
 
-        # Forces: [x1, xdot1, x2, xdot2, J1, J2, f_p1, f_p2] -> J f_c, f_c, f_f, f_e; friction work.
-        c = sym.MakeVectorVariable(8, "c")
-        friction_work = sym.MakeVectorVariable(2, "friction_work")
-        rows, dissipation = ([], [], [], []), []
-        for k, (cyl, fc) in enumerate(cylinders):
-            x, xdot, J, f_p = c[2 * k], c[2 * k + 1], c[4 + k], c[6 + k]
-            f_f = friction.friction_force(sym.Expression(xdot), fc)
-            f_e = end_stop_force(x, xdot, cyl.stroke, h)
-            f_c = f_p - f_f + f_e  # eq. 5
-            dissipation.append(f_f * xdot * 1e-3)
-            for row, value in zip(rows, (J * f_c, f_c, f_f, f_e)):
-                row.append(value)
+        ``piston``: ``[x, xdot]``; ``state``: the end-stop and friction work
+        [kJ]; ``dynamics``: their rates; ``signals``: ``CYLINDER_SIGNALS``;
+        ``bindings``: the forces' inputs bound to the kinematics and to
+        ``pressure_force`` (eq. 6, an expression of the chamber pair).
+        """
+        k, h, cyl = self.joint, self.h, self.linkage
+        stop_work = sym.Variable(f"{cyl.name}_stop_work")
+        friction_work = sym.Variable(f"{cyl.name}_friction_work")
+        # Kinematics: joint state -> x, xdot, J_x.
+        x, J, _ = cyl.piston(sym.Expression(plant_state[k]))
+        xdot = J * plant_state[2 + k]
+        stop_power = end_stop_force(x, xdot, cyl.stroke, h) * xdot * 1e-3
+        # Forces: [x, xdot, J_x, f_p] -> J f_c, f_c, f_f, f_e.
+        c = sym.MakeVectorVariable(4, f"{cyl.name}_c")
+        f_f = friction.friction_force(sym.Expression(c[1]), self.fc)
+        f_e = end_stop_force(c[0], c[1], cyl.stroke, h)
+        f_c = c[3] - f_f + f_e  # eq. 5
+        dissipation = f_f * c[1] * 1e-3
+        signals = [c[0], c[1], c[2] * f_c, f_c, f_f, f_e, friction_work * 1e3, stop_work * 1e3]
+        bindings = [(c, [x, xdot, J, pressure_force])]
+        return [x, xdot], [stop_work, friction_work], [stop_power, dissipation], signals, bindings
 
-        # The two wired as one block: each evaluated as it would be alone.
+
+class CylinderForceApplication(Diagram):
+    """Gathers both cylinders' forces on their joints, and their signals, by name.
+
+    Each cylinder is computed in its chamber pair (``CylinderMechanics``);
+    this C++ block collects the pairs' ``cylinder`` outputs. Inputs:
+    ``lift_cylinder`` and ``tilt_cylinder`` (``CYLINDER_SIGNALS``). Outputs:
+    ``lift_piston_state`` and ``tilt_piston_state`` [x, xdot],
+    ``generalized_force`` (J_x^T f_c, to the plant), ``cylinder_force``
+    [f_c1, f_c2], ``friction_force`` [f_f1, f_f2], ``end_stop_force``,
+    ``friction_work`` (the seals' dissipation, ``integral f_f xdot dt``) and
+    ``end_stop_work`` (``integral f_e xdot dt``) [J].
+    """
+
+    def __init__(self, geometry: CraneGeometry):
+        super().__init__()
+        self.geometry = geometry
         names = [cyl.name for cyl in geometry.cylinders]
-        f_p = [sym.MakeVectorVariable(1, f"{name}_f_p") for name in names]
-        bindings = [(c, [*pistons, *jacobians, f_p[0][0], f_p[1][0]])]
-        outputs = [
-            (f"{names[0]}_piston_state", pistons[0:2]),
-            (f"{names[1]}_piston_state", pistons[2:4]),
-            ("generalized_force", rows[0]),
-            ("cylinder_force", rows[1]),
-            ("friction_force", rows[2]),
-            ("end_stop_force", rows[3]),
-            ("friction_work", [friction_work[0] * 1e3, friction_work[1] * 1e3]),
-            ("end_stop_work", [stop_work[0] * 1e3, stop_work[1] * 1e3]),
-        ]
-        inputs = [("plant_state", s), *((f"{n}_pressure_force", f) for n, f in zip(names, f_p))]
-        super().__init__(
-            "cylinder_force_application",
-            [*stop_work, *friction_work],
-            inputs,
-            [*stop_power, *dissipation],
-            outputs,
-            ["friction_work", "end_stop_work"],
-            bindings,
-        )
+        builder = DiagramBuilder()
+        splits = []
+        for name in names:
+            split = builder.AddSystem(Demultiplexer([2] + [1] * (len(CYLINDER_SIGNALS) - 2)))
+            split.set_name(f"{name}_cylinder")
+            builder.ExportInput(split.get_input_port(), f"{name}_cylinder")
+            builder.ExportOutput(split.get_output_port(0), f"{name}_piston_state")
+            splits.append(split)
+        for i, signal in enumerate(CYLINDER_SIGNALS[2:]):
+            gather = builder.AddSystem(Multiplexer(len(names)))
+            gather.set_name(signal)
+            for k, split in enumerate(splits):
+                builder.Connect(split.get_output_port(1 + i), gather.get_input_port(k))
+            builder.ExportOutput(gather.get_output_port(), signal)
+        builder.BuildInto(self)
+        self.set_name("cylinder_force_application")

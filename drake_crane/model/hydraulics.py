@@ -111,6 +111,11 @@ class ChamberPair(CompiledSystem):
 
     Inputs: ``valve_command`` [V], ``piston_state`` ``[x, xdot]`` and
     ``supply_pressure`` [Pa] (from the supply system, ``drake_crane.model.supplies``).
+    With ``mechanics`` (a ``cylinders.CylinderMechanics``) the block also
+    computes its cylinder's kinematics and force on the joint: it reads
+    ``plant_state`` instead of ``piston_state``, outputs ``piston_state`` and
+    ``cylinder`` (``cylinders.CYLINDER_SIGNALS``, for the force
+    application), and integrates the end-stop and friction work.
     Outputs: ``pressures`` [Pa], ``pressure_force``
     (eq. 6) [N], ``energy`` ``[E (eq. 33) J, supply volume m^3]``,
     ``held_time`` (seconds at ``[a return, a supply, b return, b supply]``),
@@ -137,7 +142,14 @@ class ChamberPair(CompiledSystem):
     NUM_COMMANDS = 0
 
     def __init__(
-        self, name, cyl: CylinderConfig, h: HydraulicsConfig, p0, spool=None, opening_limits=None
+        self,
+        name,
+        cyl: CylinderConfig,
+        h: HydraulicsConfig,
+        p0,
+        spool=None,
+        opening_limits=None,
+        mechanics=None,
     ):
         self.cyl, self.h = cyl, h
         n = self.NUM_COMMANDS
@@ -178,9 +190,21 @@ class ChamberPair(CompiledSystem):
 
         # The two wired as one block: each evaluated as it would be alone.
         command = sym.MakeVectorVariable(n, "command")
-        piston = sym.MakeVectorVariable(2, "piston")
         supply = sym.MakeVectorVariable(1, "supply")
-        bindings = [
+        state, dynamics, extra = [*y, *z], [*valve_rates, *rates], []
+        if mechanics is None:
+            piston = sym.MakeVectorVariable(2, "piston")
+            inputs = [("piston_state", piston)]
+            bindings = []
+        else:
+            plant_state = sym.MakeVectorVariable(4, "plant_state")
+            inputs = [("plant_state", plant_state)]
+            piston, works, work_rates, signals, bindings = mechanics.expressions(
+                plant_state, force
+            )
+            state, dynamics = [*state, *works], [*dynamics, *work_rates]
+            extra = [("piston_state", piston), ("cylinder", signals)]
+        bindings += [
             (v, [*command, p_a, p_b, supply[0]]),
             (w, [*(valve_outputs[:4]), piston[0], piston[1], supply[0]]),
         ]
@@ -193,13 +217,14 @@ class ChamberPair(CompiledSystem):
             ("flows", valve_outputs[:4]),
             ("valve_opening", valve_outputs[4 : 4 + n]),
             ("return_volume", valve_outputs[4 + n :]),
+            *extra,
         ]
         state_only = ["pressures", "pressure_force", "energy", "held_time", "throttling_loss"]
         super().__init__(
             name,
-            [*y, *z],
-            [("valve_command", command), ("piston_state", piston), ("supply_pressure", supply)],
-            [*valve_rates, *rates],
+            state,
+            [("valve_command", command), *inputs, ("supply_pressure", supply)],
+            dynamics,
             outputs,
             [*state_only, "return_volume"],
             bindings,

@@ -255,8 +255,12 @@ def verify(
     """Simulate ``config`` with the recorder in the loop and check its power flows.
 
     ``tolerances`` defaults to ``Tolerances.for_accuracy`` of the configured integrator.
+    Ideal runs are logged on ``simulation.log_period`` too: the tolerances'
+    quadrature error assumes its 1 ms samples.
     """
     validate(config)
+    simulation = dc.replace(config.simulation, ideal_log_period=config.simulation.log_period)
+    config = dc.replace(config, simulation=simulation)
     if tolerances is None:
         tolerances = Tolerances.for_accuracy(config.simulation.simulator.accuracy)
     handles = build_diagram(config, extend=recorder_extension(config, options, piston_offset))

@@ -701,9 +701,8 @@ def recorder_extension(
     def extend(builder, handles):
         recorder = builder.AddSystem(PowerFlowRecorder(handles, config, options))
         recorder.connect(builder, handles)
-        logger = LogVectorOutput(
-            recorder.GetOutputPort("power_flows"), builder, config.simulation.log_period
-        )
+        period = config.log_period()
+        logger = LogVectorOutput(recorder.GetOutputPort("power_flows"), builder, period)
         logger.set_name("log_power_flows")
         handles.loggers["power_flows"] = logger
         if any(piston_offset):
