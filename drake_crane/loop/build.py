@@ -21,7 +21,13 @@ from drake_crane import config as config_module
 from drake_crane.config import CYLINDERS, ConfigError, CraneConfig
 from drake_crane.control import vdc
 from drake_crane.control.controller import IdealVdcController, SampledVdcController, VdcLaw
-from drake_crane.control.references import PATHS, PathSource, ToolPath, make_path
+from drake_crane.control.references import (
+    PATHS,
+    PathSource,
+    SampledPathSource,
+    ToolPath,
+    make_path,
+)
 from drake_crane.control.setups import ValveSetup, setup_for
 from drake_crane.model.cylinders import CylinderForceApplication, CylinderMechanics
 from drake_crane.model.geometry import CraneGeometry, crane_geometry
@@ -50,7 +56,7 @@ class Handles:
     geometry: CraneGeometry
     setup: ValveSetup
     path: ToolPath
-    trajectory: PathSource
+    trajectory: PathSource | SampledPathSource
     forces: CylinderForceApplication
     chambers: list
     supply: object
@@ -211,8 +217,13 @@ def _add_controller(builder, config: CraneConfig, law, plant, chambers, supply):
     return controller
 
 
-def _add_reference(builder, path: ToolPath, controller):
-    trajectory = builder.AddSystem(PathSource(path))
+def _add_reference(builder, config: CraneConfig, path: ToolPath, controller):
+    """The reference: exact at any time (ideal mode), or held between samples (realistic)."""
+    if config.mode == "ideal":
+        trajectory = builder.AddSystem(PathSource(path))
+    else:
+        period = config.controller.sample_period
+        trajectory = builder.AddSystem(SampledPathSource(path, period, config.duration()))
     builder.Connect(
         trajectory.GetOutputPort("desired_piston"), controller.GetInputPort("desired_piston")
     )
@@ -315,7 +326,7 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
     chambers = _add_hydraulics(builder, config, setup, p_init, plant, forces)
     supply = _add_supply(builder, config, chambers)
     controller = _add_controller(builder, config, law, plant, chambers, supply)
-    trajectory = _add_reference(builder, path, controller)
+    trajectory = _add_reference(builder, config, path, controller)
     handles = Handles(
         diagram=None,
         plant=plant,

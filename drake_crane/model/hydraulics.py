@@ -199,9 +199,7 @@ class ChamberPair(CompiledSystem):
         else:
             plant_state = sym.MakeVectorVariable(4, "plant_state")
             inputs = [("plant_state", plant_state)]
-            piston, works, work_rates, signals, bindings = mechanics.expressions(
-                plant_state, force
-            )
+            piston, works, work_rates, signals, bindings = mechanics.expressions(plant_state, force)
             state, dynamics = [*state, *works], [*dynamics, *work_rates]
             extra = [("piston_state", piston), ("cylinder", signals)]
         bindings += [

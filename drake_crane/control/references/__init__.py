@@ -5,7 +5,7 @@ Add one: a module with a ``ToolPath`` subclass decorated with
 """
 
 from drake_crane.control.references import rectangle  # noqa: F401  (registers "rectangle")
-from drake_crane.control.references.base import PathSource, ToolPath
+from drake_crane.control.references.base import PathSource, SampledPathSource, ToolPath
 from drake_crane.control.references.registry import PATHS, make_path, register_path
 
-__all__ = ["PATHS", "PathSource", "ToolPath", "make_path", "register_path"]
+__all__ = ["PATHS", "PathSource", "SampledPathSource", "ToolPath", "make_path", "register_path"]

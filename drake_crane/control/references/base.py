@@ -3,11 +3,16 @@
 A path gives ``tool(t)``: the tool point and its first three time
 derivatives (the ideal controller needs the third to differentiate the
 required acceleration). ``ToolPath`` maps it to piston space through the
-closed-form inverse kinematics, and ``PathSource`` serves it to the loop.
+closed-form inverse kinematics. ``PathSource`` serves it to the loop at any
+time (the ideal controller reads it at every integrator stage);
+``SampledPathSource`` holds it between the sampled controller's samples, in
+C++.
 """
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Demultiplexer, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
 from drake_crane.config import ConfigError
 from drake_crane.model.geometry import CraneGeometry
@@ -95,6 +100,42 @@ class PathSource(LeafSystem):
     def _calc_tool(self, context, out):
         (x, z), (xdot, zdot) = self.path.tool(context.get_time())[:2]
         out.SetFromVector((x, z, xdot, zdot))
+
+
+def _desired(path, t):
+    """``desired_piston`` then ``desired_tool`` at time ``t`` (12 values)."""
+    (x, z), (xdot, zdot) = path.tool(t)[:2]
+    return [*path.flat_piston(t), x, z, xdot, zdot]
+
+
+class SampledPathSource(Diagram):
+    """``PathSource``'s outputs held between samples ``t_k = k period``: exact at each.
+
+    A C++ ``TrajectorySource`` of a zero-order-hold ``PiecewisePolynomial``
+    over ``[0, duration]``, right-continuous, so that at ``t_k`` (a sampled
+    controller's update, or a log sample on the same period) it gives the
+    path's value at ``t_k`` exactly; the samples are ``k period`` as Drake
+    computes its periodic event times. Between samples it holds the last one.
+    """
+
+    def __init__(self, path: ToolPath, period: float, duration: float):
+        super().__init__()
+        self.path = path
+        count = int(np.ceil(duration / period)) + 2
+        times = np.arange(count) * period  # k * period, as the periodic events' times
+        values = np.array([_desired(path, t) for t in times.tolist()]).T
+        builder = DiagramBuilder()
+        source = builder.AddSystem(
+            TrajectorySource(PiecewisePolynomial.ZeroOrderHold(times, values))
+        )
+        source.set_name("samples")
+        split = builder.AddSystem(Demultiplexer([8, 4]))
+        split.set_name("desired")
+        builder.Connect(source.get_output_port(), split.get_input_port())
+        builder.ExportOutput(split.get_output_port(0), "desired_piston")
+        builder.ExportOutput(split.get_output_port(1), "desired_tool")
+        builder.BuildInto(self)
+        self.set_name(f"{path.kind}_trajectory")
 
 
 def sample_segment(a, b, samples=101):
