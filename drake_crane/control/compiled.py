@@ -1,7 +1,7 @@
 """The controllers' per-step work, once, for numba and for Python alike.
 
-``sampled_update`` is one step of the sampled controller after its encoders
-(the joint angles from the quantized piston positions): filtered
+``sampled_update`` is one step of the sampled controller: its encoders (the
+joint angles from the quantized piston positions), filtered
 backward-difference velocities, the VDC chain (``vdc``), adaptation, the
 valve set-up's references, their filtered rates, the set-up's valve laws
 and saturation, on the discrete state of ``sampled_state_fields``.
@@ -166,12 +166,29 @@ def saturate(u, limit):
 
 
 @register_jitable
-def sampled_update(P, z, x, q, pressures, noise, ps, d, new):
-    """One step of the sampled controller: ``new`` from the state ``z``.
+def encoder(link, q, resolution):
+    """The measured piston position (quantized) and the joint angle that gives it.
 
-    ``x``: the quantized piston positions, ``q``: the joint angles that give
-    them; ``pressures`` ``[p_a1, p_b1, p_a2, p_b2]`` and their ``noise``;
-    ``ps``: the measured supply pressure; ``d``: the desired piston motion.
+    ``ok`` is false where that position is out of the pins' reach, which the
+    caller reports (``CylinderLinkage.joint_angle`` raises for it).
+    """
+    x = link.piston(q)[0]
+    if resolution > 0:
+        x = round(x / resolution) * resolution
+    c = link.joint_cosine(x)
+    ok = -1.0 <= c <= 1.0
+    return x, link.angle_of_cosine(c) if ok else 0.0, ok
+
+
+@register_jitable
+def sampled_update(P, z, s, lift_p, tilt_p, ps, d, t, noise, resolution, new, lift_u, tilt_u):
+    """One step of the sampled controller at time ``t``: ``new`` from the state ``z``.
+
+    Sensors: the plant state ``s`` through the encoders (``resolution``),
+    each cylinder's pressures ``[p_a, p_b]`` plus the row of the ``noise``
+    table for ``t``, the supply pressure ``ps``; ``d``: the desired piston
+    motion. ``lift_u``/``tilt_u`` get each cylinder's held commands. False
+    (nothing written) if an encoder reads a position out of reach.
     """
     lean, T, a = P.lean, P.period, P.filter
     n, n_ref, n_log = sizes(P)
@@ -180,24 +197,29 @@ def sampled_update(P, z, x, q, pressures, noise, ps, d, new):
     RATE = PREV + n_ref
     S = RATE + n_ref
     TH = S + 2
-    started = z[S] > 0
-    xp0, xp1 = (z[X], z[X + 1]) if started else (x[0], x[1])
-    v1, v2 = z[XD], z[XD + 1]
-    xdot0 = v1 + a * ((x[0] - xp0) / T - v1)
-    xdot1 = v2 + a * ((x[1] - xp1) / T - v2)
     c1, c2 = lean.cylinders
-    kin = (c1.link.piston(q[0]), c2.link.piston(q[1]))
+    x0, q0, ok0 = encoder(c1.link, s[0], resolution)
+    x1, q1, ok1 = encoder(c2.link, s[1], resolution)
+    if not (ok0 and ok1):
+        return False
+    started = z[S] > 0
+    xp0, xp1 = (z[X], z[X + 1]) if started else (x0, x1)
+    v1, v2 = z[XD], z[XD + 1]
+    xdot0 = v1 + a * ((x0 - xp0) / T - v1)
+    xdot1 = v2 + a * ((x1 - xp1) / T - v2)
+    kin = (c1.link.piston(q0), c2.link.piston(q1))
     qd = (xdot0 / kin[0][1], xdot1 / kin[1][1])
+    row_n = noise[min(round(t / T), len(noise) - 1)]
     p = (
-        pressures[0] + noise[0],
-        pressures[1] + noise[1],
-        pressures[2] + noise[2],
-        pressures[3] + noise[3],
+        lift_p[0] + row_n[0],
+        lift_p[1] + row_n[1],
+        tilt_p[0] + row_n[2],
+        tilt_p[1] + row_n[3],
     )
     theta = (z[TH], z[TH + 1], z[TH + 2], z[TH + 3])
     desired = (d[0], d[1], d[2], d[3], d[4], d[5])
     fields = vdc.required_tuple(
-        lean, kin, (q[0], q[1]), qd, desired, True, theta if P.adapting else lean.theta2
+        lean, kin, (q0, q1), qd, desired, True, theta if P.adapting else lean.theta2
     )
     x_m, xdot_m, xdot_r, _, chain, f_pr = fields
     if P.adapting:
@@ -225,13 +247,18 @@ def sampled_update(P, z, x, q, pressures, noise, ps, d, new):
         saturations += u != row[i]
         new[i] = u
     new[n:n_log] = row[n:]
-    new[X], new[X + 1] = x[0], x[1]
+    new[X], new[X + 1] = x0, x1
     new[XD], new[XD + 1] = xdot0, xdot1
     new[PREV:RATE] = flat
     new[RATE:S] = rate
     new[S], new[S + 1] = 1.0, saturations
     for i in range(4):
         new[TH + i] = theta[i]
+    per = P.commands
+    for i in range(per):
+        lift_u[i] = new[i]
+        tilt_u[i] = new[per + i]
+    return True
 
 
 @register_jitable

@@ -76,10 +76,6 @@ class _Inputs:
         # A supply-line pressure transducer: the inversions and the split use it.
         self.supply = system.DeclareVectorInputPort("supply_pressure", 1)
 
-    def pressures_of(self, context):
-        """``[p_a1, p_b1, p_a2, p_b2]``."""
-        return np.concatenate([p.Eval(context) for p in self.pressures])
-
 
 def _command_outputs(system, law, log_port, per_cylinder=True):
     """``valve_command`` (all valves) and, unless the system declares its own, one port
@@ -154,7 +150,7 @@ class IdealVdcController(LeafSystem):
         inputs = self.inputs
         self.law.steps.ideal_output(
             inputs.state.Eval(context),
-            inputs.pressures_of(context),
+            np.concatenate([p.Eval(context) for p in inputs.pressures]),
             inputs.supply.Eval(context)[0],
             inputs.desired.Eval(context),
             self._theta(context),
@@ -261,29 +257,24 @@ class SampledVdcController(LeafSystem):
         return self.held(context.get_discrete_state(0).value()).saturations
 
     def _update(self, context, discrete_state):
-        z = context.get_discrete_state(0).value()
-        inputs, law = self.inputs, self.law
-        # Encoders: piston position quantized; joint angle by the closed-form inverse.
-        s1, s2, _, _ = inputs.state.Eval(context)
-        links = law.model.geometry.cylinders
-        x = [links[0].piston(s1)[0], links[1].piston(s2)[0]]
-        r = self.resolution
-        if r > 0:
-            x = [round(x[0] / r) * r, round(x[1] / r) * r]
-        q = np.array([links[0].joint_angle(x[0]), links[1].joint_angle(x[1])])
-        noise = self.noise[min(round(context.get_time() / self.T), len(self.noise) - 1)]
-        new = np.empty(len(z))
-        law.steps.sampled_update(
-            z,
-            np.array(x),
-            q,
-            inputs.pressures_of(context),
-            noise,
+        inputs = self.inputs
+        s = inputs.state.Eval(context)
+        done = self.law.steps.sampled_update(
+            context.get_discrete_state(0).value(),
+            s,
+            inputs.pressures[0].Eval(context),
+            inputs.pressures[1].Eval(context),
             inputs.supply.Eval(context)[0],
             inputs.desired.Eval(context),
-            new,
+            context.get_time(),
+            self.noise,
+            self.resolution,
+            discrete_state.get_mutable_vector(0).get_mutable_value(),
+            discrete_state.get_mutable_vector(1).get_mutable_value(),
+            discrete_state.get_mutable_vector(2).get_mutable_value(),
         )
-        discrete_state.get_mutable_vector(0).SetFromVector(new)
-        discrete_state.get_mutable_vector(1).SetFromVector(new[: self.per])
-        discrete_state.get_mutable_vector(2).SetFromVector(new[self.per : 2 * self.per])
+        if not done:  # an encoder reads a position out of reach: the geometry says which
+            model = self.law.model
+            for link, cyl, q in zip(model.geometry.cylinders, model.lean.cylinders, s):
+                link.joint_angle(compiled.encoder(cyl.link, q, self.resolution)[0])
         return EventStatus.Succeeded()

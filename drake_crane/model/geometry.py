@@ -83,12 +83,21 @@ class CylinderLinkage:
 
     def joint_angle(self, x):
         """Closed-form inverse: the joint angle that gives piston position ``x``."""
+        c = self.joint_cosine(x)
+        if not -1.0 <= c <= 1.0:
+            ell = x + self.dead_length
+            raise ValueError(f"{self.name}: pin-to-pin length {ell:.4f} m is not reachable")
+        return self.angle_of_cosine(c)
+
+    def joint_cosine(self, x):
+        """``cos(gamma)`` at piston position ``x`` (law of cosines); in [-1, 1] if reachable."""
         ell = x + self.dead_length
         a, b = self.barrel_length, self.rod_length
-        c = (a * a + b * b - ell * ell) / (2 * a * b)
-        if not -1.0 <= c <= 1.0:
-            raise ValueError(f"{self.name}: pin-to-pin length {ell:.4f} m is not reachable")
-        return _wrap(self.branch * math.acos(c) - self.offset)
+        return (a * a + b * b - ell * ell) / (2 * a * b)
+
+    def angle_of_cosine(self, c):
+        """The joint angle on the operating branch where ``cos(gamma) = c``."""
+        return wrap_angle(self.branch * math.acos(c) - self.offset)
 
     @property
     def geometric_range(self):
@@ -156,7 +165,7 @@ class CraneGeometry:
         q2 = rel - self.tilt_angle - math.atan2(t[1], t[0]) + math.atan2(p[1], p[0])
         v = _add(p, rot(self.tilt_angle + q2, t))
         q1 = math.atan2(d[1], d[0]) - math.atan2(v[1], v[0])
-        return _wrap(q1), _wrap(q2)
+        return wrap_angle(q1), wrap_angle(q2)
 
     def tool_derivatives_to_joint(self, q, dp, ddp, dddp):
         """Joint rates from tool-point rates (1st to 3rd derivative), exactly.
@@ -198,7 +207,8 @@ def _sub(a, b):
     return (a[0] - b[0], a[1] - b[1])
 
 
-def _wrap(a):
+def wrap_angle(a):
+    """``a`` wrapped into ``(-pi, pi]``."""
     return math.atan2(math.sin(a), math.cos(a))
 
 

@@ -7,7 +7,7 @@ controllers, complex numbers for the ideal controller's complex step), and
 the model functions that the controller's law calls (friction, orifice root,
 chamber volumes, the pin-to-pin law of cosines) compile from their own
 source. ``LinkageParams`` stands in for ``CylinderLinkage`` in compiled code:
-a named tuple with the same fields and the same methods.
+a named tuple with its fields and its kinematics methods.
 
 ``compile_entry_points`` makes compiled entry points that take a model's
 constants as one float array (see there).
@@ -25,7 +25,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload, overload_method, register_jitable
 
-from drake_crane.model import codegen, friction, hydraulics, scalar
+from drake_crane.model import codegen, friction, geometry, hydraulics, scalar
 from drake_crane.model.geometry import CylinderLinkage
 
 
@@ -63,37 +63,56 @@ def _maximum(a, b):
     return lambda a, b: max(a, b)
 
 
-for _f in (scalar.clamp, friction.friction_force, hydraulics.orifice_root):
+for _f in (
+    scalar.clamp,
+    friction.friction_force,
+    hydraulics.orifice_root,
+    hydraulics.chamber_volumes,
+    geometry.wrap_angle,
+):
     register_jitable(_f)
-register_jitable(hydraulics.chamber_volumes)
 
 
 class LinkageParams(
-    collections.namedtuple("LinkageParams", "barrel_length rod_length offset dead_length")
+    collections.namedtuple(
+        "LinkageParams", "barrel_length rod_length offset dead_length branch"
+    )
 ):
     """``CylinderLinkage``'s fields that its kinematics reads, with the same methods."""
 
     __slots__ = ()
     length_derivatives = CylinderLinkage.length_derivatives
     piston = CylinderLinkage.piston
+    joint_cosine = CylinderLinkage.joint_cosine
+    angle_of_cosine = CylinderLinkage.angle_of_cosine
 
     @classmethod
     def of(cls, linkage: CylinderLinkage):
-        return cls(linkage.barrel_length, linkage.rod_length, linkage.offset, linkage.dead_length)
+        return cls(*(getattr(linkage, f) for f in cls._fields))
 
 
-def _linkage_method(function):
-    def typer(self, q):
-        if self.instance_class is LinkageParams:
-            return function
-
-    return typer
+def _linkage(self):
+    return self.instance_class is LinkageParams
 
 
-overload_method(types.BaseNamedTuple, "length_derivatives")(
-    _linkage_method(CylinderLinkage.length_derivatives)
-)
-overload_method(types.BaseNamedTuple, "piston")(_linkage_method(CylinderLinkage.piston))
+@overload_method(types.BaseNamedTuple, "length_derivatives")
+def _length_derivatives(self, q):
+    return CylinderLinkage.length_derivatives if _linkage(self) else None
+
+
+@overload_method(types.BaseNamedTuple, "piston")
+def _piston(self, q):
+    return CylinderLinkage.piston if _linkage(self) else None
+
+
+@overload_method(types.BaseNamedTuple, "joint_cosine")
+def _joint_cosine(self, x):
+    return CylinderLinkage.joint_cosine if _linkage(self) else None
+
+
+@overload_method(types.BaseNamedTuple, "angle_of_cosine")
+def _angle_of_cosine(self, c):
+    return CylinderLinkage.angle_of_cosine if _linkage(self) else None
 
 
 def _source_digest():
