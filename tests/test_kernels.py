@@ -207,12 +207,16 @@ def test_compiled_sampled_step_is_the_float_model(valve, policy, adapting):
         r = config.sensors.encoder_resolution
         x = np.array([round(c.piston(q)[0] / r) * r for c, q in zip(h.geometry.cylinders, s)])
         q = np.array([c.joint_angle(xk) for c, xk in zip(h.geometry.cylinders, x)])
-        noise = RNG.normal(0.0, config.sensors.pressure_noise_std, 4)
+        table = RNG.normal(0.0, config.sensors.pressure_noise_std, (50, 4))
+        k = int(RNG.integers(0, 60))  # past the table's end, its last row
+        noise = table[min(k, 49)]
         expected = _sampled_reference(law, z, x, q, p, noise, ps, d)
         for steps in (law.steps, python):
-            new = np.empty(size)
-            steps.sampled_update(z, x, q, p, noise, ps, d, new)
+            new, u = np.empty(size), [np.empty(n // 2), np.empty(n // 2)]
+            args = (z, s, p[:2], p[2:], ps, d, k * law.period, table, r, new, *u)
+            assert steps.sampled_update(*args)
             np.testing.assert_allclose(new, expected, rtol=1e-12, atol=1e-9)
+            np.testing.assert_array_equal(np.concatenate(u), new[:n])
         saturated += np.any(np.abs(new[:n]) == law.limit)
     assert saturated >= 1
 
@@ -235,7 +239,7 @@ def test_compiled_ideal_output_is_the_float_model(valve, policy, adapting):
             steps.ideal_adaptation_rate(s, d, theta, rate)
             np.testing.assert_allclose(rate, dtheta, rtol=1e-12, atol=1e-12)
             out = np.empty(n_log)
-            steps.ideal_output(s, p, ps, d, theta, dtheta, out)
+            steps.ideal_output(s, p[:2], p[2:], ps, d, theta, dtheta, out)
             np.testing.assert_allclose(out, expected, rtol=1e-12, atol=1e-9)
 
 

@@ -280,17 +280,18 @@ def ideal_adaptation_rate(P, s, d, theta, out):
 
 
 @register_jitable
-def ideal_output(P, s, pressures, ps, d, theta, dtheta, out):
+def ideal_output(P, s, lift_p, tilt_p, ps, d, theta, dtheta, out):
     """``out``: the ideal controller's saturated commands, then its log row.
 
-    ``s``: the plant state; ``theta``/``dtheta``: O2's adapted parameters and
-    their rates (read only when adapting).
+    ``s``: the plant state; ``lift_p``/``tilt_p``: each cylinder's ``[p_a,
+    p_b]``; ``theta``/``dtheta``: O2's adapted parameters and their rates
+    (read only when adapting).
     """
     lean = P.lean
     n, m, n_log = sizes(P)
     c1, c2 = lean.cylinders
     q, qd = (s[0], s[1]), (s[2], s[3])
-    p = (pressures[0], pressures[1], pressures[2], pressures[3])
+    p = (lift_p[0], lift_p[1], tilt_p[0], tilt_p[1])
     xdot = (c1.link.piston(q[0])[1] * qd[0], c2.link.piston(q[1])[1] * qd[1])
     f_c = vdc.model_cylinder_forces_of(lean, p[0], p[1], p[2], p[3], xdot)
     qdd = vdc.forward_dynamics_of(lean, q, qd, f_c)

@@ -150,7 +150,8 @@ class IdealVdcController(LeafSystem):
         inputs = self.inputs
         self.law.steps.ideal_output(
             inputs.state.Eval(context),
-            np.concatenate([p.Eval(context) for p in inputs.pressures]),
+            inputs.pressures[0].Eval(context),
+            inputs.pressures[1].Eval(context),
             inputs.supply.Eval(context)[0],
             inputs.desired.Eval(context),
             self._theta(context),
