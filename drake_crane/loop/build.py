@@ -199,13 +199,21 @@ def _add_controller(builder, config: CraneConfig, law, plant, chambers, supply):
     else:
         controller = builder.AddSystem(SampledVdcController(law, config, config.duration()))
     builder.Connect(plant.get_state_output_port(), controller.GetInputPort("plant_state"))
-    for name, system in zip(CYLINDERS, chambers):
+    commands = [controller.GetOutputPort(f"{name}_valve_command") for name in CYLINDERS]
+    if config.mode == "ideal":
+        # The commands lead the log row; a C++ demultiplexer hands each cylinder its own,
+        # so that no Python runs between the controller and the pairs at a stage.
+        log = controller.GetOutputPort("control_log")
+        per = law.setup.commands_per_cylinder
+        split = builder.AddSystem(Demultiplexer([per, per, log.size() - 2 * per]))
+        split.set_name("valve_commands")
+        builder.Connect(log, split.get_input_port())
+        commands = [split.get_output_port(k) for k in range(len(CYLINDERS))]
+    for name, system, command in zip(CYLINDERS, chambers, commands):
         builder.Connect(
             system.GetOutputPort("pressures"), controller.GetInputPort(f"{name}_pressures")
         )
-        builder.Connect(
-            controller.GetOutputPort(f"{name}_valve_command"), system.GetInputPort("valve_command")
-        )
+        builder.Connect(command, system.GetInputPort("valve_command"))
     builder.Connect(
         supply.GetOutputPort("supply_pressure"), controller.GetInputPort("supply_pressure")
     )
