@@ -10,9 +10,10 @@ evaluated once on symbolic variables (``CylinderMechanics``) and compiled
 into each cylinder's chamber pair.
 """
 
+import numpy as np
 from pydrake import symbolic as sym
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Demultiplexer, Multiplexer
+from pydrake.systems.primitives import Demultiplexer, MatrixGain, Multiplexer
 
 from drake_crane.config import HydraulicsConfig
 from drake_crane.model import friction
@@ -99,19 +100,25 @@ class CylinderForceApplication(Diagram):
         super().__init__()
         self.geometry = geometry
         names = [cyl.name for cyl in geometry.cylinders]
+        m, n = len(CYLINDER_SIGNALS), len(names)
+        # Outputs: each piston state, then each gathered signal over the cylinders.
+        rows = [[k * m, k * m + 1] for k in range(n)]
+        rows += [[k * m + i for k in range(n)] for i in range(2, m)]
+        order = [r for group in rows for r in group]
         builder = DiagramBuilder()
-        splits = []
-        for name in names:
-            split = builder.AddSystem(Demultiplexer([2] + [1] * (len(CYLINDER_SIGNALS) - 2)))
-            split.set_name(f"{name}_cylinder")
-            builder.ExportInput(split.get_input_port(), f"{name}_cylinder")
-            builder.ExportOutput(split.get_output_port(0), f"{name}_piston_state")
-            splits.append(split)
-        for i, signal in enumerate(CYLINDER_SIGNALS[2:]):
-            gather = builder.AddSystem(Multiplexer(len(names)))
-            gather.set_name(signal)
-            for k, split in enumerate(splits):
-                builder.Connect(split.get_output_port(1 + i), gather.get_input_port(k))
-            builder.ExportOutput(gather.get_output_port(), signal)
+        gather = builder.AddSystem(Multiplexer([m] * n))
+        gather.set_name("cylinders")
+        # A permutation (each output one input times 1, exactly), in one C++ system.
+        pick = builder.AddSystem(MatrixGain(np.eye(m * n)[order]))
+        pick.set_name("by_signal")
+        split = builder.AddSystem(Demultiplexer([len(group) for group in rows]))
+        split.set_name("signals")
+        builder.Connect(gather.get_output_port(), pick.get_input_port())
+        builder.Connect(pick.get_output_port(), split.get_input_port())
+        for k, name in enumerate(names):
+            builder.ExportInput(gather.get_input_port(k), f"{name}_cylinder")
+        labels = [f"{name}_piston_state" for name in names] + list(CYLINDER_SIGNALS[2:])
+        for i, label in enumerate(labels):
+            builder.ExportOutput(split.get_output_port(i), label)
         builder.BuildInto(self)
         self.set_name("cylinder_force_application")
