@@ -8,8 +8,11 @@ produced (CI runs it).
 
 import argparse
 import json
+import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 
 from pydrake.systems.framework import DiagramBuilder
@@ -17,7 +20,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_crane.config import CraneConfig
 from drake_crane.config import run_config as _config
-from drake_crane.control import vdc
+from drake_crane.control.controller import SampledVdcController
 from drake_crane.loop.build import build_diagram
 from drake_crane.loop.run import simulate
 from drake_crane.model.hydraulics import SmimoChamberPair
@@ -50,19 +53,31 @@ def _median_us(fn, n):
 
 
 def controller_step_us(n):
-    """The sampled controller's work per 1 kHz step: reference, VDC chain, split, valve law."""
-    h = build_diagram(_config("smimo", "realistic", 10.0))
-    law, path = h.controller.law, h.path
-    q, qd = (-1.6, -0.9), (0.1, -0.2)
-    p = [(6e6, 3.5e6), (5e6, 4e6)]
+    """The sampled controller's work per 1 kHz step, as the loop runs it.
+
+    Its discrete update (encoders, VDC chain, split, valve laws, filters,
+    saturation: one compiled call, ``control.compiled``) with its inputs
+    fixed, at a new sample time each call so that nothing is cached.
+    """
+    config = _config("smimo", "realistic", 10.0)
+    law = build_diagram(config).controller.law
+    controller = SampledVdcController(law, config, config.duration())
+    context = controller.CreateDefaultContext()
+    q = [-1.6, -0.9]
+    for port, value in (
+        ("plant_state", [*q, 0.1, -0.2]),
+        ("lift_pressures", [6e6, 3.5e6]),
+        ("tilt_pressures", [5e6, 4e6]),
+        ("desired_piston", [0.3, 0.25, 0.01, -0.02, 0.0, 0.0, 0.0, 0.0]),
+        ("supply_pressure", [19e6]),
+    ):
+        controller.GetInputPort(port).FixValue(context, value)
+    times = [3.3, 3.301]
 
     def step():
-        d = path.piston(3.3)
-        req = vdc.required(law.model, q, qd, d[0], d[1], d[2], friction_at_required=True)
-        refs = law.references(req.f_pr, req.xdot_r, 19e6)
-        law.commands(
-            req.x, req.xdot, req.xdot_r, req.chain.f_c, req.f_pr, p, refs, [(0.0, 0.0)] * 2, 19e6
-        )
+        times.reverse()
+        context.SetTime(times[0])
+        controller.EvalUniquePeriodicDiscreteUpdate(context)
 
     return _median_us(step, n)
 
@@ -115,6 +130,29 @@ def closed_loop_eval_us(n):
     return _new_state_eval_us(h.diagram, context, n)
 
 
+FIRST_RUN = (
+    "from drake_crane.config import run_config\n"
+    "from drake_crane.loop.run import simulate\n"
+    "simulate(run_config('smimo', 'realistic', 10.0, 0.2))\n"
+)
+
+
+def first_run_s():
+    """Wall time of a fresh process that imports, builds and runs 0.2 s of the default loop.
+
+    ``cold``: with an empty cache (every kernel generated and compiled by
+    numba); ``warm``: the same process again (the cache's code loaded).
+    """
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "DRAKE_CRANE_CACHE": cache}
+        for key in ("cold", "warm"):
+            start = time.perf_counter()
+            subprocess.run([sys.executable, "-c", FIRST_RUN], env=env, check=True)
+            out[key] = time.perf_counter() - start
+    return out
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -128,6 +166,7 @@ def main(argv=None):
     for valve in ("smimo", "four_way"):
         for mode in ("realistic", "ideal"):
             out[f"{valve}_{mode}"] = closed_loop(valve, mode, 10.0, horizon, repeats)
+    out["first_run_s"] = first_run_s()
     out["controller_step_us"] = controller_step_us(20 if smoke else 2000)
     out["chamber_eval_us"] = chamber_eval_us(20 if smoke else 5000)
     out["closed_loop_eval_us"] = closed_loop_eval_us(20 if smoke else 5000)
@@ -151,6 +190,8 @@ def main(argv=None):
             f"{key:<22}{r['realtime_factor']:>8.2f}{r['wall_s']:>10.2f}{r['sim_s']:>9.1f}"
             f"{r['steps']:>9}{r['derivative_evaluations']:>9}"
         )
+    first = out["first_run_s"]
+    print(f"first run, fresh process: {first['cold']:.1f} s cache cold, {first['warm']:.1f} s warm")
     print(f"controller step: {out['controller_step_us']:.1f} us")
     print(f"chamber-pair derivative evaluation: {out['chamber_eval_us']:.1f} us")
     r = out["smimo_realistic"]
