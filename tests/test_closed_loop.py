@@ -44,8 +44,13 @@ def test_short_run_tracks(valve, mode, max_error):
 
 
 def test_starts_in_static_equilibrium():
-    """At t = 0 the pressures hold the crane: the plant does not move before the path does."""
+    """At t = 0 the pressures hold the crane: the plant does not move before the path does.
+
+    Logged every 1 ms, which keeps the steps at 1 ms: at ideal mode's natural steps
+    (10 ms log) the integrator's own error (accuracy 1e-3) is 5e-7 m/s here.
+    """
     c = _config("four_way", "ideal", 5.0, stop_time=0.05)
+    c.simulation.ideal_log_period = c.simulation.log_period
     h = build_diagram(c)
     r = simulate(c, h)
     for k, name in enumerate(CYLINDERS):

@@ -11,10 +11,15 @@ import math
 
 import numpy as np
 import pytest
+from pydrake.systems.framework import DiagramBuilder
 
 from drake_crane.config import CraneConfig
 from drake_crane.model import friction
-from drake_crane.model.cylinders import CylinderForceApplication, end_stop_force
+from drake_crane.model.cylinders import (
+    CylinderForceApplication,
+    CylinderMechanics,
+    end_stop_force,
+)
 from drake_crane.model.hydraulics import (
     MPA,
     FourWayCylinder,
@@ -89,10 +94,31 @@ def test_chamber_pair_derivatives_are_the_float_model(kind):
             assert dv[2 + 2 * i] == pytest.approx(expected, rel=1e-13, abs=1e-9)
 
 
+def _pairs_with_forces(geometry):
+    """Both cylinders' pairs with their mechanics, and the force application, in one diagram."""
+    builder = DiagramBuilder()
+    forces = builder.AddSystem(CylinderForceApplication(geometry))
+    pairs = []
+    for k, (cyl, link) in enumerate(zip((H.lift, H.tilt), geometry.cylinders)):
+        mechanics = CylinderMechanics(link, k, cyl.friction, H)
+        pair = builder.AddSystem(SmimoChamberPair(link.name, cyl, H, P0, mechanics=mechanics))
+        cylinder = forces.GetInputPort(f"{link.name}_cylinder")
+        builder.Connect(pair.GetOutputPort("cylinder"), cylinder)
+        for port in ("valve_command", "plant_state", "supply_pressure"):
+            builder.ExportInput(pair.GetInputPort(port), f"{link.name}_{port}")
+        pairs.append(pair)
+    return builder.Build(), forces, pairs
+
+
+P0 = (6e6, 3e6)
+
+
 def test_cylinder_forces_are_the_float_model(geometry):
-    """Generalized forces ``J_x f_c`` with friction and end stops, against the float functions."""
-    forces = CylinderForceApplication(geometry, H)
-    context = forces.CreateDefaultContext()
+    """Generalized forces ``J_x f_c`` with friction and end stops, against the float functions;
+    the pairs integrate the end-stop and friction work."""
+    diagram, forces, pairs = _pairs_with_forces(geometry)
+    context = diagram.CreateDefaultContext()
+    fc_context = forces.GetMyContextFromRoot(context)
     frictions = (H.lift.friction, H.tilt.friction)
     stops = 0
     # Piston positions 5 mm past each end stop (where the pins reach) and inside the stroke.
@@ -108,25 +134,36 @@ def test_cylinder_forces_are_the_float_model(geometry):
             except ValueError:  # beyond the pins' reach
                 q.append(cyl.joint_angle(cyl.stroke / 2))
         v = RNG.uniform(-0.3, 0.3, 2)
-        f_p = RNG.uniform(-5e4, 8e4, 2)
-        forces.GetInputPort("plant_state").FixValue(context, [*q, *v])
-        for k, cyl in enumerate(geometry.cylinders):
-            forces.GetInputPort(f"{cyl.name}_pressure_force").FixValue(context, [f_p[k]])
-        tau = forces.GetOutputPort("generalized_force").Eval(context)
-        for k, cyl in enumerate(geometry.cylinders):
+        p = RNG.uniform(2e6, 18e6, 4)
+        for k, (cyl, pair) in enumerate(zip(geometry.cylinders, pairs)):
+            diagram.GetInputPort(f"{cyl.name}_plant_state").FixValue(context, [*q, *v])
+            diagram.GetInputPort(f"{cyl.name}_valve_command").FixValue(context, [0.0, 0.0])
+            diagram.GetInputPort(f"{cyl.name}_supply_pressure").FixValue(context, [19e6])
+            z = np.zeros(1 + 10 + 2)
+            z[1:3] = (p[2 * k : 2 * k + 2] - np.array(P0)) / MPA
+            pair.set_state(context, z)
+        tau = forces.GetOutputPort("generalized_force").Eval(fc_context)
+        for k, (cyl, c) in enumerate(zip(geometry.cylinders, (H.lift, H.tilt))):
             x, J, _ = cyl.piston(q[k])
             xdot = J * v[k]
             np.testing.assert_allclose(
-                forces.GetOutputPort(f"{cyl.name}_piston_state").Eval(context),
+                forces.GetOutputPort(f"{cyl.name}_piston_state").Eval(fc_context),
                 [x, xdot],
                 rtol=1e-14,
             )
             f_f = friction.friction_force(xdot, frictions[k])
             f_e = end_stop_force(x, xdot, cyl.stroke, H)
             stops += f_e != 0.0
-            f_c = f_p[k] - f_f + f_e  # eq. 5
+            f_p = c.area_a * p[2 * k] - c.area_b * p[2 * k + 1]  # eq. 6
+            f_c = f_p - f_f + f_e  # eq. 5
             assert tau[k] == pytest.approx(J * f_c, rel=1e-12)
-            assert forces.GetOutputPort("friction_force").Eval(context)[k] == pytest.approx(
+            assert forces.GetOutputPort("cylinder_force").Eval(fc_context)[k] == pytest.approx(
+                f_c, rel=1e-12
+            )
+            assert forces.GetOutputPort("friction_force").Eval(fc_context)[k] == pytest.approx(
                 f_f, rel=1e-13, abs=1e-9
             )
+            works = pairs[k].derivatives(context)[-2:]
+            assert works[0] == pytest.approx(f_e * xdot * 1e-3, rel=1e-12, abs=1e-15)
+            assert works[1] == pytest.approx(f_f * xdot * 1e-3, rel=1e-12, abs=1e-15)
     assert stops >= 2  # the end stops were in play

@@ -17,8 +17,8 @@ from drake_crane.viz.block_diagram import (
 )
 
 # The blocks the acceptance names: plant, both chamber pairs, controller,
-# trajectory source, and the recorders (one logger per signal).
-REQUIRED = ("crane_plant", "vdc_controller", "rectangle_trajectory", "supply", "log_plant_state")
+# trajectory source, and the recorder (one logger, an input port per signal).
+REQUIRED = ("crane_plant", "vdc_controller", "rectangle_trajectory", "supply", "log")
 CHAMBERS = {
     "smimo": ("lift_chamber_pair", "tilt_chamber_pair"),
     "four_way": ("lift_four_way_cylinder", "tilt_four_way_cylinder"),
@@ -52,7 +52,17 @@ def test_every_port_has_a_meaningful_name(config):
     inner = {type(s).__name__ for s in diagram_export.walk(diagram)} - {
         type(s).__name__ for s in diagram.GetSystems()
     }
-    assert inner == {"CompiledKernel", "Integrator", "Demultiplexer", "ConstantVectorSource"}
+    primitives = {
+        "CompiledKernel",  # a compiled block's Python kernel; its own ports are named
+        "Integrator",
+        "Multiplexer",
+        "Demultiplexer",
+        "MatrixGain",
+        "VectorLogSink",
+        "TrajectorySource",
+        "ConstantVectorSource",
+    }
+    assert "CompiledKernel" in inner and inner <= primitives
 
 
 def test_default_names_are_found():

@@ -193,6 +193,24 @@ def _add_supply(builder, config: CraneConfig, chambers):
     return supply
 
 
+class CommandSplit(Diagram):
+    """Each cylinder's commands (``<cylinder>_valve_command``) from the ``control_log`` row.
+
+    The commands lead the row; a C++ demultiplexer cuts them out.
+    """
+
+    def __init__(self, per: int, size: int):
+        super().__init__()
+        builder = DiagramBuilder()
+        split = builder.AddSystem(Demultiplexer([per] * len(CYLINDERS) + [size - 2 * per]))
+        split.set_name("commands")
+        builder.ExportInput(split.get_input_port(), "control_log")
+        for k, name in enumerate(CYLINDERS):
+            builder.ExportOutput(split.get_output_port(k), f"{name}_valve_command")
+        builder.BuildInto(self)
+        self.set_name("valve_commands")
+
+
 def _add_controller(builder, config: CraneConfig, law, plant, chambers, supply):
     if config.mode == "ideal":
         controller = builder.AddSystem(IdealVdcController(law))
@@ -204,11 +222,9 @@ def _add_controller(builder, config: CraneConfig, law, plant, chambers, supply):
         # The commands lead the log row; a C++ demultiplexer hands each cylinder its own,
         # so that no Python runs between the controller and the pairs at a stage.
         log = controller.GetOutputPort("control_log")
-        per = law.setup.commands_per_cylinder
-        split = builder.AddSystem(Demultiplexer([per, per, log.size() - 2 * per]))
-        split.set_name("valve_commands")
+        split = builder.AddSystem(CommandSplit(law.setup.commands_per_cylinder, log.size()))
         builder.Connect(log, split.get_input_port())
-        commands = [split.get_output_port(k) for k in range(len(CYLINDERS))]
+        commands = [split.GetOutputPort(f"{name}_valve_command") for name in CYLINDERS]
     for name, system, command in zip(CYLINDERS, chambers, commands):
         builder.Connect(
             system.GetOutputPort("pressures"), controller.GetInputPort(f"{name}_pressures")
@@ -239,17 +255,17 @@ def _add_reference(builder, config: CraneConfig, path: ToolPath, controller):
 
 
 class LoggedRows:
-    """The rows of one signal in the loop's multiplexed logger; ``FindLog`` as a logger's.
+    """The rows of one signal in the loop's log; ``FindLog`` as a logger's.
 
-    ``FindLog(context)`` gives an object with ``sample_times()`` and ``data()``
-    (those rows), as a ``VectorLogSink``'s log does.
+    ``FindLog(root_context)`` gives an object with ``sample_times()`` and
+    ``data()`` (those rows), as a ``VectorLogSink``'s log does.
     """
 
-    def __init__(self, logger: VectorLogSink, start: int, stop: int):
-        self.logger, self.start, self.stop = logger, start, stop
+    def __init__(self, sink: VectorLogSink, start: int, stop: int):
+        self.sink, self.start, self.stop = sink, start, stop
 
     def FindLog(self, context):
-        return _Rows(self.logger.FindLog(context), self.start, self.stop)
+        return _Rows(self.sink.FindLog(context), self.start, self.stop)
 
 
 class _Rows:
@@ -263,11 +279,34 @@ class _Rows:
         return self.log.data()[self.start : self.stop]
 
 
+class SignalLog(Diagram):
+    """One logger for many signals: an input port per signal, by name (``log``).
+
+    A C++ multiplexer gathers them into one ``VectorLogSink``, so that a sample
+    costs one publish event; ``rows`` maps each signal to its rows of the log.
+    """
+
+    def __init__(self, sizes: dict, period: float):
+        super().__init__()
+        builder = DiagramBuilder()
+        gather = builder.AddSystem(Multiplexer(list(sizes.values())))
+        gather.set_name("signals")
+        self.sink = LogVectorOutput(gather.get_output_port(), builder, period)
+        self.sink.set_name("samples")
+        self.rows, start = {}, 0
+        for i, (name, size) in enumerate(sizes.items()):
+            builder.ExportInput(gather.get_input_port(i), name)
+            self.rows[name] = LoggedRows(self.sink, start, start + size)
+            start += size
+        builder.BuildInto(self)
+        self.set_name("log")
+
+
 def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
     """Every signal of interest, on the mode's log period (``CraneConfig.log_period``).
 
-    One ``VectorLogSink`` (``log``) behind one multiplexer (``logged_signals``)
-    records them all, one publish event per sample; each name maps to its rows.
+    One ``SignalLog`` records them all, one publish event per sample; each
+    name maps to its rows.
     """
     ports = {}
 
@@ -301,17 +340,12 @@ def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
         port = h.supply.get_output_port(i)
         if port.get_name() != "supply_pressure":
             log(f"supply_{port.get_name()}", port)
-    gather = builder.AddSystem(Multiplexer([port.size() for port in ports.values()]))
-    gather.set_name("logged_signals")
-    for i, port in enumerate(ports.values()):
-        builder.Connect(port, gather.get_input_port(i))
-    logger = LogVectorOutput(gather.get_output_port(), builder, config.log_period())
-    logger.set_name("log")
-    loggers, start = {}, 0
+    signal_log = builder.AddSystem(
+        SignalLog({name: port.size() for name, port in ports.items()}, config.log_period())
+    )
     for name, port in ports.items():
-        loggers[name] = LoggedRows(logger, start, start + port.size())
-        start += port.size()
-    return loggers
+        builder.Connect(port, signal_log.GetInputPort(name))
+    return dict(signal_log.rows)
 
 
 def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:

@@ -55,12 +55,20 @@ _RELATIONS = {_F.Eq: "==", _F.Neq: "!=", _F.Gt: ">", _F.Geq: ">=", _F.Lt: "<", _
 
 
 def cache_dir() -> Path:
-    """Where generated kernels (and numba's compiled code for them) are kept."""
+    """Where generated kernels (and numba's compiled code for them) are kept.
+
+    A user cache that cannot be written falls back to the temporary directory.
+    """
     root = os.environ.get("DRAKE_CRANE_CACHE")
     if root:
         return Path(root)
     xdg = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(xdg) / "drake_crane"
+    path = Path(xdg) / "drake_crane"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return Path(tempfile.gettempdir()) / f"drake_crane-{os.getuid()}"
+    return path
 
 
 def _number(value):

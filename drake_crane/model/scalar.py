@@ -3,8 +3,9 @@
 One model, three scalar types: floats (checks and tests), complex numbers
 (the ideal controller's complex-step derivatives) and Drake symbolic
 expressions, from which the plant's hydraulics and cylinder kinematics are
-compiled into C++ ``SymbolicVectorSystem`` s. Branches go through ``where``,
-which becomes ``if_then_else`` for symbolic conditions.
+generated as compiled code (``codegen``). Branches go through ``where``,
+which becomes ``if_then_else`` for symbolic conditions (``model.jit`` compiles
+these functions for numba).
 """
 
 import cmath
