@@ -130,25 +130,15 @@ class CylinderModel(
         "c_pa c_na c_pb c_nb k_fa k_fb k_f k_x pr dl",
     )
 ):
-    """One cylinder's constants in the controller's model, and its scalar laws.
+    """One cylinder's constants in the controller's model, and its valve laws.
 
-    ``piston`` is ``CylinderLinkage.piston`` (law of cosines), ``friction``
-    ``friction.friction_force`` (eq. 5) and ``inv_root`` builds on
-    ``hydraulics.orifice_root`` (eq. 9).
+    ``link`` carries ``CylinderLinkage.piston`` (law of cosines); the laws call
+    ``friction.friction_force`` (eq. 5) and ``hydraulics.orifice_root`` (eq. 9).
     """
 
     __slots__ = ()
-    friction = _friction
-    rates = _rates
-    inv_root = _inv_root
     smimo = smimo_law
     four_way = four_way_law
-
-    def piston(self, q):
-        return self.link.piston(q)
-
-    def volumes(self, x):
-        return chamber_volumes(x, self.chambers)
 
     @classmethod
     def of(cls, linkage, cyl: CylinderConfig, gains, fc, model):
@@ -559,16 +549,6 @@ def required_tuple(m, kin, q, qd, d, friction_at_required, theta2):
     return (kin[0][0], kin[1][0]), (v1, v2), (xr1, xr2), (w1, w2), chain, f_pr
 
 
-def required_fields(m: Lean, fn, kin, q, qd, d, friction_at_required=False, theta2=None):
-    """``required``'s fields as plain tuples (see ``required_tuple``); ``theta2`` may be None.
-
-    ``fn`` (``math`` or ``cmath``) is not needed any more: the elementary
-    functions pick by their arguments.
-    """
-    theta2 = m.theta2 if theta2 is None else tuple(theta2)
-    return required_tuple(m, kin, q, qd, d, friction_at_required, theta2)
-
-
 def _as_required(fields):
     x, xdot, xr, wr, chain, f_pr = fields
     return Required(x, xdot, xr, wr, ChainResult(*chain), f_pr)
@@ -587,7 +567,7 @@ def required(
     """
     m = model.lean
     d = (*x_d, *xd_d, *xdd_d)
-    kin = (m.cylinders[0].piston(q[0]), m.cylinders[1].piston(q[1]))
+    kin = (m.cylinders[0].link.piston(q[0]), m.cylinders[1].link.piston(q[1]))
     theta2 = m.theta2 if theta2 is None else tuple(theta2)
     return _as_required(required_tuple(m, kin, q, qd, d, friction_at_required, theta2))
 
@@ -616,14 +596,6 @@ def required_along_tuple(m, eps, q, qd, qdd, d, theta2, dtheta2):
     return required_tuple(m, kin, q, qd, d, False, theta2)
 
 
-def required_along_fields(model: ControllerModel, eps, q, qd, qdd, desired, theta2, dtheta2):
-    """``required_along``'s fields as plain tuples (see ``required_tuple``)."""
-    m = model.lean
-    if theta2 is None:
-        theta2, dtheta2 = m.theta2, (0.0, 0.0, 0.0, 0.0)
-    return required_along_tuple(m, eps, q, qd, qdd, desired, tuple(theta2), tuple(dtheta2))
-
-
 def required_along(model: ControllerModel, eps, q, qd, qdd, desired, theta2=None, dtheta2=None):
     """``required`` at the state moved by ``eps`` along its time derivative.
 
@@ -632,7 +604,11 @@ def required_along(model: ControllerModel, eps, q, qd, qdd, desired, theta2=None
     complex step of the ideal controller. Without ``theta2`` the model's own
     parameters are used, and they do not move.
     """
-    return _as_required(required_along_fields(model, eps, q, qd, qdd, desired, theta2, dtheta2))
+    m = model.lean
+    if theta2 is None:
+        theta2, dtheta2 = m.theta2, (0.0, 0.0, 0.0, 0.0)
+    fields = required_along_tuple(m, eps, q, qd, qdd, desired, tuple(theta2), tuple(dtheta2))
+    return _as_required(fields)
 
 
 @register_jitable
