@@ -24,7 +24,7 @@ from drake_crane.model import codegen
 def _variables(expressions, bindings):
     """The ids of the free variables of ``expressions``, through the bindings."""
     bound = {v.get_id(): e for variables, exprs in bindings for v, e in zip(variables, exprs)}
-    found, todo = set(), list(expressions)
+    found, expanded, todo = set(), set(), list(expressions)
     while todo:
         e = todo.pop()
         if isinstance(e, sym.Variable):
@@ -35,7 +35,8 @@ def _variables(expressions, bindings):
             key = v.get_id()
             if key in bound:
                 todo.append(bound.pop(key))
-            else:
+                expanded.add(key)
+            elif key not in expanded:
                 found.add(key)
     return found
 
@@ -43,27 +44,32 @@ def _variables(expressions, bindings):
 class CompiledKernel(LeafSystem):
     """Calls the compiled code; two output ports, each from one input port.
 
-    Inputs ``arguments`` (the state, then the block's inputs, gathered by a
-    C++ multiplexer so that a call reads one port) and ``state``. Outputs
-    ``evaluation``: the derivatives, then the input-dependent outputs in
-    order; ``state_signals``: the state-only outputs in order.
+    Inputs (each gathered by a C++ multiplexer, so that a call reads one
+    port): ``arguments``, the state and then the block's inputs, and
+    ``held_arguments``, the state and then the ``held_inputs``. Outputs
+    ``evaluation``: the derivatives, then the other outputs in order;
+    ``state_signals``: the ``state_only`` outputs in order, which read the
+    held arguments alone.
     """
 
-    def __init__(self, label, state, inputs, dynamics, outputs, state_only, bindings):
+    def __init__(self, label, state, inputs, dynamics, outputs, state_only, held_inputs, bindings):
         super().__init__()
         self.set_name("kernel")
         signals = [e for name, exprs in outputs if name not in state_only for e in exprs]
         held = [e for name, exprs in outputs if name in state_only for e in exprs]
-        allowed = {v.get_id() for v in state}
-        if not _variables(held, bindings) <= allowed:
-            raise ValueError(f"{label}: outputs {sorted(state_only)} must read the state alone")
+        reads = [*state, *(v for name, vs in inputs if name in held_inputs for v in vs)]
+        if not _variables(held, bindings) <= {v.get_id() for v in reads}:
+            raise ValueError(
+                f"{label}: outputs {sorted(state_only)} must read the state and "
+                f"{sorted(held_inputs)} alone"
+            )
         arguments = [*state, *(v for _, variables in inputs for v in variables)]
         self._evaluate = codegen.compile_kernel(label, [arguments], [*dynamics, *signals], bindings)
         self._state_only = codegen.compile_kernel(
-            f"{label} (state signals)", [state], held, bindings
+            f"{label} (state signals)", [reads], held, bindings
         )
         self._arguments = self.DeclareVectorInputPort("arguments", len(arguments))
-        self._x = self.DeclareVectorInputPort("state", len(state))
+        self._x = self.DeclareVectorInputPort("held_arguments", len(reads))
         self.DeclareVectorOutputPort("evaluation", len(dynamics) + len(signals), self._calc)
         self.DeclareVectorOutputPort(
             "state_signals",
@@ -84,17 +90,37 @@ class CompiledSystem(Diagram):
 
     ``state``: the state variables; ``inputs``: ``(port name, variables)``;
     ``dynamics``: one expression per state; ``outputs``: ``(port name,
-    expressions)``, those named in ``state_only`` reading the state alone;
-    ``bindings``: ``(variables, expressions)`` that chain subsystems (see
-    ``codegen.kernel_source``).
+    expressions)``, those named in ``state_only`` reading the state and the
+    inputs named in ``held_inputs`` alone (inputs that must not depend on
+    the block's other outputs); ``bindings``: ``(variables, expressions)``
+    that chain subsystems (see ``codegen.kernel_source``).
     """
 
-    def __init__(self, name, state, inputs, dynamics, outputs, state_only=(), bindings=()):
+    def __init__(
+        self,
+        name,
+        state,
+        inputs,
+        dynamics,
+        outputs,
+        state_only=(),
+        bindings=(),
+        held_inputs=(),
+    ):
         super().__init__()
-        state_only = set(state_only)
+        state_only, held_inputs = set(state_only), list(held_inputs)
         builder = DiagramBuilder()
         kernel = builder.AddSystem(
-            CompiledKernel(name, list(state), inputs, list(dynamics), outputs, state_only, bindings)
+            CompiledKernel(
+                name,
+                list(state),
+                inputs,
+                list(dynamics),
+                outputs,
+                state_only,
+                held_inputs,
+                bindings,
+            )
         )
         integrator = builder.AddSystem(Integrator(len(state)))
         integrator.set_name("state")
@@ -104,13 +130,21 @@ class CompiledSystem(Diagram):
         split.set_name("evaluation")
         builder.Connect(kernel.GetOutputPort("evaluation"), split.get_input_port())
         builder.Connect(split.get_output_port(0), integrator.get_input_port())
-        builder.Connect(integrator.get_output_port(), kernel.GetInputPort("state"))
         gather = builder.AddSystem(Multiplexer([len(state)] + [len(v) for _, v in inputs]))
         gather.set_name("arguments")
         builder.Connect(integrator.get_output_port(), gather.get_input_port(0))
         builder.Connect(gather.get_output_port(), kernel.GetInputPort("arguments"))
+        sizes = {port: len(v) for port, v in inputs}
+        held_gather = builder.AddSystem(
+            Multiplexer([len(state)] + [sizes[port] for port in held_inputs])
+        )
+        held_gather.set_name("held_arguments")
+        builder.Connect(integrator.get_output_port(), held_gather.get_input_port(0))
+        builder.Connect(held_gather.get_output_port(), kernel.GetInputPort("held_arguments"))
         for i, (port, _) in enumerate(inputs):
             builder.ExportInput(gather.get_input_port(1 + i), port)
+            if port in held_inputs:
+                builder.ConnectInput(port, held_gather.get_input_port(1 + held_inputs.index(port)))
         for i, (port, _) in enumerate(signals):
             builder.ExportOutput(split.get_output_port(1 + i), port)
         if held:

@@ -122,8 +122,9 @@ class ChamberPair(CompiledSystem):
     ``throttling_loss`` (energy lost across chamber a's and b's valve
     orifices) [J], ``flows`` ``[Q_a, Q_b, Q_sa, Q_sb]``, ``valve_opening`` [V]
     and ``return_volume`` (passed to the return line) [m^3]. The outputs of
-    the state alone (pressures, force and the books) have no direct
-    feedthrough.
+    the state (and supply pressure) alone, the pressures, force and books
+    and, with a spool model, the flows and openings, have no direct
+    feedthrough from the command or the piston.
 
     One compiled block (``CompiledSystem``) of the two systems the hardware
     divides into, wired inside it: ``valves``, the orifice flows from the
@@ -218,14 +219,18 @@ class ChamberPair(CompiledSystem):
             *extra,
         ]
         state_only = ["pressures", "pressure_force", "energy", "held_time", "throttling_loss"]
+        state_only.append("return_volume")
+        if spool:  # the openings are spool positions: the flows follow the state and supply
+            state_only += ["flows", "valve_opening"]
         super().__init__(
             name,
             state,
             [("valve_command", command), *inputs, ("supply_pressure", supply)],
             dynamics,
             outputs,
-            [*state_only, "return_volume"],
+            state_only,
             bindings,
+            held_inputs=["supply_pressure"],
         )
 
     def flows(self, command, p_a, p_b, ps):
