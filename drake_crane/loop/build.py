@@ -147,6 +147,9 @@ def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, pla
             spool=spool,
             opening_limits=limits[k * per : (k + 1) * per],
             mechanics=mechanics,
+            # The ideal controller feeds the pressures through to its commands; the sampled
+            # one holds its commands, so its pairs compute every output in one call.
+            held_outputs=config.mode == "ideal",
         )
         system = builder.AddSystem(system)
         builder.Connect(plant.get_state_output_port(), system.GetInputPort("plant_state"))

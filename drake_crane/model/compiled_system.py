@@ -45,11 +45,11 @@ class CompiledKernel(LeafSystem):
     """Calls the compiled code; two output ports, each from one input port.
 
     Inputs (each gathered by a C++ multiplexer, so that a call reads one
-    port): ``arguments``, the state and then the block's inputs, and
-    ``held_arguments``, the state and then the ``held_inputs``. Outputs
-    ``evaluation``: the derivatives, then the other outputs in order;
-    ``state_signals``: the ``state_only`` outputs in order, which read the
-    held arguments alone.
+    port): ``arguments``, the state and then the block's inputs, and, if any
+    output is ``state_only``, ``held_arguments``, the state and then the
+    ``held_inputs``. Outputs ``evaluation``: the derivatives, then the other
+    outputs in order; ``state_signals``: the ``state_only`` outputs in
+    order, which read the held arguments alone.
     """
 
     def __init__(self, label, state, inputs, dynamics, outputs, state_only, held_inputs, bindings):
@@ -64,25 +64,22 @@ class CompiledKernel(LeafSystem):
                 f"{sorted(held_inputs)} alone"
             )
         arguments = [*state, *(v for _, variables in inputs for v in variables)]
-        self._evaluate = codegen.compile_kernel(label, [arguments], [*dynamics, *signals], bindings)
-        self._state_only = codegen.compile_kernel(
-            f"{label} (state signals)", [reads], held, bindings
-        )
-        self._arguments = self.DeclareVectorInputPort("arguments", len(arguments))
-        self._x = self.DeclareVectorInputPort("held_arguments", len(reads))
-        self.DeclareVectorOutputPort("evaluation", len(dynamics) + len(signals), self._calc)
+        evaluate = codegen.compile_kernel(label, [arguments], [*dynamics, *signals], bindings)
+        port = self.DeclareVectorInputPort("arguments", len(arguments))
         self.DeclareVectorOutputPort(
-            "state_signals",
-            max(len(held), 1),
-            self._calc_state,
-            prerequisites_of_calc={self._x.ticket()},
+            "evaluation",
+            len(dynamics) + len(signals),
+            lambda context, out: evaluate(port.Eval(context), out.get_mutable_value()),
         )
-
-    def _calc(self, context, out):
-        self._evaluate(self._arguments.Eval(context), out.get_mutable_value())
-
-    def _calc_state(self, context, out):
-        self._state_only(self._x.Eval(context), out.get_mutable_value())
+        if held:
+            state_only = codegen.compile_kernel(f"{label} (state signals)", [reads], held, bindings)
+            held_port = self.DeclareVectorInputPort("held_arguments", len(reads))
+            self.DeclareVectorOutputPort(
+                "state_signals",
+                len(held),
+                lambda context, out: state_only(held_port.Eval(context), out.get_mutable_value()),
+                prerequisites_of_calc={held_port.ticket()},
+            )
 
 
 class CompiledSystem(Diagram):
@@ -134,20 +131,20 @@ class CompiledSystem(Diagram):
         gather.set_name("arguments")
         builder.Connect(integrator.get_output_port(), gather.get_input_port(0))
         builder.Connect(gather.get_output_port(), kernel.GetInputPort("arguments"))
-        sizes = {port: len(v) for port, v in inputs}
-        held_gather = builder.AddSystem(
-            Multiplexer([len(state)] + [sizes[port] for port in held_inputs])
-        )
-        held_gather.set_name("held_arguments")
-        builder.Connect(integrator.get_output_port(), held_gather.get_input_port(0))
-        builder.Connect(held_gather.get_output_port(), kernel.GetInputPort("held_arguments"))
         for i, (port, _) in enumerate(inputs):
             builder.ExportInput(gather.get_input_port(1 + i), port)
-            if port in held_inputs:
-                builder.ConnectInput(port, held_gather.get_input_port(1 + held_inputs.index(port)))
         for i, (port, _) in enumerate(signals):
             builder.ExportOutput(split.get_output_port(1 + i), port)
         if held:
+            sizes = {port: len(v) for port, v in inputs}
+            held_gather = builder.AddSystem(
+                Multiplexer([len(state)] + [sizes[port] for port in held_inputs])
+            )
+            held_gather.set_name("held_arguments")
+            builder.Connect(integrator.get_output_port(), held_gather.get_input_port(0))
+            builder.Connect(held_gather.get_output_port(), kernel.GetInputPort("held_arguments"))
+            for i, port in enumerate(held_inputs):
+                builder.ConnectInput(port, held_gather.get_input_port(1 + i))
             split_state = builder.AddSystem(Demultiplexer([len(e) for _, e in held]))
             split_state.set_name("state_signals")
             builder.Connect(kernel.GetOutputPort("state_signals"), split_state.get_input_port())

@@ -121,10 +121,12 @@ class ChamberPair(CompiledSystem):
     ``held_time`` (seconds at ``[a return, a supply, b return, b supply]``),
     ``throttling_loss`` (energy lost across chamber a's and b's valve
     orifices) [J], ``flows`` ``[Q_a, Q_b, Q_sa, Q_sb]``, ``valve_opening`` [V]
-    and ``return_volume`` (passed to the return line) [m^3]. The outputs of
-    the state (and supply pressure) alone, the pressures, force and books
-    and, with a spool model, the flows and openings, have no direct
-    feedthrough from the command or the piston.
+    and ``return_volume`` (passed to the return line) [m^3]. With
+    ``held_outputs`` the outputs of the state (and supply pressure) alone,
+    the pressures, force and books and, with a spool model, the flows and
+    openings, have no direct feedthrough from the command or the piston
+    (for a controller that feeds its command through); without, every
+    output comes from the one call per stage.
 
     One compiled block (``CompiledSystem``) of the two systems the hardware
     divides into, wired inside it: ``valves``, the orifice flows from the
@@ -151,6 +153,7 @@ class ChamberPair(CompiledSystem):
         spool=None,
         opening_limits=None,
         mechanics=None,
+        held_outputs=True,
     ):
         self.cyl, self.h = cyl, h
         n = self.NUM_COMMANDS
@@ -218,10 +221,12 @@ class ChamberPair(CompiledSystem):
             ("return_volume", valve_outputs[4 + n :]),
             *extra,
         ]
-        state_only = ["pressures", "pressure_force", "energy", "held_time", "throttling_loss"]
-        state_only.append("return_volume")
-        if spool:  # the openings are spool positions: the flows follow the state and supply
-            state_only += ["flows", "valve_opening"]
+        state_only = []
+        if held_outputs:
+            state_only = ["pressures", "pressure_force", "energy", "held_time", "throttling_loss"]
+            state_only.append("return_volume")
+            if spool:  # the openings are spool positions: the flows follow the state and supply
+                state_only += ["flows", "valve_opening"]
         super().__init__(
             name,
             state,
