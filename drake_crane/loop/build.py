@@ -320,13 +320,14 @@ def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
     log("plant_state", plant.get_state_output_port())
     log("desired", h.trajectory.GetOutputPort("desired_piston"))
     log("tool_desired", h.trajectory.GetOutputPort("desired_tool"))
-    log("control", controller.GetOutputPort("control_log"))
+    held_state = config.mode == "realistic"  # the log row leads the state: read it from there
+    if held_state:
+        log("controller_state", controller.GetOutputPort("controller_state"))
+    else:
+        log("control", controller.GetOutputPort("control_log"))
     log("cylinder_force", forces.GetOutputPort("cylinder_force"))
-    if config.controller.adaptation.enabled:
-        if config.mode == "ideal":
-            log("adapted_parameters", controller.GetOutputPort("adapted_parameters"))
-        else:
-            log("controller_state", controller.GetOutputPort("controller_state"))
+    if config.controller.adaptation.enabled and config.mode == "ideal":
+        log("adapted_parameters", controller.GetOutputPort("adapted_parameters"))
     log("friction_force", forces.GetOutputPort("friction_force"))
     log("friction_work", forces.GetOutputPort("friction_work"))
     log("end_stop_work", forces.GetOutputPort("end_stop_work"))
@@ -348,7 +349,14 @@ def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
     )
     for name, port in ports.items():
         builder.Connect(port, signal_log.GetInputPort(name))
-    return dict(signal_log.rows)
+    rows = dict(signal_log.rows)
+    if held_state:
+        state = rows["controller_state"]
+        size = controller.GetOutputPort("control_log").size()
+        rows["control"] = LoggedRows(state.sink, state.start, state.start + size)
+        if not config.controller.adaptation.enabled:
+            del rows["controller_state"]
+    return rows
 
 
 def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
