@@ -1,0 +1,1 @@
+"""Supplies: what feeds the valves' P ports."""

@@ -1,0 +1,276 @@
+"""The shared pump supply: pump losses, relief valve, supply-line node, compensator, books.
+
+Every law is written once over any scalar type (``scalar``) and compiled into
+one C++ ``SymbolicVectorSystem`` per supply, as the chamber pairs are. The
+supply pressure ``p_s`` is a state of the line node
+
+    (V_s / beta) dp_s/dt = Q_out - sum Q_S,i - Q_relief                (1)
+
+(Hopsan's ``HydraulicVolume``), so ``supply_pressure`` depends on the state
+alone and the loop has no algebraic loop. ``Q_S,i`` are the four chambers'
+flows drawn from supply (signed: a chamber above ``p_s`` flows back).
+
+Pump (McCandlish & Dorey, as in OpenHydraulics ``PCLSPump`` and
+``MechanicalPumpLosses``, with ``D_r = D / 2 pi`` per radian), suction at the
+tank (0):
+
+    Q_out = eps D_r w - C_s D_r p / mu - (p / B)(V_r + (1 + eps) / 2) D_r w
+    T     = (eps + C_f) D_r p + C_v mu D_r w,        P_shaft = T w
+
+Books, each an exact integral (a state) in kJ:
+
+    E_shaft = E_delivered + E_relief + E_volumetric + E_mechanical + E_stored
+
+with ``E_delivered = int p_s sum Q_S,i`` (to the valves), ``E_relief =
+int p_s Q_relief``, ``E_volumetric = int p_s (eps D_r w - Q_out)`` (slip and
+compression), ``E_mechanical = int (T - eps D_r p_s) w`` (friction and drag)
+and ``E_stored = V_s / (2 beta) (p_s^2 - p_s(0)^2)``, which follows from
+(1) alone; the identity holds term by term, so a book that does not close
+means the node and the flows it is fed disagree.
+"""
+
+import math
+
+from pydrake import symbolic as sym
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer, Multiplexer, SymbolicVectorSystem
+
+from drake_crane.config import HydraulicsConfig
+from drake_crane.model.hydraulics import add_named, held_rate
+from drake_crane.model.scalar import clamp, maximum, sqrt
+from drake_crane.model.supplies.parameters import (
+    CompensatorConfig,
+    PumpConfig,
+    ReliefConfig,
+    SupplyParameters,
+)
+
+MPA, LPS, KJ = 1e6, 1e-3, 1e3  # state scales: MPa, L/s, kJ (Drake's error control is absolute)
+ENERGY_TERMS = ("shaft", "delivered", "relief", "volumetric", "mechanical", "stored")
+PUMP_SIGNALS = ("displacement", "outlet_flow", "relief_flow", "shaft_power")
+MIN_PRESSURE = 1.0e5  # [Pa] floor of p in the regulator inductance's sqrt(p_nom / p) (Hopsan: 1 Pa)
+
+
+def shaft_speed(pump: PumpConfig) -> float:
+    """``w`` [rad/s] of the configured shaft speed."""
+    return 2 * math.pi * pump.speed_rpm / 60.0
+
+
+def max_geometric_flow(pump: PumpConfig) -> float:
+    """``D_r w`` [m^3/s]: the full-stroke flow without losses."""
+    return pump.displacement / (2 * math.pi) * shaft_speed(pump)
+
+
+def outlet_flow(eps, p, pump: PumpConfig):
+    """``Q_out`` [m^3/s] at displacement fraction ``eps`` and pressure rise ``p``."""
+    d_r, w = pump.displacement / (2 * math.pi), shaft_speed(pump)
+    slip = pump.slip_coefficient * d_r * p / pump.viscosity
+    compression = p / pump.loss_bulk_modulus * (pump.volume_ratio + (1 + eps) / 2) * d_r * w
+    return eps * d_r * w - slip - compression
+
+
+def shaft_torque(eps, p, pump: PumpConfig):
+    """``T`` [N m]: the ideal ``eps D_r p``, Coulomb ``C_f D_r p`` and viscous ``C_v mu D_r w``."""
+    d_r, w = pump.displacement / (2 * math.pi), shaft_speed(pump)
+    return (eps + pump.friction_coefficient) * d_r * p + pump.viscous_coefficient * (
+        pump.viscosity * d_r * w
+    )
+
+
+def relief_target(p, cracking, relief: ReliefConfig):
+    """The relief's steady opening ``max(0, (p - p_cr) / dp_override)`` (1 at rated flow)."""
+    return maximum((p - cracking) / relief.override_pressure, 0.0)
+
+
+def compensator_rates(q, r, p_set, dp_set, p, dp, q_max, c: CompensatorConfig):
+    """``dQ/dt, dr/dt`` of the pressure-controlled displacement (Hopsan, P. Krus).
+
+    ``Q`` is the geometric flow ``eps D_r w`` and ``r = tau_v dQ/dt`` the
+    control valve's state. With ``e = p_set - p``:
+    ``L tau_v Q'' + (L + R tau_v) Q' + R Q = e + e' / w_1``; ``Q`` stays in
+    ``[0, Q_max]``. Its rate is limited by the stroke times: destroking, by
+    Hopsan's ``Q_max sqrt(p / p_nom) / t_m`` (the control piston works on pump
+    pressure); stroking up, by ``Q_max / t_p`` at any pressure, since a spring
+    swivels the pump to full displacement (Rexroth A10VSO: basic position
+    ``V_g max`` when depressurised).
+    """
+    resistance = c.band / q_max
+    inductance = c.time_constant * resistance * sqrt(c.nominal_pressure / maximum(p, MIN_PRESSURE))
+    tau = c.valve_time_constant
+    e, de = p_set - p, dp_set - dp
+    dr = (
+        e + de / c.lead_frequency - resistance * q - (inductance + resistance * tau) * r / tau
+    ) / (inductance)
+    down = q_max * sqrt(maximum(p, 0.0) / c.nominal_pressure) / c.stroke_down_time
+    rate = clamp(r / tau, -down, q_max / c.stroke_up_time)
+    return held_rate(q, rate, 0.0, q_max), dr
+
+
+def bisect(f, lo, hi, iterations=200):
+    """The root of the increasing or decreasing ``f`` on ``[lo, hi]`` (a sign change)."""
+    f_lo = f(lo)
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if (f(mid) > 0) == (f_lo > 0):
+            lo, f_lo = mid, f(mid)
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def compensated_pressure(p_set, demand, pump: PumpConfig, c: CompensatorConfig):
+    """Steady ``p_s`` of a compensated pump delivering ``demand``: ``Q = (p_set - p) / R``
+    and ``Q_out(Q / Q_max, p) = demand``."""
+    q_max = max_geometric_flow(pump)
+    resistance = c.band / q_max
+
+    def excess(p):
+        q = (p_set - p) / resistance
+        return outlet_flow(q / q_max, p, pump) - demand
+
+    return bisect(excess, 0.0, p_set)
+
+
+class PumpSupply(Diagram):
+    """A pump feeding the supply line (1), with its relief valve and its books.
+
+    Subclasses give the displacement law: ``INPUTS`` (name, size), the extra
+    ``STATES`` (name, scale), ``initial()`` (physical initial values of
+    ``p_s``, ``relief`` and the extra states), ``displacement(x)`` and
+    ``rates(x, dp_s, inputs)``, and ``signals(x)`` for an extra output port.
+
+    Output ports, all functions of the state: ``supply_pressure`` [Pa],
+    ``pump`` ``PUMP_SIGNALS`` (displacement fraction, outlet and relief flow
+    [m^3/s], shaft power [W]) and ``energy`` ``ENERGY_TERMS`` [J].
+    """
+
+    INPUTS = (("supply_flows", 4),)
+    STATES = ()
+    SIGNALS = ()  # (port name, size) of the subclass's extra output, if any
+
+    def __init__(self, hydraulics: HydraulicsConfig, params: SupplyParameters, cracking: float):
+        super().__init__()
+        self.h, self.params, self.cracking = hydraulics, params, cracking
+        self.capacitance = params.line_volume / hydraulics.bulk_modulus
+        self.q_max = max_geometric_flow(params.pump)
+        self.x0 = self.initial()
+        names = ("p_s", "relief", *(n for n, _ in self.STATES))
+        scales = {"p_s": MPA, "relief": 1.0, **dict(self.STATES)}
+        z = sym.MakeVectorVariable(len(names) + len(ENERGY_TERMS) - 1, "z")
+        u = sym.MakeVectorVariable(sum(n for _, n in self.INPUTS), "u")
+        inputs, i = {}, 0
+        for port, size in self.INPUTS:
+            inputs[port] = [u[i + j] for j in range(size)]
+            i += size
+        x = {n: self.x0[n] + scales[n] * z[k] for k, n in enumerate(names)}
+        rates, outputs = self._laws(x, inputs)
+        rates = [rates[n] / scales[n] for n in names] + [e / KJ for e in rates["energy"]]
+        energies = [z[len(names) + k] * KJ for k in range(len(ENERGY_TERMS) - 1)]
+        p_s, p0 = x["p_s"], self.x0["p_s"]
+        energies.append(0.5 * self.capacitance * (p_s * p_s - p0 * p0))  # E_stored, from (1)
+        ports = [("supply_pressure", [p_s]), ("pump", outputs), ("energy", energies)]
+        ports += [(name, self.signals(x)) for name, _ in self.SIGNALS]
+        laws = SymbolicVectorSystem(
+            state=z, input=u, dynamics=rates, output=[e for _, exprs in ports for e in exprs]
+        )
+
+        builder = DiagramBuilder()
+        laws = add_named(builder, laws, "pump_and_line")
+        mux = add_named(builder, Multiplexer([n for _, n in self.INPUTS]), "supply_inputs")
+        demux = add_named(builder, Demultiplexer([len(e) for _, e in ports]), "supply_outputs")
+        for k, (port, _) in enumerate(self.INPUTS):
+            builder.ExportInput(mux.get_input_port(k), port)
+        builder.Connect(mux.get_output_port(), laws.get_input_port())
+        builder.Connect(laws.get_output_port(), demux.get_input_port())
+        for k, (port, _) in enumerate(ports):
+            builder.ExportOutput(demux.get_output_port(k), port)
+        builder.BuildInto(self)
+        self.set_name("supply")
+
+    def _laws(self, x, inputs):
+        pump, relief = self.params.pump, self.params.relief
+        w = shaft_speed(pump)
+        p_s = x["p_s"]
+        eps = self.displacement(x)
+        q_out = outlet_flow(eps, p_s, pump)
+        q_relief = relief.rated_flow * x["relief"]
+        demand = sum(inputs["supply_flows"])
+        dp_s = (q_out - demand - q_relief) / self.capacitance  # (1)
+        torque = shaft_torque(eps, p_s, pump)
+        rates = {
+            "p_s": dp_s,
+            "relief": (relief_target(p_s, self.cracking, relief) - x["relief"])
+            / relief.time_constant,
+            **self.rates(x, dp_s, inputs),
+        }
+        rates["energy"] = [
+            torque * w,
+            p_s * demand,
+            p_s * q_relief,
+            p_s * (eps * self.q_max - q_out),
+            (torque - eps * pump.displacement / (2 * math.pi) * p_s) * w,
+        ]
+        return rates, [eps, q_out, q_relief, torque * w]
+
+    def initial(self) -> dict:
+        raise NotImplementedError
+
+    def displacement(self, x):
+        raise NotImplementedError
+
+    def rates(self, x, dp_s, inputs) -> dict:
+        return {}
+
+    def signals(self, x) -> list:
+        return []
+
+
+class CompensatedPump(PumpSupply):
+    """A variable pump whose compensator holds ``p_s`` at a setpoint ``p_set(x)``.
+
+    States: the geometric flow ``Q`` and the control valve's ``r`` (both
+    L/s), besides the subclass's own. Its safety relief cracks
+    ``relief.safety_ratio`` above ``hydraulics.supply_pressure``.
+    """
+
+    STATES = (("flow", LPS), ("valve", LPS))
+
+    def __init__(self, hydraulics: HydraulicsConfig, params: SupplyParameters):
+        super().__init__(
+            hydraulics, params, params.relief.safety_ratio * hydraulics.supply_pressure
+        )
+
+    def initial(self) -> dict:
+        """At rest: no demand, the setpoint at its initial value, the relief shut."""
+        x0 = self.initial_setpoint_states()
+        p_set = self.setpoint(x0)
+        p_s = compensated_pressure(p_set, 0.0, self.params.pump, self.params.compensator)
+        flow = (p_set - p_s) / (self.params.compensator.band / self.q_max)
+        return {"p_s": p_s, "relief": 0.0, "flow": flow, "valve": 0.0, **x0}
+
+    def displacement(self, x):
+        return x["flow"] / self.q_max
+
+    def rates(self, x, dp_s, inputs) -> dict:
+        own = self.setpoint_rates(x, inputs)
+        p_set, dp_set = self.setpoint(x), self.setpoint_rate(x, own)
+        c = self.params.compensator
+        dq, dr = compensator_rates(
+            x["flow"], x["valve"], p_set, dp_set, x["p_s"], dp_s, self.q_max, c
+        )
+        return {"flow": dq, "valve": dr, **own}
+
+    def initial_setpoint_states(self) -> dict:
+        return {}
+
+    def setpoint(self, x):
+        """``p_set`` from the state ``x`` (physical units)."""
+        raise NotImplementedError
+
+    def setpoint_rate(self, x, rates):
+        """``dp_set/dt``, given the setpoint states' ``rates``."""
+        return 0.0
+
+    def setpoint_rates(self, x, inputs) -> dict:
+        """Rates of the subclass's own setpoint states."""
+        return {}
