@@ -181,8 +181,15 @@ class SensorConfig:
 class TrajectoryConfig:
     """The reference path: ``kind`` names its plug-in (``drake_crane.control.references``).
 
-    ``rectangle`` (the paper's): four tool-point corners (x, z) in m, visited
-    in order, ``t_f`` per edge.
+    * ``rectangle`` (the paper's): four tool-point ``corners`` (x, z) in m,
+      visited in order, ``t_f`` per edge.
+    * ``waypoints``: tool-point ``waypoints`` (x, z) [m] joined by straight
+      quintic segments of ``durations`` [s] (one per segment), resting
+      ``dwell`` [s] at each waypoint (optional: one per waypoint).
+    * ``csv``: a recorded or designed cycle, ``file`` with a header row
+      ``t, x, z`` (tool point) or ``t, x1, x2`` (lift and tilt pistons), in
+      s and m; smoothed by a kernel of half-width ``smoothing`` [s] (see
+      ``read_cycle`` and ``drake_crane.control.references.csv_path``).
     """
 
     kind: str = "rectangle"
@@ -191,10 +198,78 @@ class TrajectoryConfig:
         default_factory=lambda: [[2.2, 0.2], [3.3, 0.2], [3.3, 1.4], [2.2, 1.4]]
     )
     stroke_margin: float = 0.02
+    waypoints: list[list[float]] = dc.field(default_factory=list)
+    durations: list[float] = dc.field(default_factory=list)
+    dwell: list[float] = dc.field(default_factory=list)
+    file: str = ""
+    smoothing: float = 0.25
 
     def path_duration(self) -> float:
-        """The path's own time [s]: ``4 t_f`` for the rectangle."""
+        """The path's own time [s]: ``4 t_f`` for the rectangle, the segments and dwells
+        of the waypoints, and a CSV cycle's span plus ``smoothing`` of rest at each end."""
+        if self.kind == "waypoints":
+            return sum(self.durations) + sum(self.dwell)
+        if self.kind == "csv":
+            _, rows = read_cycle(self.file)
+            return rows[-1][0] - rows[0][0] + 2 * self.smoothing
         return 4 * self.t_f
+
+
+CYCLES_DIR = Path(__file__).with_name("cycles")
+CYCLE_COLUMNS = (("t", "x", "z"), ("t", "x1", "x2"))  # tool point, or lift and tilt pistons
+
+
+def cycle_path(name: str) -> Path:
+    """A cycle file: as given (absolute or from the working directory), else shipped in
+    ``drake_crane/cycles``."""
+    path = Path(name)
+    if path.is_file() or path.is_absolute():
+        return path
+    return CYCLES_DIR / name
+
+
+def read_cycle(name: str):
+    """``(columns, rows)`` of a duty-cycle CSV file, checked row by row.
+
+    Lines starting with ``#`` and blank lines are skipped; the first other
+    line names the columns (one of ``CYCLE_COLUMNS``). Every value must be a
+    finite number, the times strictly increasing, and at least two rows given.
+    """
+    field = f"trajectory.file = {name!r}"
+    if not name:
+        raise ConfigError("trajectory.file: must name a CSV file (trajectory.kind: csv)")
+    try:
+        lines = cycle_path(name).read_text().splitlines()
+    except OSError as e:
+        raise ConfigError(f"{field}: {e.strerror}") from None
+    numbered = [(i + 1, ln) for i, ln in enumerate(lines) if ln.strip() and ln[0] != "#"]
+    if not numbered:
+        raise ConfigError(f"{field}: no header row (one of {CYCLE_COLUMNS})")
+    columns = tuple(c.strip() for c in numbered[0][1].split(","))
+    if columns not in CYCLE_COLUMNS:
+        raise ConfigError(f"{field}: header {columns}: must be one of {CYCLE_COLUMNS}")
+    rows = []
+    for line_no, line in numbered[1:]:
+        cells = [c.strip() for c in line.split(",")]
+        if len(cells) != 3:
+            raise ConfigError(f"{field}: line {line_no}: {len(cells)} values, must be 3")
+        try:
+            row = [float(c) for c in cells]
+        except ValueError:
+            raise ConfigError(
+                f"{field}: line {line_no}: {line.strip()!r} is not 3 numbers"
+            ) from None
+        if not all(math.isfinite(v) for v in row):
+            raise ConfigError(f"{field}: line {line_no}: {row}: must be finite numbers")
+        if rows and not row[0] > rows[-1][0]:
+            raise ConfigError(
+                f"{field}: line {line_no}: t = {row[0]:g} s: must be > the previous row's "
+                f"{rows[-1][0]:g} s (times strictly increasing)"
+            )
+        rows.append(row)
+    if len(rows) < 2:
+        raise ConfigError(f"{field}: {len(rows)} data rows: must be at least 2")
+    return columns, rows
 
 
 @dc.dataclass
@@ -234,13 +309,125 @@ class FaultConfig:
 
 
 @dc.dataclass
+class PumpConfig:
+    """A swash-plate axial-piston pump at a set shaft speed, with its losses.
+
+    Size: 100 cm^3/rev at 1500 rpm is 150 L/min, about the crane's peak demand
+    of both cylinders at once plus a third (Rexroth A10VSO series 31 size-100
+    class, n_max 2000 rpm). Losses: McCandlish & Dorey's model with the
+    coefficients of OpenHydraulics' ``PCLSPump`` (``C_s``, ``V_r``, ``C_v``,
+    ``C_f``) and its ``GenericOilSimple`` oil (``mu``, ``B``).
+    """
+
+    displacement: float = 100.0e-6  # [m^3/rev]
+    speed_rpm: float = 1500.0  # four-pole electric motor at 50 Hz
+    slip_coefficient: float = 1.8e-9  # C_s, laminar slip
+    volume_ratio: float = 0.54  # V_r, dead volume over displacement (compression loss)
+    viscous_coefficient: float = 6.0e4  # C_v, viscous drag torque
+    friction_coefficient: float = 0.007  # C_f, Coulomb torque, fraction of full-stroke torque
+    viscosity: float = 0.036  # mu [Pa s]
+    loss_bulk_modulus: float = 1.74e9  # B [Pa], the oil's, for the compression loss only
+
+
+@dc.dataclass
+class ReliefConfig:
+    """A relief valve with a linear override characteristic and a lagged opening.
+
+    ``Q = Q_rated y``, ``tau dy/dt = max(0, (p - p_cr) / dp_override) - y``
+    (OpenHydraulics ``ReliefValve``: tau = 10 ms; Hopsan
+    ``HydraulicPressureReliefValve``: tau = 10 ms). The fixed pump's relief
+    cracks at ``hydraulics.supply_pressure`` and passes the pump's whole flow
+    at 10 bar override; a variable pump's safety relief cracks
+    ``safety_ratio`` above its setting (10 % above the compensator, the usual
+    rule in Parker PV pump manuals).
+    """
+
+    override_pressure: float = 1.0e6  # [Pa] pressure rise from cracking to rated flow
+    rated_flow: float = 2.5e-3  # [m^3/s] 150 L/min
+    time_constant: float = 0.01  # [s]
+    safety_ratio: float = 1.1  # cracking / setting, variable-displacement pumps
+
+
+@dc.dataclass
+class CompensatorConfig:
+    """Displacement control of a pressure-controlled pump (Hopsan's
+    ``HydraulicPressureControlledPump``, P. Krus).
+
+    ``Q_p / e = (1 + s/w_1) / ((L_p s + R_p)(1 + tau_v s))`` with
+    ``e = p_set - p_s``: ``R_p = band / Q_max`` (the static droop from zero to
+    full flow), ``L_p = tau R_p sqrt(p_nom / p_s)``. Hopsan's defaults
+    (``q_max = 1.25e-3``, ``R_p = 1e9``, ``L_p = 7e7``, ``omega_p1 = 200``,
+    ``tao_v = 1e-3``, ``t_p = 0.15``, ``t_m = 0.12``, ``p_nom = 7e6``) give the
+    band of 12.5 bar and the 70 ms time constant used here. The stroke rate is
+    limited to ``Q_max sqrt(p_s / p_nom) / t`` going up (``t_p``) and down
+    (``t_m``).
+    """
+
+    band: float = 1.25e6  # [Pa] R_p q_max
+    time_constant: float = 0.07  # [s] L_p / R_p at p_nom
+    nominal_pressure: float = 7.0e6  # [Pa] p_nom
+    lead_frequency: float = 200.0  # [rad/s] omega_p1
+    valve_time_constant: float = 1.0e-3  # [s] tau_v, the control valve
+    stroke_up_time: float = 0.15  # [s] t_p, zero to full displacement
+    stroke_down_time: float = 0.12  # [s] t_m, full to zero
+
+
+@dc.dataclass
+class LoadSensingConfig:
+    """The LS network: shuttles pick the highest work-port pressure among the
+    sections open to supply; the LS line lags it; the pump holds ``margin`` above it.
+
+    ``tau dp_LS/dt = p_LS,raw - p_LS`` with ``tau = V / (beta K_c)``: Hopsan's
+    "Load Sensing System" example (0.1 L through ``K_c = 1e-11`` at 1 GPa) gives
+    10 ms. Margin: 20 bar, the middle of published LS settings (14-30 bar:
+    Goodheart-Willcox, Hydraulic Systems for Mobile Equipment; Oilgear XD5).
+    A section signals while it passes more than ``min_flow`` either way (the
+    spool past its overlap).
+    """
+
+    margin: float = 2.0e6  # [Pa]
+    line_time_constant: float = 0.01  # [s]
+    min_flow: float = 1.0e-6  # [m^3/s] 0.06 L/min
+
+
+@dc.dataclass
+class OnDemandConfig:
+    """An electro-hydraulic pressure control whose setpoint comes from the controller.
+
+    The setpoint (the controller's highest required meter-in pressure, plus
+    the drop its valve needs for the required flow at 70 % opening, plus
+    ``margin``) reaches the compensator through a first-order lag: the
+    response of Rexroth's ED/ER controls was not found, so 50 ms is assumed,
+    the fast end of electro-hydraulic displacement controls (Danfoss MCV111B:
+    0.3 s full stroke, 2-3 Hz). The margin is the compensator's droop at full
+    stroke (``compensator.band``), so that the pump delivers at least the
+    demand at any flow.
+    """
+
+    margin: float = 1.25e6  # [Pa]
+    setpoint_time_constant: float = 0.05  # [s]
+
+
+@dc.dataclass
 class SupplyConfig:
     """What feeds the valves: ``kind`` names its plug-in (``drake_crane.model.supplies``).
 
-    ``constant``: an ideal source at ``hydraulics.supply_pressure``.
+    ``constant``: an ideal source at ``hydraulics.supply_pressure``;
+    ``fixed_pump``, ``pressure_compensated``, ``load_sensing`` and
+    ``on_demand``: a pump feeding a supply line of ``line_volume`` (2 L of
+    hose and manifold, 1-5 L typical) at ``hydraulics.bulk_modulus``, with
+    the sections below. ``hydraulics.supply_pressure`` stays the setting: the
+    fixed pump's relief cracking pressure, the compensator's setpoint, the LS
+    and on-demand cut-off.
     """
 
     kind: str = "constant"
+    line_volume: float = 2.0e-3  # [m^3]
+    pump: PumpConfig = dc.field(default_factory=PumpConfig)
+    relief: ReliefConfig = dc.field(default_factory=ReliefConfig)
+    compensator: CompensatorConfig = dc.field(default_factory=CompensatorConfig)
+    load_sensing: LoadSensingConfig = dc.field(default_factory=LoadSensingConfig)
+    on_demand: OnDemandConfig = dc.field(default_factory=OnDemandConfig)
 
 
 @dc.dataclass
@@ -533,9 +720,37 @@ def _check_controller(c, h, log_period):
         )
 
 
+def _check_waypoints(t):
+    n = len(t.waypoints)
+    _require(n >= 2, "trajectory.waypoints", t.waypoints, "at least two [x, z] points")
+    for k, p in enumerate(t.waypoints):
+        _require(len(p) == 2, f"trajectory.waypoints[{k}]", p, "an [x, z] point [m]")
+    _require(
+        len(t.durations) == n - 1,
+        "trajectory.durations",
+        t.durations,
+        f"{n - 1} segment times (one per segment between the {n} waypoints)",
+    )
+    for k, d in enumerate(t.durations):
+        _positive(f"trajectory.durations[{k}]", d)
+    _require(
+        len(t.dwell) in (0, n),
+        "trajectory.dwell",
+        t.dwell,
+        f"empty or {n} dwell times (one per waypoint)",
+    )
+    for k, d in enumerate(t.dwell):
+        _non_negative(f"trajectory.dwell[{k}]", d)
+
+
 def _check_trajectory(t):
     _positive("trajectory.t_f", t.t_f)
     _non_negative("trajectory.stroke_margin", t.stroke_margin)
+    _positive("trajectory.smoothing", t.smoothing)
+    if t.kind == "waypoints":
+        _check_waypoints(t)
+    if t.kind == "csv":
+        read_cycle(t.file)
     _require(
         len(t.corners) == 4 and all(len(p) == 2 for p in t.corners),
         "trajectory.corners",
@@ -599,6 +814,31 @@ def _check_faults(f, h):
     _non_negative("faults.stuck_valve_limit", f.stuck_valve_limit)
 
 
+def _check_supply(s: SupplyConfig, h):
+    _positive("supply.line_volume", s.line_volume)
+    for section in ("pump", "relief", "compensator", "load_sensing", "on_demand"):
+        for name, _ in _schema_fields(type(getattr(s, section))):
+            field, value = f"supply.{section}.{name}", getattr(getattr(s, section), name)
+            if name in ("min_flow",):
+                _non_negative(field, value)
+            else:
+                _positive(field, value)
+    _require(
+        s.relief.safety_ratio > 1,
+        "supply.relief.safety_ratio",
+        s.relief.safety_ratio,
+        "> 1 (the safety relief cracks above the pump's setting)",
+    )
+    for section in ("load_sensing", "on_demand"):
+        margin = getattr(s, section).margin
+        _require(
+            margin < h.supply_pressure,
+            f"supply.{section}.margin",
+            margin,
+            f"< hydraulics.supply_pressure = {h.supply_pressure:g} Pa (the cut-off)",
+        )
+
+
 def validate(config: CraneConfig) -> None:
     """Check every field's type, range and physical consistency, before anything is built.
 
@@ -626,3 +866,4 @@ def validate(config: CraneConfig) -> None:
     _check_trajectory(config.trajectory)
     _check_simulation(config.simulation)
     _check_faults(config.faults, h)
+    _check_supply(config.supply, h)

@@ -11,16 +11,15 @@ import math
 import numpy as np
 import pytest
 
-from drake_crane.config import CraneConfig
+from drake_crane.config import CraneConfig, SupplyConfig
 from drake_crane.model.supplies.drive import drive
 from drake_crane.model.supplies.fixed_pump import FixedPumpSupply
 from drake_crane.model.supplies.load_sensing import LoadSensingSupply
 from drake_crane.model.supplies.on_demand import OnDemandSupply
-from drake_crane.model.supplies.parameters import SupplyParameters
 from drake_crane.model.supplies.pressure_compensated import PressureCompensatedSupply
 
 H = CraneConfig().hydraulics
-S = SupplyParameters()
+S = SupplyConfig()
 Q_MAX = 100e-6 * 1500 / 60  # m^3/s, full stroke
 D_R, W = 100e-6 / (2 * math.pi), 2 * math.pi * 1500 / 60
 R_P = 1.25e6 / Q_MAX  # Pa s / m^3, the compensator's droop
@@ -178,7 +177,7 @@ def test_energy_books_close(kind):
 def test_pump_losses_match_the_datasheet_class_efficiencies():
     """At 45 cm^3, 1500 rpm and 190 bar the McCandlish-Dorey coefficients give about 98 %
     volumetric and hydro-mechanical efficiency at full stroke."""
-    from drake_crane.model.supplies.parameters import PumpConfig
+    from drake_crane.config import PumpConfig
     from drake_crane.model.supplies.pump import outlet_flow, shaft_torque
 
     pump = PumpConfig(displacement=45e-6)

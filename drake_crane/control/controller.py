@@ -25,6 +25,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from drake_crane.config import CYLINDERS, CraneConfig
 from drake_crane.control import vdc
 from drake_crane.control.setups import ValveSetup
+from drake_crane.model.supplies import make_supply
 
 THETA_FIELDS = ("theta_m", "theta_mx", "theta_mz", "theta_I")  # O2's inertial parameters
 
@@ -51,11 +52,33 @@ class VdcLaw:
         self.num_commands = setup.num_commands(len(laws))
         self.adaptation = config.controller.adaptation
         self.theta0 = model.tilt_body.theta
+        self.available = make_supply(config).available_pressure
+        self.demand_margin = config.supply.on_demand.margin
+        # meter-in valves plan for the same share of full opening as the split's meter-out
+        self.u_plan = vdc.OUTFLOW_HEADROOM * self.limit
 
     def references(self, f_pr, xdot_r, ps):
-        """Per cylinder, the set-up's reference tuple under supply pressure ``ps``."""
+        """Per cylinder, the set-up's reference tuple under the supply pressure ``ps`` the
+        transducer reads (capped at what the supply can give, ``Supply.available_pressure``)."""
         cyls = self.model.lean.cylinders
+        ps = self.available(ps)
         return [law.references(cyls[k], f_pr[k], xdot_r[k], ps) for k, law in enumerate(self.laws)]
+
+    def supply_demand(self, pressures, refs, u, ps):
+        """The supply pressure this instant needs (the on-demand pump's setpoint).
+
+        The highest required meter-in pressure plus the drop its valve needs
+        for the required flow at ``u_plan`` (``CylinderLaw.meter_in_pressure``),
+        plus ``supply.on_demand.margin``; the margin alone if no chamber meters in.
+        """
+        per = self.setup.commands_per_cylinder
+        need = 0.0
+        for k, (law, cyl) in enumerate(zip(self.laws, self.model.lean.cylinders)):
+            u_k = u[k * per : (k + 1) * per]
+            p = law.meter_in_pressure(cyl, *pressures[k], refs[k], u_k, ps, self.u_plan)
+            if p is not None and p.real > need:
+                need = p.real
+        return need + self.demand_margin
 
     def commands(self, x, xdot, xdot_r, f_cr, f_pr, pressures, refs, rates, ps):
         """Unsaturated valve commands and the log row (``control_log_fields`` after the
@@ -146,6 +169,23 @@ class IdealVdcController(LeafSystem):
         )
         _command_outputs(self, law, self.log_port)
         self.ref_sizes = [len(law.setup.reference_names)] * len(law.laws)
+        self.LogView = control_log_view(law.setup)
+        self.DeclareVectorOutputPort(
+            "supply_pressure_demand",
+            1,
+            self._calc_demand,
+            prerequisites_of_calc={self.log_port.cache_entry().ticket(), *everything},
+        )
+
+    def _calc_demand(self, context, out):
+        """``VdcLaw.supply_demand`` from this instant's log row (references and commands)."""
+        row = self.LogView(self.log_port.Eval(context))
+        setup = self.law.setup
+        refs = [tuple(getattr(row, f"{c}_{r}") for r in setup.reference_names) for c in CYLINDERS]
+        u = [getattr(row, f"{c}_{v}") for c in CYLINDERS for v in setup.command_names]
+        ps = self.inputs.supply.Eval(context).item()
+        p = self.inputs.pressures_of(context)
+        out.SetFromVector([self.law.supply_demand(p, refs, u, ps)])
 
     def _theta(self, context):
         if not self.adapting:
@@ -220,6 +260,7 @@ def sampled_state_fields(setup: ValveSetup) -> tuple:
         *(f"{r}_rate" for r in refs),
         "started",
         "saturations",
+        "supply_pressure_demand",
         *THETA_FIELDS,
     )
 
@@ -271,6 +312,13 @@ class SampledVdcController(LeafSystem):
             self.DeclareStateOutputPort(f"{name}_valve_command", group)
         self.DeclarePeriodicDiscreteUpdateEvent(self.T, 0.0, self._update)
         self.DeclareStateOutputPort("controller_state", self.state_group)
+        demand = at["supply_pressure_demand"]
+        self.DeclareVectorOutputPort(
+            "supply_pressure_demand",
+            1,
+            lambda ctx, o: o.SetFromVector(ctx.get_discrete_state(0).value()[demand : demand + 1]),
+            prerequisites_of_calc={self.xd_ticket()},
+        )
         log = self.DeclareVectorOutputPort(
             "control_log",
             self.n_log,
@@ -347,7 +395,8 @@ class SampledVdcController(LeafSystem):
         )
         us = law.saturate(u)
         sat = z[S + 1] + sum([v != w for v, w in zip(u, us)])
-        new = us + log + x + xdot + flat + rate + [1.0, sat] + theta
+        demand = law.supply_demand(p, refs, u, ps)
+        new = us + log + x + xdot + flat + rate + [1.0, sat, demand] + theta
         discrete_state.get_mutable_vector(0).SetFromVector(new)
         discrete_state.get_mutable_vector(1).SetFromVector(us[: self.per])
         discrete_state.get_mutable_vector(2).SetFromVector(us[self.per :])

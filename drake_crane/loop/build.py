@@ -249,6 +249,7 @@ def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
         log(f"{name}_held", system.GetOutputPort("held_time"))
         log(f"{name}_throttling", system.GetOutputPort("throttling_loss"))
         log(f"{name}_return_volume", system.GetOutputPort("return_volume"))
+    log("supply_pressure", h.supply.GetOutputPort("supply_pressure"))
     for i in range(h.supply.num_output_ports()):
         port = h.supply.get_output_port(i)
         if port.get_name() != "supply_pressure":

@@ -33,6 +33,16 @@ class CylinderLaw:
     def log_values(self, refs, rates) -> tuple:
         raise NotImplementedError
 
+    def meter_in_pressure(self, cyl, p_a, p_b, refs, u, ps, u_plan) -> float | None:
+        """The supply pressure this cylinder needs (``None`` if no chamber meters in): the
+        highest required pressure of a chamber that ``u`` opens to supply, plus the drop
+        its valve needs to pass the flow ``u`` asks for at the opening ``u_plan``.
+
+        The required flow is recovered from the inversion itself:
+        ``Q = c u v(ps - p)`` (eqs. 7-9), so the drop is ``(u v(ps - p) / u_plan)^2``.
+        """
+        raise NotImplementedError
+
 
 class ValveSetup:
     """A valve topology: its plant systems, its law and its bookkeeping.

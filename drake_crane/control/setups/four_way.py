@@ -27,6 +27,15 @@ class FourWayLaw(CylinderLaw):
     def log_values(self, refs, rates):
         return tuple(rates)
 
+    def meter_in_pressure(self, cyl, p_a, p_b, refs, u, ps, u_plan):
+        # u >= 0 feeds a (P->A): p_a must carry f_pr against the measured p_b (eq. 6)
+        f_pr, v = refs[0], u[0]
+        if v >= 0:
+            p, p_r = p_a, (f_pr + cyl.area_b * p_b) / cyl.area_a
+        else:
+            p, p_r = p_b, (cyl.area_a * p_a - f_pr) / cyl.area_b
+        return p_r + (v * cyl.inv_root(ps - p) / u_plan) ** 2
+
 
 @register_setup
 class FourWay(ValveSetup):

@@ -28,6 +28,15 @@ class SmimoLaw(CylinderLaw):
     def log_values(self, refs, rates):
         return (*refs, *rates)
 
+    def meter_in_pressure(self, cyl, p_a, p_b, refs, u, ps, u_plan):
+        # a chamber meters in while its 3-way valve opens to supply (u >= 0, eqs. 7-8)
+        need = [
+            p_r + (v * cyl.inv_root(ps - p) / u_plan) ** 2
+            for p_r, p, v in zip(refs, (p_a, p_b), u)
+            if v >= 0
+        ]
+        return max(need) if need else None
+
 
 @register_setup
 class Smimo(ValveSetup):

@@ -4,7 +4,13 @@ Add one: a module with a ``Supply`` subclass decorated with
 ``@register_supply``, imported below.
 """
 
-from drake_crane.model.supplies import constant  # noqa: F401  (registers "constant")
+from drake_crane.model.supplies import (  # noqa: F401  (each registers its kind)
+    constant,
+    fixed_pump,
+    load_sensing,
+    on_demand,
+    pressure_compensated,
+)
 from drake_crane.model.supplies.base import SUPPLY_INPUTS, Supply
 from drake_crane.model.supplies.registry import SUPPLIES, make_supply, register_supply
 

@@ -27,3 +27,13 @@ class Supply:
 
     def validate(self) -> None:
         """Kind-specific rules (a ``ConfigError`` naming the field)."""
+
+    def available_pressure(self, measured: float) -> float:
+        """The highest supply pressure the controller may plan its required pressures for,
+        given the transducer's ``measured`` reading.
+
+        A supply that holds its pressure gives the reading itself (a drop is
+        real and caps what the chambers can reach); one whose pressure rises
+        on demand (load sensing, on demand) gives its cut-off instead.
+        """
+        return measured

@@ -8,12 +8,13 @@ pressure above it. A demand above the pump's flow closes the relief and
 then draws the line down: the supply pressure drops, it is never held.
 """
 
-from drake_crane.config import HydraulicsConfig
-from drake_crane.model.supplies.parameters import SupplyParameters
+from drake_crane.config import HydraulicsConfig, SupplyConfig
+from drake_crane.model.supplies.base import Supply
 from drake_crane.model.supplies.pump import PumpSupply, bisect, outlet_flow
+from drake_crane.model.supplies.registry import register_supply
 
 
-def relief_pressure(demand, cracking, params: SupplyParameters):
+def relief_pressure(demand, cracking, params: SupplyConfig):
     """Steady ``p_s`` with the relief open: ``Q_out(1, p) - demand = Q_r (p - p_cr) / dp_ov``."""
     relief = params.relief
 
@@ -33,7 +34,7 @@ class FixedPumpSupply(PumpSupply):
     Starts at the no-demand steady state: the relief passes the pump's whole flow.
     """
 
-    def __init__(self, hydraulics: HydraulicsConfig, params: SupplyParameters):
+    def __init__(self, hydraulics: HydraulicsConfig, params: SupplyConfig):
         super().__init__(hydraulics, params, hydraulics.supply_pressure)
 
     def initial(self) -> dict:
@@ -42,3 +43,13 @@ class FixedPumpSupply(PumpSupply):
 
     def displacement(self, x):
         return 1.0
+
+
+@register_supply
+class FixedPump(Supply):
+    """``supply: {kind: fixed_pump}``"""
+
+    kind = "fixed_pump"
+
+    def system(self):
+        return FixedPumpSupply(self.config.hydraulics, self.config.supply)

@@ -10,7 +10,9 @@ on the supply side. The LS line lags it (``tau_LS``), and
 """
 
 from drake_crane.model.scalar import maximum, minimum, where
+from drake_crane.model.supplies.base import Supply
 from drake_crane.model.supplies.pump import MPA, CompensatedPump
+from drake_crane.model.supplies.registry import register_supply
 
 
 def load_signal(flows, pressures, min_flow):
@@ -49,3 +51,16 @@ class LoadSensingSupply(CompensatedPump):
 
     def signals(self, x) -> list:
         return [x["p_ls"], self.setpoint(x)]
+
+
+@register_supply
+class LoadSensing(Supply):
+    """``supply: {kind: load_sensing}``"""
+
+    kind = "load_sensing"
+
+    def system(self):
+        return LoadSensingSupply(self.config.hydraulics, self.config.supply)
+
+    def available_pressure(self, measured):
+        return self.config.hydraulics.supply_pressure  # the cut-off: it rises on demand

@@ -7,7 +7,9 @@ compensated pump of the other supplies.
 """
 
 from drake_crane.model.scalar import clamp
+from drake_crane.model.supplies.base import Supply
 from drake_crane.model.supplies.pump import MPA, CompensatedPump
+from drake_crane.model.supplies.registry import register_supply
 
 
 class OnDemandSupply(CompensatedPump):
@@ -35,3 +37,16 @@ class OnDemandSupply(CompensatedPump):
 
     def signals(self, x) -> list:
         return [x["p_sp"]]
+
+
+@register_supply
+class OnDemand(Supply):
+    """``supply: {kind: on_demand}``; the controller sets its pressure."""
+
+    kind = "on_demand"
+
+    def system(self):
+        return OnDemandSupply(self.config.hydraulics, self.config.supply)
+
+    def available_pressure(self, measured):
+        return self.config.hydraulics.supply_pressure  # the cut-off: it rises on demand

@@ -5,7 +5,9 @@ sits ``band Q / Q_max`` below it (the compensator's droop, Hopsan's
 ``R_p Q``). A demand above the full-stroke flow shows as a pressure drop.
 """
 
+from drake_crane.model.supplies.base import Supply
 from drake_crane.model.supplies.pump import CompensatedPump
+from drake_crane.model.supplies.registry import register_supply
 
 
 class PressureCompensatedSupply(CompensatedPump):
@@ -13,3 +15,13 @@ class PressureCompensatedSupply(CompensatedPump):
 
     def setpoint(self, x):
         return self.h.supply_pressure
+
+
+@register_supply
+class PressureCompensated(Supply):
+    """``supply: {kind: pressure_compensated}``"""
+
+    kind = "pressure_compensated"
+
+    def system(self):
+        return PressureCompensatedSupply(self.config.hydraulics, self.config.supply)

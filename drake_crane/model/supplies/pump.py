@@ -35,15 +35,15 @@ from pydrake import symbolic as sym
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer, Multiplexer, SymbolicVectorSystem
 
-from drake_crane.config import HydraulicsConfig
-from drake_crane.model.hydraulics import add_named, held_rate
-from drake_crane.model.scalar import clamp, maximum, sqrt
-from drake_crane.model.supplies.parameters import (
+from drake_crane.config import (
     CompensatorConfig,
+    HydraulicsConfig,
     PumpConfig,
     ReliefConfig,
-    SupplyParameters,
+    SupplyConfig,
 )
+from drake_crane.model.hydraulics import add_named, held_rate
+from drake_crane.model.scalar import clamp, maximum, sqrt
 
 MPA, LPS, KJ = 1e6, 1e-3, 1e3  # state scales: MPa, L/s, kJ (Drake's error control is absolute)
 ENERGY_TERMS = ("shaft", "delivered", "relief", "volumetric", "mechanical", "stored")
@@ -148,7 +148,7 @@ class PumpSupply(Diagram):
     STATES = ()
     SIGNALS = ()  # (port name, size) of the subclass's extra output, if any
 
-    def __init__(self, hydraulics: HydraulicsConfig, params: SupplyParameters, cracking: float):
+    def __init__(self, hydraulics: HydraulicsConfig, params: SupplyConfig, cracking: float):
         super().__init__()
         self.h, self.params, self.cracking = hydraulics, params, cracking
         self.capacitance = params.line_volume / hydraulics.bulk_modulus
@@ -235,7 +235,7 @@ class CompensatedPump(PumpSupply):
 
     STATES = (("flow", LPS), ("valve", LPS))
 
-    def __init__(self, hydraulics: HydraulicsConfig, params: SupplyParameters):
+    def __init__(self, hydraulics: HydraulicsConfig, params: SupplyConfig):
         super().__init__(
             hydraulics, params, params.relief.safety_ratio * hydraulics.supply_pressure
         )
