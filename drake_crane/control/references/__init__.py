@@ -4,7 +4,11 @@ Add one: a module with a ``ToolPath`` subclass decorated with
 ``@register_path``, imported below.
 """
 
-from drake_crane.control.references import rectangle  # noqa: F401  (registers "rectangle")
+from drake_crane.control.references import (  # noqa: F401  (each registers its kind)
+    csv_path,
+    rectangle,
+    waypoints,
+)
 from drake_crane.control.references.base import PathSource, ToolPath
 from drake_crane.control.references.registry import PATHS, make_path, register_path
 
