@@ -5,13 +5,16 @@ from pathlib import Path
 
 from drake_crane.cli.options import add_common_arguments, config_from_args
 from drake_crane.config import SPLIT_POLICIES, validate
+from drake_crane.model.supplies import SUPPLIES
 from drake_crane.studies.reproduce import (
     format_policy_study,
+    format_pump_shaft,
     format_supply,
     format_table_ii,
     format_table_iii,
     format_timing,
     reproduce,
+    reproduce_supplies,
     tf_key,
 )
 
@@ -26,6 +29,12 @@ def add_arguments(parser):
         action="store_true",
         help="also run SMIMO under each split policy and compare (adds policy_study to --json)",
     )
+    parser.add_argument(
+        "--supply",
+        choices=(*SUPPLIES, "all"),
+        default=None,
+        help="run with this supply (or each) and add Table III at the pump shaft",
+    )
     parser.add_argument("--out", type=Path, default=None, help="write figures and JSON here")
     parser.add_argument("--jobs", type=int, default=None, help="processes (default: all cores)")
 
@@ -36,6 +45,8 @@ def run(args) -> int:
         config.controller.split_policy = args.policy
     validate(config)
     policies = SPLIT_POLICIES if args.policy_study else None
+    if args.supply is not None:
+        return _run_supplies(args, config, policies)
     rep = reproduce(config, jobs=args.jobs, quiet=args.json, policies=policies)
     report = rep.to_json()
     if args.policy_study:
@@ -59,5 +70,30 @@ def run(args) -> int:
     parts.append(format_timing(rep))
     if args.out is not None:
         parts.append("wrote " + ", ".join(str(p) for p in paths))
+    print("\n\n".join(parts))
+    return 0
+
+
+def _run_supplies(args, config, policies) -> int:
+    """``--supply KIND|all``: Tables II and III with that supply (one kind) and Table III at
+    the pump shaft; ``--json`` adds ``supply``, ``pump_energy_kJ`` and
+    ``pump_saving_total_percent`` (``all``: one such object per kind under ``supplies``)."""
+    kinds = tuple(SUPPLIES) if args.supply == "all" else (args.supply,)
+    reps = reproduce_supplies(config, kinds, jobs=args.jobs, quiet=args.json, policies=policies)
+    if args.supply == "all":
+        report = {"supply": "all", "supplies": {k: r.to_json() for k, r in reps.items()}}
+    else:
+        report = reps[args.supply].to_json()
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / f"reproduce_supply_{args.supply}.json").write_text(json.dumps(report, indent=1))
+    if args.json:
+        print(json.dumps(report))
+        return 0
+    parts = []
+    if args.supply != "all":
+        rep = reps[args.supply]
+        parts += [format_table_ii(rep), format_table_iii(rep)]
+    parts += [format_pump_shaft(reps), format_timing(next(iter(reps.values())))]
     print("\n\n".join(parts))
     return 0

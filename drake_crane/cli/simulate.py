@@ -8,6 +8,7 @@ import numpy as np
 from drake_crane.cli.options import add_common_arguments, config_from_args
 from drake_crane.loop.metrics import summary
 from drake_crane.loop.run import simulate
+from drake_crane.loop.supply_books import supply_summary
 from drake_crane.studies.progress import progress_bar
 from drake_crane.viz.style import DPI
 
@@ -22,6 +23,7 @@ def run(args) -> int:
     with progress_bar(config, quiet=args.json) as bar:
         results = simulate(config, progress=bar)
     report = summary(results)
+    report["supply"] = supply_summary(results)
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         stem = f"{config.valve}_{config.mode}_tf{config.trajectory.t_f:g}"
@@ -53,5 +55,11 @@ def format_summary(report) -> str:
     lines.append(
         f"pressure clips: {report['pressure_clips']}, "
         f"command saturations: {report['command_saturations']}"
+    )
+    s = report["supply"]
+    lines.append(
+        f"supply {s['kind']}: shaft {s['shaft_energy_kJ']:.1f} kJ, p_s "
+        f"{s['min_pressure_Pa'] / 1e5:.1f}-{s['max_pressure_Pa'] / 1e5:.1f} bar, relief "
+        f"{s['relief_time_s']:.2f} s, saturated {s['saturation_time_s']:.2f} s"
     )
     return "\n".join(lines)

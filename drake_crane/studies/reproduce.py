@@ -30,6 +30,7 @@ from drake_crane.control.setups import setup_for
 from drake_crane.loop.energy import LS_MARGIN, run_supply_energy
 from drake_crane.loop.metrics import energy_kJ, indicator, tracking_error
 from drake_crane.loop.run import Results, simulate
+from drake_crane.loop.supply_books import supply_summary
 from drake_crane.studies import paper_data
 from drake_crane.studies.pool import resolve_jobs
 
@@ -78,6 +79,7 @@ def case_summary(results: Results, keep_traces=True) -> dict:
             for k, name in enumerate(CYLINDERS)
         ],
         "supply_energy_kJ": {key: v / 1e3 for key, v in supply.items()},
+        "supply": supply_summary(results),
         "wall_time_s": results.wall_time_s,
         "sim_time_s": results.sim_time_s,
         "pressure_clips": sum(sum(v.values()) for v in results.pressure_clips.values()),
@@ -155,6 +157,7 @@ class Reproduction:
     cases: list
     wall_time_s: float = 0.0
     jobs: int = 1
+    supply: str = "constant"
 
     @property
     def t_fs(self):
@@ -178,22 +181,38 @@ class Reproduction:
             paper_data.saving_percent(sum(fw), sum(sm)),
         )
 
+    def pump_energy(self, valve, t_f, policy=None):
+        """Shaft energy of the supply in kJ (both cylinders; ``loop.supply_books``)."""
+        return self.case(valve, t_f, policy)["supply"]["shaft_energy_kJ"]
+
+    def pump_saving(self, t_f, policy=None):
+        """SMIMO's saving at the pump shaft over 4-way with the same supply, in %."""
+        return paper_data.saving_percent(
+            self.pump_energy(BASELINE, t_f), self.pump_energy(CANDIDATE, t_f, policy)
+        )
+
     def to_json(self) -> dict:
         """The ``--json`` object."""
         return {
             "mode": self.mode,
             "payload_kg": self.payload_kg,
+            "supply": self.supply,
             "cases": [
                 {
                     "valve": c["valve"],
                     "t_f": c["t_f"],
                     "cylinders": c["cylinders"],
                     "supply_energy_kJ": c["supply_energy_kJ"],
+                    "pump_energy_kJ": c["supply"]["shaft_energy_kJ"],
+                    "supply_summary": c["supply"],
                 }
                 for c in self.cases
                 if c["policy"] == self.policy or c["valve"] == BASELINE
             ],
             "saving_total_percent": {tf_key(t): self.savings(t, self.policy)[2] for t in self.t_fs},
+            "pump_saving_total_percent": {
+                tf_key(t): self.pump_saving(t, self.policy) for t in self.t_fs
+            },
         }
 
 
@@ -210,21 +229,46 @@ def reproduce(
     ``policies`` defaults to the configured split policy alone; the 4-way
     valve has no split, so it runs once per ``t_f`` whatever the policies.
     """
+    return reproduce_supplies(
+        config, (config.supply.kind,), t_fs, jobs, quiet, policies, keep_traces
+    )[config.supply.kind]
+
+
+def reproduce_supplies(
+    config: CraneConfig,
+    kinds,
+    t_fs=paper_data.T_F,
+    jobs=None,
+    quiet=False,
+    policies=None,
+    keep_traces=True,
+) -> dict:
+    """``reproduce`` once per supply kind, all cases in one process pool: ``{kind: rep}``."""
     validate(config)
     policies = policies or (config.controller.split_policy,)
-    configs = [case_config(config, BASELINE, t) for t in t_fs]
-    configs += [case_config(config, CANDIDATE, t, p) for p in policies for t in t_fs]
+    configs, owner = [], []
+    for kind in kinds:
+        base = dc.replace(config, supply=dc.replace(config.supply, kind=kind))
+        batch = [case_config(base, BASELINE, t) for t in t_fs]
+        batch += [case_config(base, CANDIDATE, t, p) for p in policies for t in t_fs]
+        configs += batch
+        owner += [kind] * len(batch)
     jobs = resolve_jobs(jobs)
     start = time.perf_counter()
     cases = run_cases(configs, jobs, quiet, keep_traces)
-    return Reproduction(
-        mode=config.mode,
-        payload_kg=config.payload_kg,
-        policy=config.controller.split_policy,
-        cases=cases,
-        wall_time_s=time.perf_counter() - start,
-        jobs=min(jobs, len(configs)),
-    )
+    wall = time.perf_counter() - start
+    return {
+        kind: Reproduction(
+            mode=config.mode,
+            payload_kg=config.payload_kg,
+            policy=config.controller.split_policy,
+            cases=[c for c, k in zip(cases, owner) if k == kind],
+            wall_time_s=wall,
+            jobs=min(jobs, len(configs)),
+            supply=kind,
+        )
+        for kind in kinds
+    }
 
 
 def _row(cells, widths):
@@ -331,6 +375,47 @@ def format_supply(rep: Reproduction, p_s: float) -> str:
         for a, b in pairs:
             cells.append(f"{a:.1f} / {b:.1f} ({paper_data.saving_percent(a, b):.0f} %)")
         lines.append(_row(cells, widths))
+    return "\n".join(lines)
+
+
+def format_pump_shaft(reps: dict) -> str:
+    """Table III at the pump shaft, per supply: eq. 33 and shaft energy of both set-ups
+    (both cylinders), SMIMO's saving, the tracking indicators and the supply's extremes."""
+    widths = (22, 7, 22, 24, 29, 13, 8)
+    lines = [
+        "Table III at the pump shaft, both cylinders [kJ]: 4-way / SMIMO (SMIMO saving); "
+        "tracking indicator [s] cyl 1, cyl 2",
+        _row(
+            (
+                "supply",
+                "t_f [s]",
+                "eq. 33",
+                "pump shaft",
+                "indicator 4-way | SMIMO",
+                "p_s [bar]",
+                "sats",
+            ),
+            widths,
+        ),
+    ]
+    for kind, rep in reps.items():
+        for t in rep.t_fs:
+            fw, sm = rep.case(BASELINE, t), rep.case(CANDIDATE, t, rep.policy)
+            e = [sum(rep.energies(v, t, rep.policy)) for v in VALVES]
+            shaft = [rep.pump_energy(v, t, rep.policy) for v in VALVES]
+            ind = [[c["indicator_s"] for c in x["cylinders"]] for x in (fw, sm)]
+            p_lo = min(x["supply"]["min_pressure_Pa"] for x in (fw, sm)) / 1e5
+            p_hi = max(x["supply"]["max_pressure_Pa"] for x in (fw, sm)) / 1e5
+            cells = (
+                kind,
+                f"{t:g}",
+                f"{e[0]:.1f} / {e[1]:.1f} ({paper_data.saving_percent(*e):.0f} %)",
+                f"{shaft[0]:.1f} / {shaft[1]:.1f} ({rep.pump_saving(t, rep.policy):.0f} %)",
+                "{:.4f}, {:.4f} | {:.4f}, {:.4f}".format(*ind[0], *ind[1]),
+                f"{p_lo:.0f}-{p_hi:.0f}",
+                str(fw["command_saturations"] + sm["command_saturations"]),
+            )
+            lines.append(_row(cells, widths))
     return "\n".join(lines)
 
 
