@@ -7,6 +7,11 @@
 #         initializeLinearActuatorsData.m, initializeHosingData.m, initializeValvesData.m,
 #         initializeFrictionData.m, InitializeSimulationParameters.m.
 #   [D]   This package's own choice, explained in README "Model assumptions".
+#   [H]   Named reference models: Hopsan's component library (HydraulicPressureControlledPump,
+#         HydraulicPressureReliefValve, the "Load Sensing System" example) and OpenHydraulics
+#         (PCLSPump, MechanicalPumpLosses, ReliefValve, GenericOilSimple).
+#   [S]   Pump datasheet class and fluid-power texts: Rexroth A10VSO series 31 (RE 92711),
+#         Parker PV pump manual, Goodheart-Willcox "Hydraulic Systems for Mobile Equipment".
 
 valve: smimo                  # smimo | four_way (drake_crane.control.setups)
 mode: realistic               # ideal | realistic
@@ -121,6 +126,37 @@ sensors:
 
 supply:
   kind: constant              # [P] Sec. VI: an ideal source at hydraulics.supply_pressure
+                              # | fixed_pump | pressure_compensated | load_sensing | on_demand
+  line_volume: 2.0e-3         # [D] 2 L of hose and manifold between pump and valves (1-5 L typical)
+  pump:                       # [S] swash-plate pump, Rexroth A10VSO s31 size-100 class
+    displacement: 1.0e-4      # [S] 100 cm^3/rev: 150 L/min at 1500 rpm (peak crane demand 114 L/min)
+    speed_rpm: 1500.0         # [D] four-pole electric motor at 50 Hz
+    slip_coefficient: 1.8e-9  # [H] McCandlish-Dorey C_s (OpenHydraulics PCLSPump)
+    volume_ratio: 0.54        # [H] V_r
+    viscous_coefficient: 6.0e+4  # [H] C_v
+    friction_coefficient: 0.007  # [H] C_f
+    viscosity: 0.036          # [H] mu [Pa s] (OpenHydraulics GenericOilSimple)
+    loss_bulk_modulus: 1.74e+9  # [H] B, the oil's, for the compression loss
+  relief:                     # [H] linear override, lagged opening (OpenHydraulics ReliefValve, Hopsan)
+    override_pressure: 1.0e+6 # [D] 10 bar from cracking to rated flow
+    rated_flow: 2.5e-3        # [D] the pump's 150 L/min
+    time_constant: 0.01       # [H] 10 ms (OpenHydraulics and Hopsan defaults)
+    safety_ratio: 1.1         # [S] variable pumps: relief 10 % above the compensator (Parker PV)
+  compensator:                # [H] Hopsan HydraulicPressureControlledPump (P. Krus) defaults
+    band: 1.25e+6             # [H] R_p q_max: 12.5 bar droop from zero to full flow
+    time_constant: 0.07       # [H] L_p / R_p at p_nom
+    nominal_pressure: 7.0e+6  # [H] p_nom
+    lead_frequency: 200.0     # [H] omega_p1 [rad/s]
+    valve_time_constant: 1.0e-3  # [H] tao_v
+    stroke_up_time: 0.15      # [H] t_p
+    stroke_down_time: 0.12    # [H] t_m
+  load_sensing:
+    margin: 2.0e+6            # [S] 20 bar; published LS settings 14-30 bar
+    line_time_constant: 0.01  # [H] Hopsan's LS example: 0.1 L through K_c = 1e-11 at 1 GPa
+    min_flow: 1.0e-6          # [D] a section signals while it passes > 0.06 L/min (past its overlap)
+  on_demand:
+    margin: 1.25e+6           # [D] the compensator's droop at full stroke
+    setpoint_time_constant: 0.05  # [D] ED/ER dynamics not found; fast end of EH controls (Danfoss MCV111B)
 
 trajectory:
   kind: rectangle             # [P] Sec. VII: the rectangle of Figs. 5-7
@@ -131,6 +167,11 @@ trajectory:
     - [3.3, 1.4]
     - [2.2, 1.4]
   stroke_margin: 0.02         # [D] every path point stays 20 mm inside the usable stroke
+  waypoints: []               # kind waypoints: tool (x, z) [m]
+  durations: []               # kind waypoints: [s], one per segment
+  dwell: []                   # kind waypoints: [s] at each waypoint (optional)
+  file: ""                    # kind csv: columns t, x, z (tool) or t, x1, x2 (pistons)
+  smoothing: 0.25             # [D] kind csv: kernel half-width [s]
 
 simulation:
   simulator:                  # Drake SimulatorConfig
