@@ -25,6 +25,7 @@ from drake_crane.loop.run import Results
 
 ACTIVE_FLOW = 1.0e-6  # [m^3/s] a relief passing more than 0.06 L/min is open
 FULL_STROKE = 0.999  # displacement fraction at which a pump has no flow left to give
+SLOW_WINDOW = 0.1  # [s] the moving average that is the supply pressure's slow part
 
 
 def _chamber_logs(results: Results):
@@ -69,6 +70,46 @@ def shaft_energy_kJ(results: Results) -> float:
     return books(results)["shaft"] / 1e3
 
 
+def _extrema(x):
+    """Indices of the strict local extrema of ``x``."""
+    d = np.sign(np.diff(x))
+    return np.where(d[1:] * d[:-1] < 0)[0] + 1
+
+
+def oscillation(times, p, window=SLOW_WINDOW) -> dict:
+    """The supply pressure's oscillation: its largest excursion from its moving average
+    over ``window``, and the frequency and damping ratio of the ringing that follows it.
+
+    Damping from the response: the extrema after the largest excursion, half a
+    period apart while they stay above a tenth of it, decay as ``exp(-sigma t)``;
+    a least-squares line through ``ln |x_i|`` gives ``sigma``, their spacing
+    ``w = pi / dt``, and ``zeta = sigma / sqrt(sigma^2 + w^2)``. With fewer
+    than three such extrema the ringing has died within a period: ``damping``
+    is ``None`` (well damped, zeta above about 0.5).
+    """
+    dt = float(times[1] - times[0])
+    n = max(3, int(round(window / dt)) | 1)
+    slow = np.convolve(np.pad(p, n // 2, mode="edge"), np.ones(n) / n, mode="valid")
+    x = p - slow
+    k0 = int(np.argmax(np.abs(x)))
+    out = {"amplitude_Pa": float(abs(x[k0])), "frequency_Hz": None, "damping": None}
+    peaks = [k0]
+    for k in _extrema(x):
+        if k <= peaks[-1]:
+            continue
+        if np.sign(x[k]) == np.sign(x[peaks[-1]]) or abs(x[k]) < 0.1 * abs(x[k0]):
+            break
+        peaks.append(int(k))
+    if len(peaks) < 3:
+        return out
+    tk, ln = times[peaks], np.log(np.abs(x[peaks]))
+    sigma = -float(np.polyfit(tk, ln, 1)[0])
+    w = np.pi / float(np.mean(np.diff(tk)))
+    out["frequency_Hz"] = w / (2 * np.pi)
+    out["damping"] = sigma / float(np.hypot(sigma, w))
+    return out
+
+
 def supply_summary(results: Results) -> dict:
     """``simulate --json``'s ``supply`` object.
 
@@ -93,4 +134,5 @@ def supply_summary(results: Results) -> dict:
         "relief_time_s": relief,
         "saturation_time_s": saturated,
         "books_kJ": {k: v / 1e3 for k, v in books(results).items()},
+        "oscillation": oscillation(t, p_s),
     }

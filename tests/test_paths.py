@@ -1,0 +1,183 @@
+"""Duty cycles: the waypoint and CSV paths against independent derivations, and bad input."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from drake_crane.config import ConfigError, load_config, read_cycle
+from drake_crane.control.references import make_path
+from drake_crane.control.references.rectangle import RectanglePath
+
+ISSUE_CYCLE = (
+    "trajectory: {kind: waypoints, "
+    "waypoints: [[2.2, 0.2], [3.3, 0.2], [3.3, 1.0], [2.6, 1.4], [2.2, 1.0], [2.2, 0.2]], "
+    "durations: [2.5, 2.0, 2.0, 2.0, 2.5], dwell: [0.0, 1.0, 0.0, 0.5, 0.0, 0.0]}"
+)
+
+
+def _path(geometry, text):
+    return make_path(geometry, load_config(text=text).trajectory)
+
+
+def test_waypoints_through_the_rectangle_corners_are_the_rectangle(geometry):
+    """Four quintic segments of t_f through the corners and back: the paper's rectangle."""
+    corners = [[2.2, 0.2], [3.3, 0.2], [3.3, 1.4], [2.2, 1.4], [2.2, 0.2]]
+    text = f"trajectory: {{kind: waypoints, waypoints: {corners}, durations: [2.5, 2.5, 2.5, 2.5]}}"
+    path = _path(geometry, text)
+    rect = RectanglePath(geometry, load_config(text="trajectory: {t_f: 2.5}").trajectory)
+    assert path.duration == rect.duration == 10.0
+    for t in np.random.default_rng(1).uniform(-1.0, 11.0, 50):
+        np.testing.assert_allclose(path.tool(t), rect.tool(t), rtol=0, atol=1e-12)
+
+
+def test_waypoint_dwell_and_segment_timing(geometry):
+    path = _path(geometry, ISSUE_CYCLE)
+    assert path.duration == pytest.approx(12.5)
+    assert load_config(text=ISSUE_CYCLE).trajectory.path_duration() == pytest.approx(12.5)
+    # Segment 0 ends at 2.5 s, then 1 s of dwell at (3.3, 0.2): at rest there.
+    for t in (2.5, 3.0, 3.49):
+        p, v, a, j = path.tool(t)
+        assert p == pytest.approx((3.3, 0.2)) and v == a == j == (0.0, 0.0)
+    # Mid-segment 1 (3.5 s -> 5.5 s, straight up by 0.8 m): the quintic's peak speed 15/8 L/T.
+    p, v, _, _ = path.tool(4.5)
+    assert p == pytest.approx((3.3, 0.6)) and v == pytest.approx((0.0, 15 / 8 * 0.8 / 2.0))
+    assert path.tool(20.0)[0] == pytest.approx((2.2, 0.2))
+
+
+def _direct(rows, t, w):
+    """``sum K y / sum K`` over the resampled grid, written out with the kernel
+    ``(1 - (u/w)^2)^4`` (not the path's cell polynomials)."""
+    h = w / 50
+    grid = rows[0, 0] - 2 * w + h * np.arange(int((rows[-1, 0] - rows[0, 0] + 4 * w) / h) + 101)
+    tk = t + rows[0, 0] - w
+    v = (tk - grid) / w
+    k = np.where(np.abs(v) < 1, (1 - v * v) ** 4, 0.0)
+    y = np.array([np.interp(grid, rows[:, 0], rows[:, i]) for i in (1, 2)])
+    return y @ k / k.sum()
+
+
+def test_csv_cycle_is_the_kernel_smoothed_samples_with_exact_derivatives(geometry):
+    text = "trajectory: {kind: csv, file: loading_cycle.csv}"
+    config = load_config(text=text)
+    path = make_path(geometry, config.trajectory)
+    _, rows = read_cycle("loading_cycle.csv")
+    rows = np.asarray(rows)
+    w = config.trajectory.smoothing
+    assert path.duration == pytest.approx(rows[-1, 0] - rows[0, 0] + 2 * w)
+    assert path.duration == pytest.approx(config.trajectory.path_duration())
+    for t in (1.3, 4.71, 9.05, 14.2):
+        np.testing.assert_allclose(path.tool(t)[0], _direct(rows, t, w), atol=1e-12)
+        # Derivatives: central differences of the next-lower one (the kernel is C3).
+        h = 1e-6
+        up, down = np.array(path.tool(t + h)), np.array(path.tool(t - h))
+        here = np.array(path.tool(t))
+        for k in range(2):
+            np.testing.assert_allclose((up[k] - down[k]) / (2 * h), here[k + 1], atol=1e-6)
+        np.testing.assert_allclose((up[2] - down[2]) / (2 * h), here[3], atol=2e-3)
+    # At rest, exactly at the first and last sample, before and after.
+    for t in (0.0, path.duration):
+        p, v, a, j = path.tool(t)
+        end = rows[0] if t == 0 else rows[-1]
+        assert p == pytest.approx(tuple(end[1:]), abs=1e-12)
+        assert max(map(abs, (*v, *a, *j))) < 1e-9
+
+
+def test_csv_piston_columns_give_the_same_path_as_tool_columns(geometry, tmp_path):
+    _, rows = read_cycle("loading_cycle.csv")
+    cyls = geometry.cylinders
+    lines = ["t, x1, x2"]
+    for t, x, z in rows:
+        q = geometry.joint_angles((x, z))
+        lines.append(f"{t}, {cyls[0].piston(q[0])[0]!r}, {cyls[1].piston(q[1])[0]!r}")
+    pistons = tmp_path / "pistons.csv"
+    pistons.write_text("\n".join(lines) + "\n")
+    a = _path(geometry, f"trajectory: {{kind: csv, file: '{pistons}'}}")
+    b = _path(geometry, "trajectory: {kind: csv, file: loading_cycle.csv}")
+    for t in (2.0, 8.0, 13.0):
+        np.testing.assert_allclose(a.tool(t), b.tool(t), atol=1e-9)
+
+
+def _csv(tmp_path, body):
+    f = tmp_path / "cycle.csv"
+    f.write_text(body)
+    return f"trajectory: {{kind: csv, file: '{f}'}}"
+
+
+BAD = {
+    "waypoint outside the workspace": (
+        "trajectory: {kind: waypoints, waypoints: [[9.0, 0.2], [2.2, 0.2]], durations: [2.0]}",
+        ["trajectory.waypoints[0]", "leaves the workspace"],
+    ),
+    "waypoint outside the stroke margin": (
+        "trajectory: {kind: waypoints, waypoints: [[2.2, 0.2], [3.45, 0.6]], durations: [2.0]}",
+        ["trajectory.waypoints[0]", "outside the usable stroke"],
+    ),
+    "zero segment time": (
+        "trajectory: {kind: waypoints, waypoints: [[2.2, 0.2], [3.0, 0.2]], durations: [0.0]}",
+        ["trajectory.durations[0]", "> 0"],
+    ),
+    "negative segment time": (
+        "trajectory: {kind: waypoints, waypoints: [[2.2, 0.2], [3.0, 0.2], [3.0, 1.0]], "
+        "durations: [1.0, -2.0]}",
+        ["trajectory.durations[1]", "> 0"],
+    ),
+    "durations miscounted": (
+        "trajectory: {kind: waypoints, waypoints: [[2.2, 0.2], [3.0, 0.2]], durations: [1.0, 1.0]}",
+        ["trajectory.durations", "1 segment times"],
+    ),
+    "one waypoint": (
+        "trajectory: {kind: waypoints, waypoints: [[2.2, 0.2]], durations: []}",
+        ["trajectory.waypoints", "at least two"],
+    ),
+    "negative dwell": (
+        "trajectory: {kind: waypoints, waypoints: [[2.2, 0.2], [3.0, 0.2]], durations: [1.0], "
+        "dwell: [0.0, -1.0]}",
+        ["trajectory.dwell[1]", ">= 0"],
+    ),
+    "no file": ("trajectory: {kind: csv}", ["trajectory.file", "must name a CSV file"]),
+}
+CSV_BAD = {
+    "non-monotonic time": ("t, x, z\n0, 2.4, 0.6\n1, 2.5, 0.6\n0.5, 2.6, 0.6\n", ["line 4"]),
+    "NaN": ("t, x, z\n0, 2.4, 0.6\n1, nan, 0.6\n", ["line 3", "finite"]),
+    "too few points": ("t, x, z\n0, 2.4, 0.6\n", ["1 data rows", "at least 2"]),
+    "bad header": ("time, x, z\n0, 2.4, 0.6\n1, 2.5, 0.6\n", ["header"]),
+    "not a number": ("t, x, z\n0, 2.4, 0.6\n1, 2.5, abc\n", ["line 3", "not 3 numbers"]),
+    "outside the stroke": ("t, x, z\n0, 2.4, 0.6\n2, 3.45, 0.6\n", ["outside the usable stroke"]),
+}
+
+
+def _loaded(geometry, text):
+    make_path(geometry, load_config(text=text).trajectory)
+
+
+@pytest.mark.parametrize("case", list(BAD) + list(CSV_BAD))
+def test_bad_duty_cycle_names_the_field(case, geometry, tmp_path):
+    if case in BAD:
+        text, words = BAD[case]
+    else:
+        body, words = CSV_BAD[case]
+        text, words = _csv(tmp_path, body), ["trajectory.file", *words]
+    with pytest.raises(ConfigError) as e:
+        _loaded(geometry, text)
+    message = str(e.value)
+    assert "\n" not in message
+    for w in words:
+        assert w in message, message
+
+
+@pytest.mark.parametrize("case", ["zero segment time", "NaN"])
+def test_bad_duty_cycle_exits_2_with_one_line(case, tmp_path):
+    text = BAD[case][0] if case in BAD else _csv(tmp_path, CSV_BAD[case][0])
+    config = tmp_path / "bad.yaml"
+    config.write_text(text + "\n")
+    run = subprocess.run(
+        [sys.executable, "-m", "drake_crane.cli", "simulate", "--tf", "1", "--config", str(config)],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("drake-crane: error: trajectory.")
+    assert not run.stdout

@@ -1,0 +1,174 @@
+"""The supplies in the closed loop: books, the controller's supply reading and demand.
+
+Short horizons (the first second of the rectangle at t_f = 2.5 s); the full
+matrix of supplies, set-ups and t_f is a slow test.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_crane.config import CraneConfig, run_config
+from drake_crane.control.setups import setup_for
+from drake_crane.control.vdc import controller_model
+from drake_crane.loop.run import simulate
+from drake_crane.loop.supply_books import books, oscillation, supply_summary
+from drake_crane.model.supplies import SUPPLIES
+
+KINDS = list(SUPPLIES)
+
+
+def _run(kind, valve="smimo", stop_time=1.0, t_f=2.5, mode="realistic"):
+    c = run_config(valve, mode, t_f, stop_time=stop_time)
+    c.supply.kind = kind
+    return simulate(c)
+
+
+@pytest.fixture(scope="module", params=KINDS)
+def run(request):
+    return _run(request.param)
+
+
+def test_books_close_in_the_loop(run):
+    """shaft = eq. 33 + meter-in valves + relief + pump losses + stored, to 0.1 %."""
+    b = books(run)
+    assert abs(b["residual"]) < 1e-3 * b["shaft"], b
+    assert b["eq33"] > 0 and b["meter_in_valves"] > 0
+    if run.config.supply.kind != "constant":
+        assert b["pump_volumetric"] > 0 and b["pump_mechanical"] > 0
+
+
+def _errors(r):
+    return [
+        np.max(np.abs(r.logs["desired"][k] - r.logs[f"{n}_piston"][0]))
+        for k, n in enumerate(("lift", "tilt"))
+    ]
+
+
+def test_the_loop_tracks_with_every_supply(run):
+    """In the first second of the first edge every supply but load sensing tracks as the
+    ideal source does, within 25 % (load sensing: the next test)."""
+    if run.config.supply.kind == "load_sensing":
+        return
+    for e, ref in zip(_errors(run), _reference()):
+        assert e < 1.25 * ref + 2e-5
+
+
+def test_load_sensing_margin_must_cover_the_servo_valves_drop():
+    """At t_f = 2.5 s the tilt's meter-in valve needs more than the 20 bar LS margin (less
+    the compensator's droop) to pass its flow: it saturates and the tracking error grows
+    tenfold. A 50 bar margin restores the ideal source's tracking."""
+    narrow = _run("load_sensing")
+    assert narrow.command_saturations > 100
+    assert _errors(narrow)[1] > 10 * _reference()[1]
+    c = run_config("smimo", "realistic", 2.5, stop_time=1.0)
+    c.supply.kind = "load_sensing"
+    c.supply.load_sensing.margin = 5.0e6
+    wide = simulate(c)
+    assert wide.command_saturations == 0
+    for e, ref in zip(_errors(wide), _reference()):
+        assert e < 1.25 * ref + 2e-5
+
+
+_CACHE = {}
+
+
+def _reference():
+    if "ref" not in _CACHE:
+        _CACHE["ref"] = _errors(_run("constant"))
+    return _CACHE["ref"]
+
+
+def test_constant_supply_summary_is_the_ideal_constant_pressure_pump():
+    r = _run("constant", stop_time=0.5)
+    s = supply_summary(r)
+    assert s["min_pressure_Pa"] == s["max_pressure_Pa"] == 19e6
+    q = np.vstack([r.logs[f"{c}_flows"][2:4] for c in ("lift", "tilt")]).sum(axis=0)
+    assert s["shaft_energy_kJ"] == pytest.approx(np.trapezoid(19e6 * q, r.times) / 1e3)
+    assert s["relief_time_s"] == s["saturation_time_s"] == 0.0
+
+
+def test_fixed_pump_spends_the_same_for_both_set_ups():
+    """Sec. VII: with a fixed pump the relief takes what the valves leave."""
+    shaft = [books(_run("fixed_pump", v, stop_time=1.0))["shaft"] for v in ("four_way", "smimo")]
+    assert shaft[0] == pytest.approx(shaft[1], rel=0.01)
+    s = supply_summary(_run("fixed_pump", stop_time=0.3))
+    assert s["relief_time_s"] == pytest.approx(0.3, abs=2e-3)  # the relief never shuts here
+    assert s["max_pressure_Pa"] > 19e6  # above cracking: the override
+
+
+def test_meter_in_pressure_of_each_set_up(geometry):
+    """The on-demand setpoint's per-cylinder term, written out from eqs. 6-9."""
+    config = CraneConfig()
+    from drake_crane.model.plant import body_params, make_plant
+
+    plant = make_plant()[0]
+    ctx = plant.CreateDefaultContext()
+    model = controller_model(
+        config,
+        geometry,
+        body_params(plant, ctx, ["lift_boom"]),
+        body_params(plant, ctx, ["tilt_boom", "payload"]),
+        setup_for("smimo").cylinder_gains(config),
+    )
+    cyl = model.lean.cylinders[0]
+    ps, p_a, p_b, u_plan = 19e6, 6e6, 3e6, 7.0
+    smimo = setup_for("smimo").laws(config, (1e4, 1e4))[0]
+    need = smimo.meter_in_pressure(cyl, p_a, p_b, (6.2e6, 3.0e6), (2.0, -1.0), ps, u_plan)
+    assert need == pytest.approx(6.2e6 + (2.0 * math.sqrt(ps - p_a) / u_plan) ** 2)
+    assert smimo.meter_in_pressure(cyl, p_a, p_b, (6.2e6, 3e6), (-1.0, -1.0), ps, u_plan) is None
+    four = setup_for("four_way").laws(config, (1e4,))[0]
+    f_pr = 2.0e4
+    need = four.meter_in_pressure(cyl, p_a, p_b, (f_pr,), (-3.0,), ps, u_plan)
+    p_br = (cyl.area_a * p_a - f_pr) / cyl.area_b  # retracting: b meters in
+    assert need == pytest.approx(p_br + (3.0 * math.sqrt(ps - p_b) / u_plan) ** 2)
+
+
+def test_on_demand_demand_is_the_highest_meter_in_need_plus_the_margin():
+    """Ideal mode: ``supply_pressure_demand`` against the logged commands, references and
+    pressures: ``max (p_r + (u sqrt(p_s - p) / 7 V)^2) + 12.5 bar`` over meter-in chambers."""
+    from pydrake.systems.primitives import LogVectorOutput
+
+    from drake_crane.control.controller import control_log_view
+    from drake_crane.loop.build import build_diagram
+
+    c = run_config("smimo", "ideal", 2.5, stop_time=0.5)
+    c.supply.kind = "on_demand"
+
+    def extend(builder, handles):
+        port = handles.controller.GetOutputPort("supply_pressure_demand")
+        handles.loggers["demand"] = LogVectorOutput(port, builder, c.simulation.log_period)
+
+    r = simulate(c, build_diagram(c, extend=extend))
+    row = control_log_view(setup_for("smimo"))(r.logs["control"])
+    p_s = r.logs["supply_pressure"][0]
+    need = np.zeros_like(p_s)
+    for cyl in ("lift", "tilt"):
+        p = r.logs[f"{cyl}_pressures"]
+        for i, ch in enumerate(("a", "b")):
+            u, p_r = getattr(row, f"{cyl}_u_{ch}"), getattr(row, f"{cyl}_p_{ch}r")
+            drop = (u * np.sqrt(np.maximum(p_s - p[i], 0.0)) / 7.0) ** 2
+            need = np.maximum(need, np.where(u >= 0, p_r + drop, 0.0))
+    ok = p_s > np.vstack([r.logs[f"{c}_pressures"] for c in ("lift", "tilt")]).max(axis=0) + 1e5
+    assert ok.sum() > 100
+    np.testing.assert_allclose(r.logs["demand"][0][ok], (need + 1.25e6)[ok], rtol=1e-9)
+
+
+@pytest.mark.parametrize("zeta, f", [(0.15, 12.0), (0.05, 8.0)])
+def test_oscillation_measures_a_damped_sinusoid(zeta, f):
+    """A 10 bar ringing at ``f`` with damping ``zeta`` on top of a slow ramp."""
+    t = np.arange(0.0, 2.0, 1e-3)
+    wn = 2 * np.pi * f / math.sqrt(1 - zeta**2)
+    decay = np.exp(-zeta * wn * (t - 1.0))
+    ring = np.where(t > 1.0, 1e6 * decay * np.cos(2 * np.pi * f * (t - 1.0)), 0.0)
+    o = oscillation(t, 10e6 + 1e5 * t + ring)
+    assert o["frequency_Hz"] == pytest.approx(f, rel=0.05)
+    assert o["damping"] == pytest.approx(zeta, abs=0.02)
+    assert o["amplitude_Pa"] == pytest.approx(1e6, rel=0.15)
+
+
+def test_a_well_damped_response_has_no_ringing_to_measure():
+    t = np.arange(0.0, 2.0, 1e-3)
+    step = np.where(t > 1.0, 1e6 * (1 - np.exp(-(t - 1.0) / 0.02)), 0.0)
+    assert oscillation(t, 10e6 + step)["damping"] is None
