@@ -299,13 +299,15 @@ class FaultConfig:
     ``supply_drop_time`` < 0 disables the supply-pressure drop; from that time on
     the plant's supply pressure is ``(1 - supply_drop_fraction) p_s``.
     ``stuck_valve`` (``""`` or an index into ``valve_command``) limits that one
-    valve's opening to ``stuck_valve_limit`` V.
+    valve's opening to ``stuck_valve_limit`` V. ``supply_sensor_error``: the
+    supply-pressure transducer reads ``(1 + error) p_s``.
     """
 
     supply_drop_time: float = -1.0
     supply_drop_fraction: float = 0.3
     stuck_valve: str = ""
     stuck_valve_limit: float = 1.0
+    supply_sensor_error: float = 0.0
 
 
 @dc.dataclass
@@ -812,6 +814,12 @@ def _check_faults(f, h):
             f"must stay above hydraulics.return_pressure = {h.return_pressure:g} Pa)",
         )
     _non_negative("faults.stuck_valve_limit", f.stuck_valve_limit)
+    _require(
+        -1 < f.supply_sensor_error < 1,
+        "faults.supply_sensor_error",
+        f.supply_sensor_error,
+        "in (-1, 1) (a relative reading error)",
+    )
 
 
 def _check_supply(s: SupplyConfig, h):

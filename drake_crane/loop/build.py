@@ -15,7 +15,13 @@ import math
 from pydrake.geometry import SceneGraph
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Demultiplexer, LogVectorOutput, Multiplexer, VectorLogSink
+from pydrake.systems.primitives import (
+    Demultiplexer,
+    Gain,
+    LogVectorOutput,
+    Multiplexer,
+    VectorLogSink,
+)
 
 from drake_crane import config as config_module
 from drake_crane.config import CYLINDERS, ConfigError, CraneConfig
@@ -197,9 +203,14 @@ def _add_controller(builder, config: CraneConfig, law, plant, chambers, supply):
         builder.Connect(
             controller.GetOutputPort(f"{name}_valve_command"), system.GetInputPort("valve_command")
         )
-    builder.Connect(
-        supply.GetOutputPort("supply_pressure"), controller.GetInputPort("supply_pressure")
-    )
+    reading = supply.GetOutputPort("supply_pressure")
+    error = config.faults.supply_sensor_error
+    if error != 0:  # a miscalibrated supply-pressure transducer
+        transducer = builder.AddSystem(Gain(1.0 + error, 1))
+        transducer.set_name("supply_pressure_transducer")
+        builder.Connect(reading, transducer.get_input_port())
+        reading = transducer.get_output_port()
+    builder.Connect(reading, controller.GetInputPort("supply_pressure"))
     if supply.HasInputPort("pressure_setpoint"):
         builder.Connect(
             controller.GetOutputPort("supply_pressure_demand"),

@@ -26,6 +26,7 @@ from drake_crane.loop.run import Results
 ACTIVE_FLOW = 1.0e-6  # [m^3/s] a relief passing more than 0.06 L/min is open
 FULL_STROKE = 0.999  # displacement fraction at which a pump has no flow left to give
 SLOW_WINDOW = 0.1  # [s] the moving average that is the supply pressure's slow part
+START = 0.5  # [s] the supply's start from its initial state, left out of the oscillation
 
 
 def _chamber_logs(results: Results):
@@ -116,6 +117,7 @@ def supply_summary(results: Results) -> dict:
     ``relief_time_s``: how long the relief passed flow. ``saturation_time_s``:
     how long the pump was at full displacement with its relief shut, i.e. gave
     all it had (the supply pressure then falls wherever the demand exceeds it).
+    ``oscillation``: ``oscillation`` after the first ``START`` seconds.
     """
     t = results.times
     p_s = results.logs["supply_pressure"][0]
@@ -134,5 +136,5 @@ def supply_summary(results: Results) -> dict:
         "relief_time_s": relief,
         "saturation_time_s": saturated,
         "books_kJ": {k: v / 1e3 for k, v in books(results).items()},
-        "oscillation": oscillation(t, p_s),
+        "oscillation": oscillation(t[t >= START], p_s[t >= START]) if t[-1] > 2 * START else None,
     }

@@ -11,7 +11,17 @@ checked against:
    (eqs. 25, 29);
 3. **whole_system**: eq. 31 with ``p_BCC1 = p_G = 0``:
    ``v(t) - v(0) + int_0^t(dissipation) <= 0``;
-4. **lemma1:<cylinder>**: eq. 27, ``v_fd(t1) - v_fd(t0) <= -int(loss + coupling)``.
+4. **lemma1:<cylinder>**: eq. 27, ``v_fd(t1) - v_fd(t0) <= -int(loss + coupling)``;
+5. **subsystem:supply** (a pump supply only): the supply line as a subsystem
+   of its own, with accompanying function ``v_s = V_s p_s^2 / (2 beta)``, the
+   pump's power ``p_s Q_out`` in, the valves' ``p_s sum Q_S,i`` out and the
+   relief's ``p_s Q_relief`` as its dissipation:
+   ``v_s(t1) - v_s(t0) <= int(p_s Q_out - p_s sum Q_S,i - p_s Q_relief)``.
+
+The supply enters the VDC argument through the valve inversions (eqs. 20-21):
+they use the measured ``p_s``, so a moving supply pressure leaves Lemma 1
+intact as long as the transducer is right and ``p_s`` stays above each
+meter-in chamber; a wrong reading breaks Lemma 1 (``faults.supply_sensor_error``).
 
 Every residual is relative, so that one tolerance fits every run:
 
@@ -23,7 +33,9 @@ Every residual is relative, so that one tolerance fits every run:
 * Lemma 1: over the largest interval throughput ``int(loss + |coupling|)`` of
   that cylinder;
 * whole system: ``v(t) - v(0) + int_0^t(dissipation)`` over the run's energy
-  budget ``max v + int_0^T dissipation``.
+  budget ``max v + int_0^T dissipation``;
+* supply: over the largest interval throughput ``int p_s Q_out + |int p_s sum Q_S,i| +
+  int p_s Q_relief``.
 
 The integrals are trapezoidal. The loop is started off its path by
 ``DEFAULT_OFFSET``: from exact initial conditions the ideal loop tracks
@@ -221,6 +233,30 @@ def check_lemma1(log: PowerFlowLog, tol, integrate=trapezoid) -> list:
     return checks
 
 
+def check_supply(results, config: CraneConfig, tol, volume_scale=1.0):
+    """The supply line's balance (check 5); ``None`` for a source without a line.
+
+    ``v_s`` comes from the logged pressure alone; the powers are the supply's
+    exact integrals over each log interval (``supply_energy``: the pump's
+    ``p_s Q_out`` is the shaft's less its losses), so the residual is the
+    integrator's and any disagreement between the line's volume and its flows.
+    """
+    logs = results.logs
+    if "supply_energy" not in logs:
+        return None
+    t = results.times
+    p = logs["supply_pressure"][0]
+    shaft, delivered, relief, volumetric, mechanical, _ = np.diff(logs["supply_energy"], axis=1)
+    pump = shaft - volumetric - mechanical  # int p_s Q_out
+    capacitance = volume_scale * config.supply.line_volume / config.hydraulics.bulk_modulus
+    v = 0.5 * capacitance * p * p
+    throughput = pump + np.abs(delivered) + relief
+    scale = max(float(np.max(throughput, initial=0.0)), np.finfo(float).tiny)
+    residual = (np.diff(v) - (pump - delivered - relief)) / scale
+    worst, at = _worst(residual, t[:-1], ["supply line"] * (len(t) - 1))
+    return Check("subsystem:supply", worst, tol, at)
+
+
 def run_checks(log: PowerFlowLog, tolerances: Tolerances, integrate=cubic):
     """All checks of one recorded run, in the order of the module docstring.
 
@@ -264,6 +300,9 @@ def verify(
     log = PowerFlowLog(results.times, results.logs["power_flows"])
     integrate = cubic if config.mode == "ideal" else trapezoid
     checks = run_checks(log, tolerances, integrate)
+    supply = check_supply(results, config, tolerances.balance, options.supply_volume_scale)
+    if supply is not None:
+        checks.append(supply)
     report = Report(config.valve, config.mode, config.trajectory.t_f, checks)
     return Verification(report, results, log)
 

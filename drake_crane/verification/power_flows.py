@@ -101,12 +101,14 @@ class RecorderOptions:
     controller's). ``flip_transform``: a VCP where one side's transform is
     applied with the wrong sign of its angle or lever arm. ``wrong_side_joint``:
     a joint whose reaction is taken as the force on its parent instead of its
-    child.
+    child. ``supply_volume_scale``: the supply line's volume the supply check
+    assumes, over the configured one.
     """
 
     K_A: float | None = None
     flip_transform: str = ""
     wrong_side_joint: str = ""
+    supply_volume_scale: float = 1.0
 
     def validate(self):
         if self.flip_transform not in ("", *FLIPPABLE):
@@ -119,6 +121,9 @@ class RecorderOptions:
             )
         if self.K_A is not None and not (math.isfinite(self.K_A) and self.K_A > 0):
             raise ConfigError(f"K_A = {self.K_A!r}: must be a finite number > 0")
+        scale = self.supply_volume_scale
+        if not (math.isfinite(scale) and scale > 0):
+            raise ConfigError(f"supply_volume_scale = {scale!r}: must be a finite number > 0")
 
 
 NO_FAULTS = RecorderOptions()
