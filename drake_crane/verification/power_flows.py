@@ -302,6 +302,19 @@ def vcp_sides(s: Snapshot, geometry, options: RecorderOptions = NO_FAULTS):
     def along(V, n):
         return V[0] * n[0] + V[1] * n[1]
 
+    def joint_side(q, V, V_r, qd, qd_r, F, F_r):
+        """A joint's side in its parent-side frame: the child body's twist less the joint
+        rate, and the joint force, turned by ``q``."""
+        return (
+            _rotated(q, (V[0], V[1], V[2] - qd)),
+            _rotated(q, (V_r[0], V_r[1], V_r[2] - qd_r)),
+            _rotated(q, F),
+            _rotated(q, F_r),
+        )
+
+    def pin_force(f, n):
+        return (f * n[0], f * n[1], 0.0)
+
     F_T1r = (s.f_T1[0], s.f_T1[1], 0.0)
     F_T3r = (s.f_T3[0], s.f_T3[1], 0.0)
     F_B2 = (s.f_c[0] * s.n2_W[0], s.f_c[0] * s.n2_W[1], 0.0)
@@ -323,12 +336,7 @@ def vcp_sides(s: Snapshot, geometry, options: RecorderOptions = NO_FAULTS):
     a = sign("B1") * phi1
     sides["B1"] = (
         (zero, zero, _rotated(a, s.F_J1), _rotated(a, F_T1r)),
-        (
-            _rotated(s.q[0], (s.V1[0], s.V1[1], s.V1[2] - s.qd[0])),
-            _rotated(s.q[0], (s.V1r[0], s.V1r[1], s.V1r[2] - s.qdot_r[0])),
-            _rotated(s.q[0], s.F_J1),
-            _rotated(s.q[0], F_T1r),
-        ),
+        joint_side(s.q[0], s.V1, s.V1r, s.qd[0], s.qdot_r[0], s.F_J1, F_T1r),
     )
     # T1: lift joint (V_T1 = U^T V_B1 + z qdot_1 with V_B1 = 0) -> O1.
     a = sign("T1") * s.q[0]
@@ -350,24 +358,14 @@ def vcp_sides(s: Snapshot, geometry, options: RecorderOptions = NO_FAULTS):
     r = tuple(sign("T2") * c for c in r2)
     sides["T2"] = (
         axial(s.xdot[0], s.xdot_r[0], s.f_c[0], s.f_cr[0]),
-        (
-            _shift(s.V1, r),
-            _shift(s.V1r, r),
-            (s.f_c[0] * s.n2[0], s.f_c[0] * s.n2[1], 0.0),
-            (s.f_cr[0] * s.n2r[0], s.f_cr[0] * s.n2r[1], 0.0),
-        ),
+        (_shift(s.V1, r), _shift(s.V1r, r), pin_force(s.f_c[0], s.n2), pin_force(s.f_cr[0], s.n2r)),
     )
     # B3: O1 at the tilt pivot -> tilt joint (parent-side frame, O2 turned by -q2),
     # whose twist is propagated back from O2: V_B3 = U (V_T3 - z qdot_2).
     a = sign("B3") * th2
     sides["B3"] = (
         (_shift(s.V1, p2), _shift(s.V1r, p2), _rotated(a, s.F_J3), _rotated(a, F_T3r)),
-        (
-            _rotated(s.q[1], (s.V2[0], s.V2[1], s.V2[2] - s.qd[1])),
-            _rotated(s.q[1], (s.V2r[0], s.V2r[1], s.V2r[2] - s.qdot_r[1])),
-            _rotated(s.q[1], s.F_J3),
-            _rotated(s.q[1], F_T3r),
-        ),
+        joint_side(s.q[1], s.V2, s.V2r, s.qd[1], s.qdot_r[1], s.F_J3, F_T3r),
     )
     # T3: tilt joint (V_T3 = U^T V_B3 + z qdot_2, from O1) -> O2.
     a = -sign("T3") * g.tilt_angle
@@ -387,8 +385,8 @@ def vcp_sides(s: Snapshot, geometry, options: RecorderOptions = NO_FAULTS):
         (
             _shift(s.V1, r),
             _shift(s.V1r, r),
-            (s.f_c[1] * s.n4_O1[0], s.f_c[1] * s.n4_O1[1], 0.0),
-            (s.f_cr[1] * s.n4r_O1[0], s.f_cr[1] * s.n4r_O1[1], 0.0),
+            pin_force(s.f_c[1], s.n4_O1),
+            pin_force(s.f_cr[1], s.n4r_O1),
         ),
         axial(
             along(_shift(s.V2, r4), s.n4) - s.xdot[1],
@@ -409,8 +407,8 @@ def vcp_sides(s: Snapshot, geometry, options: RecorderOptions = NO_FAULTS):
         (
             _shift(s.V2, r4),
             _shift(s.V2r, r4),
-            (s.f_c[1] * s.n4[0], s.f_c[1] * s.n4[1], 0.0),
-            (s.f_cr[1] * s.n4r[0], s.f_cr[1] * s.n4r[1], 0.0),
+            pin_force(s.f_c[1], s.n4),
+            pin_force(s.f_cr[1], s.n4r),
         ),
     )
     # G: the free end carries no force (F = F_r = 0); the world sees it in its own frame.

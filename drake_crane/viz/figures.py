@@ -98,12 +98,18 @@ def run_figure(results) -> Figure:
     return fig
 
 
+def _side_by_side(rep, t_f, draw, rows, size, sharey):
+    """One column per set-up of the comparison (4-way left, SMIMO right), drawn by ``draw``."""
+    fig = Figure(figsize=size, layout="constrained")
+    axes = fig.subplots(rows, len(VALVES), sharex=True, sharey=sharey)
+    for col, valve in enumerate(VALVES):
+        draw(axes[:, col], rep.case(valve, t_f, rep.policy)["traces"], setup_for(valve))
+    return fig, axes
+
+
 def tracking_figure(rep, t_f) -> Figure:
     """Piston position error [mm], piston velocity [m/s] and valve voltages [V] (Figs. 5-7)."""
-    fig = Figure(figsize=(11, 8), layout="constrained")
-    axes = fig.subplots(3, 2, sharex=True, sharey="row")
-    for col, valve in enumerate(VALVES):
-        _tracking_column(axes[:, col], rep.case(valve, t_f, rep.policy)["traces"], setup_for(valve))
+    fig, axes = _side_by_side(rep, t_f, _tracking_column, 3, (11, 8), "row")
     axes[0, 0].set_ylabel("piston position error [mm]")
     axes[1, 0].set_ylabel("piston velocity [m/s]")
     axes[2, 0].set_ylabel("valve voltage [V]")
@@ -113,10 +119,7 @@ def tracking_figure(rep, t_f) -> Figure:
 
 def pressure_figure(rep, t_f) -> Figure:
     """Chamber pressures [MPa]: 4-way left, SMIMO right with its references (Figs. 8-10)."""
-    fig = Figure(figsize=(11, 6.5), layout="constrained")
-    axes = fig.subplots(2, 2, sharex=True, sharey=True)
-    for col, valve in enumerate(VALVES):
-        _pressure_axes(axes[:, col], rep.case(valve, t_f, rep.policy)["traces"], setup_for(valve))
+    fig, _ = _side_by_side(rep, t_f, _pressure_axes, 2, (11, 6.5), True)
     fig.suptitle(f"Chamber pressures, {rep.mode} mode, {_caption(1, t_f)}")
     return fig
 
