@@ -315,6 +315,16 @@ def vcp_sides(s: Snapshot, geometry, options: RecorderOptions = NO_FAULTS):
     def pin_force(f, n):
         return (f * n[0], f * n[1], 0.0)
 
+    def cylinder_side(k, V, V_r, r, n, n_r, stroke):
+        """Cylinder ``k``'s axial side at an end whose pin moves with ``V`` at ``r``: that
+        pin's speed along the axis, plus ``stroke`` (+1 rod, -1 barrel) times ``xdot``."""
+        return axial(
+            along(_shift(V, r), n) + stroke * s.xdot[k],
+            along(_shift(V_r, r), n_r) + stroke * s.xdot_r[k],
+            s.f_c[k],
+            s.f_cr[k],
+        )
+
     F_T1r = (s.f_T1[0], s.f_T1[1], 0.0)
     F_T3r = (s.f_T3[0], s.f_T3[1], 0.0)
     F_B2 = (s.f_c[0] * s.n2_W[0], s.f_c[0] * s.n2_W[1], 0.0)
@@ -347,12 +357,7 @@ def vcp_sides(s: Snapshot, geometry, options: RecorderOptions = NO_FAULTS):
     # B2: O0 (fixed) -> lift cylinder (barrel speed = rod speed - xdot along the axis).
     sides["B2"] = (
         (zero, zero, F_B2, F_B2r),
-        axial(
-            along(_shift(s.V1, r2), s.n2) - s.xdot[0],
-            along(_shift(s.V1r, r2), s.n2r) - s.xdot_r[0],
-            s.f_c[0],
-            s.f_cr[0],
-        ),
+        cylinder_side(0, s.V1, s.V1r, r2, s.n2, s.n2r, -1.0),
     )
     # T2: lift cylinder (rod speed = barrel speed 0 + xdot) -> O1 at the rod pin.
     r = tuple(sign("T2") * c for c in r2)
@@ -388,22 +393,12 @@ def vcp_sides(s: Snapshot, geometry, options: RecorderOptions = NO_FAULTS):
             pin_force(s.f_c[1], s.n4_O1),
             pin_force(s.f_cr[1], s.n4r_O1),
         ),
-        axial(
-            along(_shift(s.V2, r4), s.n4) - s.xdot[1],
-            along(_shift(s.V2r, r4), s.n4r) - s.xdot_r[1],
-            s.f_c[1],
-            s.f_cr[1],
-        ),
+        cylinder_side(1, s.V2, s.V2r, r4, s.n4, s.n4r, -1.0),
     )
     # T4: tilt cylinder (rod speed = barrel speed on O1 + xdot) -> O2 at the rod pin.
     r = tuple(sign("T4") * c for c in b4)
     sides["T4"] = (
-        axial(
-            along(_shift(s.V1, r), s.n4_O1) + s.xdot[1],
-            along(_shift(s.V1r, r), s.n4r_O1) + s.xdot_r[1],
-            s.f_c[1],
-            s.f_cr[1],
-        ),
+        cylinder_side(1, s.V1, s.V1r, r, s.n4_O1, s.n4r_O1, 1.0),
         (
             _shift(s.V2, r4),
             _shift(s.V2r, r4),
