@@ -14,7 +14,7 @@ import math
 
 from pydrake.geometry import SceneGraph
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import Demultiplexer, LogVectorOutput, Multiplexer, VectorLogSink
 
 from drake_crane import config as config_module
@@ -53,7 +53,7 @@ class Handles:
     trajectory: PathSource
     forces: CylinderForceApplication
     chambers: list
-    supply: object
+    supply: System
     controller: IdealVdcController | SampledVdcController
     plant_model: vdc.ControllerModel
     controller_model: vdc.ControllerModel
