@@ -109,7 +109,7 @@ def test_on_demand_follows_its_setpoint_through_the_lag():
     t, logs = drive(OnDemandSupply(H, S), inputs, 1.5)
     tau = 0.05
     k = int(np.argmin(np.abs(t - tau)))
-    expected = 9e6 + (2e6 - 9e6) * math.exp(-t[k] / tau)
+    expected = 9e6 + (1.25e6 - 9e6) * math.exp(-t[k] / tau)  # from the margin (stand-by)
     assert logs["setpoint"][0, k] == pytest.approx(expected, rel=1e-5)
     assert _final(logs, "supply_pressure") == pytest.approx(compensated(9e6, 5e-4), rel=1e-7)
 
