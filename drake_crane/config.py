@@ -384,12 +384,14 @@ class LoadSensingConfig:
     10 ms. Margin: 20 bar, the middle of published LS settings (14-30 bar:
     Goodheart-Willcox, Hydraulic Systems for Mobile Equipment; Oilgear XD5).
     A section signals while it passes more than ``min_flow`` either way (the
-    spool past its overlap).
+    spool past its overlap); ``sense_all`` puts a shuttle on every chamber
+    instead, open or not, so that the pump never falls below a loaded chamber.
     """
 
     margin: float = 2.0e6  # [Pa]
     line_time_constant: float = 0.01  # [s]
     min_flow: float = 1.0e-6  # [m^3/s] 0.06 L/min
+    sense_all: bool = False
 
 
 @dc.dataclass
@@ -825,8 +827,10 @@ def _check_faults(f, h):
 def _check_supply(s: SupplyConfig, h):
     _positive("supply.line_volume", s.line_volume)
     for section in ("pump", "relief", "compensator", "load_sensing", "on_demand"):
-        for name, _ in _schema_fields(type(getattr(s, section))):
+        for name, kind in _schema_fields(type(getattr(s, section))):
             field, value = f"supply.{section}.{name}", getattr(getattr(s, section), name)
+            if kind is not float:
+                continue
             if name in ("min_flow",):
                 _non_negative(field, value)
             else:

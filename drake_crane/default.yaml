@@ -154,6 +154,7 @@ supply:
     margin: 2.0e+6            # [S] 20 bar; published LS settings 14-30 bar
     line_time_constant: 0.01  # [H] Hopsan's LS example: 0.1 L through K_c = 1e-11 at 1 GPa
     min_flow: 1.0e-6          # [D] a section signals while it passes > 0.06 L/min (past its overlap)
+    sense_all: false          # [D] true: shuttles on every chamber, open or not
   on_demand:
     margin: 1.25e+6           # [D] the compensator's droop at full stroke
     setpoint_time_constant: 0.05  # [D] ED/ER dynamics not found; fast end of EH controls (Danfoss MCV111B)

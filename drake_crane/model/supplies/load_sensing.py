@@ -42,7 +42,11 @@ class LoadSensingSupply(CompensatedPump):
 
     def setpoint_rates(self, x, inputs) -> dict:
         ls = self.params.load_sensing
-        raw = load_signal(inputs["supply_flows"], inputs["chamber_pressures"], ls.min_flow)
+        pressures = inputs["chamber_pressures"]
+        if ls.sense_all:
+            raw = load_signal([1.0] * len(pressures), pressures, 0.0)
+        else:
+            raw = load_signal(inputs["supply_flows"], pressures, ls.min_flow)
         return {"p_ls": (raw - x["p_ls"]) / ls.line_time_constant}
 
     def setpoint_rate(self, x, rates):
