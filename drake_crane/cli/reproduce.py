@@ -94,6 +94,12 @@ def _run_supplies(args, config, policies) -> int:
     if args.supply != "all":
         rep = reps[args.supply]
         parts += [format_table_ii(rep), format_table_iii(rep)]
-    parts += [format_pump_shaft(reps), format_timing(next(iter(reps.values())))]
+    rep = next(iter(reps.values()))
+    runs = sum(len(r.cases) for r in reps.values())
+    parts += [
+        format_pump_shaft(reps),
+        f"{runs} runs ({rep.mode} mode, payload {rep.payload_kg:g} kg) in "
+        f"{rep.wall_time_s:.0f} s wall on {rep.jobs} processes",
+    ]
     print("\n\n".join(parts))
     return 0

@@ -35,7 +35,7 @@ from drake_crane.loop.run import simulate
 from drake_crane.loop.supply_books import START, shaft_energy_kJ, supply_summary
 from drake_crane.studies.case import configure
 from drake_crane.studies.pool import resolve_jobs
-from drake_crane.verification.checks import Tolerances, verify
+from drake_crane.verification.checks import Tolerances, cubic, run_checks, trapezoid, verify
 
 VARIANTS = {
     "constant": {"supply.kind": "constant"},
@@ -90,23 +90,32 @@ def _overrides(variant, valve, mode, t_f, stop_time):
     }
 
 
-def verify_variant(variant, mode, t_f, stop_time) -> dict:
-    """The power-flow checks of one SMIMO run: each check's largest residual and when it
-    occurred (a pool worker)."""
-    config = configure("{}", _overrides(variant, "smimo", mode, t_f, stop_time))
-    checks = verify(config).report.checks
+def _worst_checks(checks) -> dict:
+    """``{check: {residual, t}}`` over ``CHECKS``; ``subsystems``: the worst mechanical one."""
     by = {c.name: c for c in checks}
     mechanical = [c for c in checks if c.name.startswith("subsystem:") and c.name != CHECKS[-1]]
     worst = {"subsystems": max(mechanical, key=lambda c: c.max_residual)}
     worst.update({name: by.get(name) for name in CHECKS[1:]})
+    return {
+        k: None if c is None else {"residual": c.max_residual, "t": c.worst_at["t"]}
+        for k, c in worst.items()
+    }
+
+
+def verify_variant(variant, mode, t_f, stop_time) -> dict:
+    """The power-flow checks of one SMIMO run, over the whole run and after the first
+    ``START`` seconds (on the whole run's scales): each check's largest residual and when."""
+    config = configure("{}", _overrides(variant, "smimo", mode, t_f, stop_time))
+    v = verify(config)
     tol = Tolerances.for_accuracy(config.simulation.simulator.accuracy)
+    integrate = cubic if mode == "ideal" else trapezoid  # as verify()
+    after = run_checks(v.log, tol, integrate, since=START)
+    supply = [c for c in v.report.checks if c.name == CHECKS[-1]]
     return {
         "variant": variant,
         "mode": mode,
-        "checks": {
-            k: None if c is None else {"residual": c.max_residual, "t": c.worst_at["t"]}
-            for k, c in worst.items()
-        },
+        "whole_run": _worst_checks(v.report.checks),
+        "after_start": _worst_checks(after + supply),
         "tolerance": {"balance": tol.balance, "whole_system": tol.whole_system},
     }
 
@@ -160,13 +169,16 @@ def format_oscillation(report) -> str:
 def format_checks(report) -> str:
     short = ("subsystems", "eq. 31", "L1 lift", "L1 tilt", "supply")
     lines = [
-        "Power-flow checks, SMIMO: largest relative residual @ when [s]",
-        f"{'variant':<28}{'mode':<11}" + "".join(f"{s:>17}" for s in short),
+        f"Power-flow checks, SMIMO: largest relative residual, whole run | after {START:g} s",
+        f"{'variant':<28}{'mode':<11}" + "".join(f"{s:>20}" for s in short),
     ]
+
+    def cell(x):
+        return "-" if x is None else f"{x['residual']:.1e}"
+
     for c in report["checks"]:
         cells = "".join(
-            f"{'-':>17}" if x is None else f"{x['residual']:>9.1e} @ {x['t']:<5.2f}"
-            for x in (c["checks"][n] for n in CHECKS)
+            f"{cell(c['whole_run'][n]):>9} | {cell(c['after_start'][n]):<8}" for n in CHECKS
         )
         lines.append(f"{c['variant']:<28}{c['mode']:<11}{cells}")
     tol = report["checks"][0]["tolerance"]

@@ -193,42 +193,48 @@ def check_pairwise(log: PowerFlowLog, tol) -> Check:
     return Check("pairwise", float(gaps[j, i]), tol, {"t": float(log.times[i]), "where": VCPS[j]})
 
 
-def check_subsystems(log: PowerFlowLog, tol, integrate=trapezoid) -> list:
+def check_subsystems(log: PowerFlowLog, tol, integrate=trapezoid, since=0.0) -> list:
+    """``since``: only intervals from then on count (the scale stays the whole run's)."""
     both, t0 = _intervals(log)
     t = log.times
+    later = t0 >= since
     terms = {name: subsystem_terms(log, name) for name in SUBSYSTEMS}
     throughput = sum(trapezoid(t, np.abs(d) + size) for _, d, _, size in terms.values())[both]
     scale = max(float(np.max(throughput, initial=0.0)), np.finfo(float).tiny)
     checks = []
     for name, (v, diss, net, _) in terms.items():
-        residual = (np.diff(v) - integrate(t, net - diss))[both] / scale
-        worst, at = _worst(residual, t0, [name] * len(t0))
+        residual = (np.diff(v) - integrate(t, net - diss))[both][later] / scale
+        worst, at = _worst(residual, t0[later], [name] * int(later.sum()))
         checks.append(Check(f"subsystem:{name}", worst, tol, at))
     return checks
 
 
-def check_whole_system(log: PowerFlowLog, tol, integrate=trapezoid) -> Check:
+def check_whole_system(log: PowerFlowLog, tol, integrate=trapezoid, since=0.0) -> Check:
+    """``since``: eq. 31 from then on, ``v(t) - v(since) + int_since^t``, on the whole run's
+    budget."""
     ok = log.valid
     t, names = log.times[ok], list(SUBSYSTEMS)
     v = sum(log.v(n)[ok] for n in names)
     diss = sum(log.dissipation(n)[ok] for n in names)
     spent = np.concatenate([[0.0], np.cumsum(integrate(t, diss))])
-    drift = v - v[0] + spent
     budget = max(float(np.max(v) + spent[-1]), np.finfo(float).tiny)
-    worst, at = _worst(drift / budget, t, ["all subsystems"] * len(t))
+    k = int(np.searchsorted(t, since))
+    drift = v[k:] - v[k] + spent[k:] - spent[k]
+    worst, at = _worst(drift / budget, t[k:], ["all subsystems"] * len(drift))
     return Check("whole_system", worst, tol, at)
 
 
-def check_lemma1(log: PowerFlowLog, tol, integrate=trapezoid) -> list:
+def check_lemma1(log: PowerFlowLog, tol, integrate=trapezoid, since=0.0) -> list:
     both, t0 = _intervals(log)
     t = log.times
+    later = t0 >= since
     checks = []
     for cyl in CYLINDERS:
         loss, coupling = log[f"{cyl}.loss"], log[f"{cyl}.coupling"]
         scale = float(np.max(trapezoid(t, loss + np.abs(coupling))[both], initial=0.0))
         scale = max(scale, np.finfo(float).tiny)
         residual = (np.diff(log[f"{cyl}.v_fd"]) + integrate(t, loss + coupling))[both] / scale
-        worst, at = _worst(residual, t0, [f"{cyl} cylinder"] * len(t0))
+        worst, at = _worst(residual[later], t0[later], [f"{cyl} cylinder"] * int(later.sum()))
         checks.append(Check(f"lemma1:{cyl}", worst, tol, at))
     return checks
 
@@ -257,18 +263,19 @@ def check_supply(results, config: CraneConfig, tol, volume_scale=1.0):
     return Check("subsystem:supply", worst, tol, at)
 
 
-def run_checks(log: PowerFlowLog, tolerances: Tolerances, integrate=cubic):
+def run_checks(log: PowerFlowLog, tolerances: Tolerances, integrate=cubic, since=0.0):
     """All checks of one recorded run, in the order of the module docstring.
 
     ``integrate``: the quadrature over each log interval. The cubic rule suits
     the smooth ideal loop; the sampled loop's required quantities jump at
-    every sample, which only the trapezoid rule does not smear.
+    every sample, which only the trapezoid rule does not smear. ``since``:
+    the balances and Lemma 1 count only from then on, on the whole run's scales.
     """
     return [
         check_pairwise(log, tolerances.pairwise),
-        *check_subsystems(log, tolerances.balance, integrate),
-        check_whole_system(log, tolerances.whole_system, integrate),
-        *check_lemma1(log, tolerances.lemma1, integrate),
+        *check_subsystems(log, tolerances.balance, integrate, since),
+        check_whole_system(log, tolerances.whole_system, integrate, since),
+        *check_lemma1(log, tolerances.lemma1, integrate, since),
     ]
 
 
