@@ -181,3 +181,33 @@ def test_bad_duty_cycle_exits_2_with_one_line(case, tmp_path):
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("drake-crane: error: trajectory.")
     assert not run.stdout
+
+
+CYCLES = {
+    "waypoints with dwell": ISSUE_CYCLE,
+    "shipped loading cycle (csv)": "trajectory: {kind: csv, file: loading_cycle.csv}",
+}
+
+
+def _tracks(text, mode, stop_time=0.0):
+    from drake_crane.loop.metrics import summary
+    from drake_crane.loop.run import simulate
+
+    c = load_config(text=text)
+    c.mode, c.simulation.stop_time = mode, stop_time
+    s = summary(simulate(c))
+    return max(x["max_abs_error_m"] for x in s["cylinders"])
+
+
+@pytest.mark.parametrize("mode", ["ideal", "realistic"])
+@pytest.mark.parametrize("cycle", list(CYCLES))
+def test_duty_cycles_run_in_both_modes(cycle, mode):
+    """The first second: the loop follows either cycle within a millimetre."""
+    assert _tracks(CYCLES[cycle], mode, stop_time=1.0) < 1e-3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["ideal", "realistic"])
+@pytest.mark.parametrize("cycle", list(CYCLES))
+def test_whole_duty_cycles_run_in_both_modes(cycle, mode):
+    assert _tracks(CYCLES[cycle], mode) < 2e-3

@@ -1,0 +1,3 @@
+supply:
+  kind: load_sensing
+  load_sensing: {margin: 5.0e+6}
