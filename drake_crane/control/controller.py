@@ -52,7 +52,9 @@ class VdcLaw:
         self.num_commands = setup.num_commands(len(laws))
         self.adaptation = config.controller.adaptation
         self.theta0 = model.tilt_body.theta
-        self.available = make_supply(config).available_pressure
+        supply = make_supply(config)
+        self.available = supply.available_pressure
+        self.demands = supply.takes_setpoint  # the sampled controller computes its demand
         self.demand_margin = config.supply.on_demand.margin
         # meter-in valves plan for the same share of full opening as the split's meter-out
         self.u_plan = vdc.OUTFLOW_HEADROOM * self.limit
@@ -395,7 +397,7 @@ class SampledVdcController(LeafSystem):
         )
         us = law.saturate(u)
         sat = z[S + 1] + sum([v != w for v, w in zip(u, us)])
-        demand = law.supply_demand(p, refs, u, ps)
+        demand = law.supply_demand(p, refs, u, ps) if law.demands else 0.0
         new = us + log + x + xdot + flat + rate + [1.0, sat, demand] + theta
         discrete_state.get_mutable_vector(0).SetFromVector(new)
         discrete_state.get_mutable_vector(1).SetFromVector(us[: self.per])

@@ -18,6 +18,7 @@ class Supply:
     """A supply plug-in, built from the whole configuration."""
 
     kind = ""
+    takes_setpoint = False  # declares ``pressure_setpoint``: the controller computes its demand
 
     def __init__(self, config):
         self.config = config

@@ -44,6 +44,7 @@ class OnDemand(Supply):
     """``supply: {kind: on_demand}``; the controller sets its pressure."""
 
     kind = "on_demand"
+    takes_setpoint = True
 
     def system(self):
         return OnDemandSupply(self.config.hydraulics, self.config.supply)
