@@ -172,3 +172,27 @@ def test_a_well_damped_response_has_no_ringing_to_measure():
     t = np.arange(0.0, 2.0, 1e-3)
     step = np.where(t > 1.0, 1e6 * (1 - np.exp(-(t - 1.0) / 0.02)), 0.0)
     assert oscillation(t, 10e6 + step)["damping"] is None
+
+
+@pytest.mark.slow
+def test_every_supply_runs_both_set_ups_at_every_t_f():
+    """The README's table (``drake-crane reproduce --supply all``): books close for every
+    case, the fixed and compensated pumps spend the same for both set-ups, and the
+    on-demand pump tracks as the ideal source does at every t_f."""
+    from drake_crane.config import load_config
+    from drake_crane.studies.reproduce import reproduce_supplies
+
+    reps = reproduce_supplies(load_config(), KINDS, keep_traces=False, quiet=True)
+    for kind, rep in reps.items():
+        for case in rep.cases:
+            b = case["supply"]["books_kJ"]
+            assert abs(b["residual"]) < 1e-3 * b["shaft"], (kind, case["valve"], case["t_f"])
+        for t in rep.t_fs:
+            if kind in ("fixed_pump", "pressure_compensated", "constant"):
+                assert abs(rep.pump_saving(t)) < 1.0
+    ideal, od = reps["constant"], reps["on_demand"]
+    for t in od.t_fs:
+        for valve in ("four_way", "smimo"):
+            got = [c["indicator_s"] for c in od.case(valve, t)["cylinders"]]
+            ref = [c["indicator_s"] for c in ideal.case(valve, t)["cylinders"]]
+            assert all(g < 2.5 * r for g, r in zip(got, ref)), (valve, t, got, ref)
