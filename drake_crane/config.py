@@ -5,6 +5,12 @@ are the same numbers, so that ``CraneConfig()`` is the paper's set-up. All
 values are SI (m, kg, s, Pa, V). ``load_config`` rejects unknown keys and
 physically impossible values with a ``ConfigError`` that names the field and
 the allowed range.
+
+Each number's own range sits beside its field (``positive``, ``non_negative``,
+``ranged``: ``Range`` metadata) and one generic walker checks them all; the
+rules that relate several fields stay explicit in ``validate``. A run is also
+refused before anything is allocated when its logs or its noise table would
+exceed ``MAX_SAMPLES`` samples.
 """
 
 import dataclasses as dc
@@ -22,10 +28,57 @@ CYLINDERS = ("lift", "tilt")  # cylinder 1 and cylinder 2 of the paper
 VALVES = ("smimo", "four_way")
 MODES = ("ideal", "realistic")
 SPLIT_POLICIES = ("eq32", "min_pressure")
+# [D] Every float is finite and at most this large in magnitude (SI units), so that the
+# products the models form from a few fields stay finite (1e15**20 < 1.8e308).
+MAX_MAGNITUDE = 1e15
+# [D] At most this many samples per logged signal and in the realistic controller's noise
+# table: 2000 s at the default 1 kHz, 50x the longest experiment of the paper.
+MAX_SAMPLES = 2_000_000
+# [D] A YAML file (configuration or sweep spec) has at most 1 MiB, and at most this many
+# nodes once its aliases are expanded; ``default.yaml`` has 8 kB and about 500 nodes.
+MAX_FILE_BYTES = 1 << 20
+MAX_YAML_NODES = 100_000
 
 
 class ConfigError(ValueError):
     """A configuration value is unknown, malformed or physically impossible."""
+
+
+@dc.dataclass(frozen=True)
+class Range:
+    """The allowed values of a number field: ``low`` to ``high`` (``None``: unbounded)."""
+
+    low: float
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+
+    def __contains__(self, value) -> bool:
+        above = value > self.low if self.low_open else value >= self.low
+        if self.high is None:
+            return above
+        return above and (value < self.high if self.high_open else value <= self.high)
+
+    def text(self, kind=float) -> str:
+        """What is allowed, as the error message says it ("a finite number > 0", "in [0, 1)")."""
+        if self.high is None:
+            noun = "an integer" if kind is int else "a finite number"
+            return f"{noun} {'>' if self.low_open else '>='} {self.low:g}"
+        left, right = "[("[self.low_open], "])"[self.high_open]
+        return f"in {left}{self.low:g}, {self.high:g}{right}"
+
+
+def ranged(default, allowed: Range):
+    """A dataclass field with ``default`` whose values must lie in ``allowed``."""
+    return dc.field(default=default, metadata={"range": allowed})
+
+
+def positive(default):
+    return ranged(default, Range(0, low_open=True))
+
+
+def non_negative(default):
+    return ranged(default, Range(0))
 
 
 @dc.dataclass
@@ -37,10 +90,10 @@ class ValveConfig:
     P->B = c_pb, B->T = c_nb.
     """
 
-    c_pa: float = 6.5e-8
-    c_na: float = 7.5e-8
-    c_pb: float = 6.5e-8
-    c_nb: float = 7.5e-8
+    c_pa: float = positive(6.5e-8)
+    c_na: float = positive(7.5e-8)
+    c_pb: float = positive(6.5e-8)
+    c_nb: float = positive(7.5e-8)
 
 
 @dc.dataclass
@@ -52,27 +105,27 @@ class FrictionConfig:
     ``(1 +- s(v)) / 2``, ``s(v) = tanh(delta1 v)``.
     """
 
-    coulomb_pos: float = 4000.0
-    coulomb_neg: float = 4000.0
-    stribeck_pos: float = 0.0
-    stribeck_neg: float = 0.0
-    viscous_pos: float = 3000.0
-    viscous_neg: float = 3000.0
-    stribeck_decay: float = 10.0
-    smoothing: float = 1000.0
+    coulomb_pos: float = non_negative(4000.0)
+    coulomb_neg: float = non_negative(4000.0)
+    stribeck_pos: float = non_negative(0.0)
+    stribeck_neg: float = non_negative(0.0)
+    viscous_pos: float = non_negative(3000.0)
+    viscous_neg: float = non_negative(3000.0)
+    stribeck_decay: float = non_negative(10.0)
+    smoothing: float = positive(1000.0)
 
 
 @dc.dataclass
 class CylinderConfig:
     """One cylinder, its valves and its friction."""
 
-    bore_diameter: float = 0.080
-    rod_diameter: float = 0.045
-    stroke: float = 0.59
-    dead_length: float = 0.83
-    dead_volume_a: float = 0.5e-3
-    dead_volume_b: float = 0.5e-3
-    leakage: float = 1e-16
+    bore_diameter: float = positive(0.080)
+    rod_diameter: float = positive(0.045)
+    stroke: float = positive(0.59)
+    dead_length: float = positive(0.83)
+    dead_volume_a: float = non_negative(0.5e-3)
+    dead_volume_b: float = non_negative(0.5e-3)
+    leakage: float = non_negative(1e-16)
     valve: ValveConfig = dc.field(default_factory=ValveConfig)
     friction: FrictionConfig = dc.field(default_factory=FrictionConfig)
 
@@ -97,20 +150,20 @@ def _tilt_cylinder() -> CylinderConfig:
 class SpoolConfig:
     """Second-order spool dynamics between command and orifice opening."""
 
-    natural_frequency_hz: float = 30.0
-    damping: float = 0.707
+    natural_frequency_hz: float = positive(30.0)
+    damping: float = positive(0.707)
 
 
 @dc.dataclass
 class HydraulicsConfig:
-    bulk_modulus: float = 8.0e8
-    supply_pressure: float = 19.0e6
+    bulk_modulus: float = positive(8.0e8)
+    supply_pressure: float = positive(19.0e6)
     return_pressure: float = 1.0e6
-    cavitation_pressure: float = 0.1e6
-    laminar_pressure: float = 0.5e5
-    command_limit: float = 10.0
-    end_stop_stiffness: float = 1.0e8
-    end_stop_damping: float = 1.0e6
+    cavitation_pressure: float = non_negative(0.1e6)
+    laminar_pressure: float = positive(0.5e5)
+    command_limit: float = positive(10.0)
+    end_stop_stiffness: float = positive(1.0e8)
+    end_stop_damping: float = non_negative(1.0e6)
     spool: SpoolConfig = dc.field(default_factory=SpoolConfig)
     lift: CylinderConfig = dc.field(default_factory=CylinderConfig)
     tilt: CylinderConfig = dc.field(default_factory=_tilt_cylinder)
@@ -120,13 +173,13 @@ class HydraulicsConfig:
 class CylinderGains:
     """Per-cylinder gains of eqs. 18-19 (Table I) and the split of eq. 32."""
 
-    lambda_: float = 11.0
-    k_x: float = 0.01
-    k_fa: float = 5.0e-8
-    k_fb: float = 5.0e-8
-    k_f: float = 5.0e-8
-    k_x_four_way: float = 0.02
-    alpha: float = 1.0e5 / 460.0
+    lambda_: float = positive(11.0)
+    k_x: float = positive(0.01)
+    k_fa: float = positive(5.0e-8)
+    k_fb: float = positive(5.0e-8)
+    k_f: float = positive(5.0e-8)
+    k_x_four_way: float = positive(0.02)
+    alpha: float = positive(1.0e5 / 460.0)
 
 
 def _tilt_gains() -> CylinderGains:
@@ -154,39 +207,39 @@ class AdaptationConfig:
 
 @dc.dataclass
 class ControllerConfig:
-    K_A: float = 500.0
-    sample_period: float = 1e-3
+    K_A: float = positive(500.0)
+    sample_period: float = positive(1e-3)
     split_policy: str = "min_pressure"
     meter_out_pressure: float = 3.0e6
-    pressure_margin: float = 0.5e6
-    rate_filter_hz: float = 100.0
+    pressure_margin: float = non_negative(0.5e6)
+    rate_filter_hz: float = positive(100.0)
     lift: CylinderGains = dc.field(default_factory=CylinderGains)
     tilt: CylinderGains = dc.field(default_factory=_tilt_gains)
     model_friction_lift: FrictionConfig = dc.field(default_factory=FrictionConfig)
     model_friction_tilt: FrictionConfig = dc.field(default_factory=FrictionConfig)
-    model_mass_scale: float = 1.0
-    model_flow_scale: float = 1.0
+    model_mass_scale: float = positive(1.0)
+    model_flow_scale: float = positive(1.0)
     model_payload_kg: float | None = None
-    model_bulk_modulus: float | None = None
+    model_bulk_modulus: float | None = positive(None)
     adaptation: AdaptationConfig = dc.field(default_factory=AdaptationConfig)
 
 
 @dc.dataclass
 class SensorConfig:
-    encoder_resolution: float = 1.2e-6
-    pressure_noise_std: float = 0.02e6
-    seed: int = 20160708
+    encoder_resolution: float = non_negative(1.2e-6)
+    pressure_noise_std: float = non_negative(0.02e6)
+    seed: int = non_negative(20160708)
 
 
 @dc.dataclass
 class TrajectoryConfig:
     """Rectangle of four tool-point corners (x, z) in m, visited in order."""
 
-    t_f: float = 5.0
+    t_f: float = positive(5.0)
     corners: list[list[float]] = dc.field(
         default_factory=lambda: [[2.2, 0.2], [3.3, 0.2], [3.3, 1.4], [2.2, 1.4]]
     )
-    stroke_margin: float = 0.02
+    stroke_margin: float = non_negative(0.02)
 
 
 @dc.dataclass
@@ -199,8 +252,8 @@ class SimulationConfig:
             use_error_control=True,
         )
     )
-    log_period: float = 1e-3
-    settle_time: float = 0.0
+    log_period: float = positive(1e-3)
+    settle_time: float = non_negative(0.0)
     stop_time: float = 0.0
 
     def duration(self, t_f: float) -> float:
@@ -219,9 +272,24 @@ class FaultConfig:
     """
 
     supply_drop_time: float = -1.0
-    supply_drop_fraction: float = 0.3
+    supply_drop_fraction: float = ranged(0.3, Range(0, 1, high_open=True))
     stuck_valve: str = ""
-    stuck_valve_limit: float = 1.0
+    stuck_valve_limit: float = non_negative(1.0)
+
+
+@dc.dataclass
+class HealthConfig:
+    """Thresholds of a run's health verdict (``drake_crane.loop.metrics.health``).
+
+    A run that completes is *unhealthy* when a piston's largest tracking error
+    exceeds ``max_tracking_error_mm`` or when more than
+    ``max_saturated_fraction`` of the realistic controller's valve commands
+    hit the command limit. The defaults sit far from every run of the paper's
+    set-up and of the robustness scenarios (README "Exit codes").
+    """
+
+    max_tracking_error_mm: float = positive(50.0)
+    max_saturated_fraction: float = ranged(0.05, Range(0, 1))
 
 
 @dc.dataclass
@@ -236,6 +304,7 @@ class CraneConfig:
     trajectory: TrajectoryConfig = dc.field(default_factory=TrajectoryConfig)
     simulation: SimulationConfig = dc.field(default_factory=SimulationConfig)
     faults: FaultConfig = dc.field(default_factory=FaultConfig)
+    health: HealthConfig = dc.field(default_factory=HealthConfig)
 
     def cylinders(self):
         """The (name, cylinder, gains, model friction) of both cylinders.
@@ -282,8 +351,86 @@ def _check_keys(data, schema, path):
             if not isinstance(value, dict):
                 raise ConfigError(f"{where}: expected a mapping, got {value!r}")
             _check_keys(value, ftype, where)
-        elif not (isinstance(ftype, type) and _schema_fields(ftype)):
+        elif not (isinstance(ftype, type) and schema_fields(ftype)):
             _check_type(where, _from_yaml(value, ftype), ftype)  # name the field in type errors
+
+
+def read_text(path, what="config file") -> str:
+    """The text of a YAML file: at most ``MAX_FILE_BYTES``, UTF-8 (a byte-order mark is fine).
+
+    The size is checked before anything is parsed, so that a huge file is
+    refused at once; every failure is a ``ConfigError`` naming the file.
+    """
+    try:
+        with Path(path).open("rb") as f:
+            data = f.read(MAX_FILE_BYTES + 1)
+    except OSError as e:
+        raise ConfigError(f"{what} {path}: {e.strerror}") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise ConfigError(f"{what} {path}: larger than {MAX_FILE_BYTES} bytes (1 MiB), the limit")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise ConfigError(
+            f"{what} {path}: not UTF-8 text (byte 0x{data[e.start]:02x} at offset {e.start})"
+        ) from None
+
+
+class StrictLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, made strict before anything is constructed.
+
+    A repeated key in one mapping is an error (PyYAML would keep the last
+    silently), and the document may hold at most ``MAX_YAML_NODES`` nodes once
+    its aliases are expanded (so that a few nested aliases cannot ask for
+    billions of them).
+    """
+
+    def get_single_data(self):
+        node = self.get_single_node()
+        if node is None:
+            return None
+        self.check(node)
+        return self.construct_document(node)
+
+    @staticmethod
+    def check(root):
+        """Walk the node tree (aliases counted each time they occur), without recursion."""
+        stack, count = [(root, "")], 0
+        while stack:
+            node, path = stack.pop()
+            count += 1
+            if count > MAX_YAML_NODES:
+                raise ConfigError(f"more than {MAX_YAML_NODES} YAML nodes once aliases expand")
+            if isinstance(node, yaml.MappingNode):
+                seen = {}
+                for key, value in node.value:
+                    where = path
+                    if isinstance(key, yaml.ScalarNode) and key.tag != "tag:yaml.org,2002:merge":
+                        where = f"{path}.{key.value}" if path else key.value
+                        line = key.start_mark.line + 1
+                        if key.value in seen:
+                            raise ConfigError(
+                                f"{where}: duplicate key (lines {seen[key.value]} and {line})"
+                            )
+                        seen[key.value] = line
+                    stack += [(key, path), (value, where)]
+            elif isinstance(node, yaml.SequenceNode):
+                stack += [(v, f"{path}[{i}]") for i, v in enumerate(node.value)]
+
+
+def parse_yaml(text: str, what="config"):
+    """``text`` parsed by ``StrictLoader``; every failure is a one-line ``ConfigError``."""
+    if len(text.encode("utf-8", "surrogatepass")) > MAX_FILE_BYTES:
+        raise ConfigError(f"{what}: larger than {MAX_FILE_BYTES} bytes (1 MiB), the limit")
+    loader = StrictLoader(text)
+    try:
+        return loader.get_single_data()
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{what} is not valid YAML: {str(e).splitlines()[0]}") from None
+    except RecursionError:
+        raise ConfigError(f"{what}: nested too deeply to be a configuration") from None
+    finally:
+        loader.dispose()
 
 
 def load_config(path=None, text=None) -> CraneConfig:
@@ -292,16 +439,10 @@ def load_config(path=None, text=None) -> CraneConfig:
     Missing keys keep their defaults; unknown keys are errors.
     """
     if path is not None:
-        try:
-            text = Path(path).read_text()
-        except OSError as e:
-            raise ConfigError(f"config file {path}: {e.strerror}") from None
+        text = read_text(path)
     if text is None:
         text = DEFAULT_YAML.read_text()
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        raise ConfigError(f"config is not valid YAML: {str(e).splitlines()[0]}") from None
+    raw = parse_yaml(text)
     if raw is None:
         raw = {}
     if not isinstance(raw, dict):
@@ -330,7 +471,7 @@ def _non_negative(field, value):
     _require(value >= 0, field, value, "a finite number >= 0")
 
 
-def _schema_fields(schema):
+def schema_fields(schema):
     """``(name, type)`` of a dataclass or of a pydrake config struct (``__fields__``)."""
     if dc.is_dataclass(schema):
         return [(f.name, f.type) for f in dc.fields(schema)]
@@ -351,12 +492,12 @@ def _from_yaml(value, annotation):
 
 
 def _check_type(where, value, annotation):
-    """``value`` has the annotated type (recursively); every float is finite.
+    """``value`` has the annotated type (recursively); every float is finite and bounded.
 
     A config built in Python (or changed by a CLI flag) gets the same type
     errors as one loaded from YAML, instead of a traceback deep in a run.
     """
-    fields = _schema_fields(annotation) if isinstance(annotation, type) else []
+    fields = schema_fields(annotation) if isinstance(annotation, type) else []
     if fields:
         _require(isinstance(value, annotation), where, value, f"a {annotation.__name__}")
         for name, kind in fields:
@@ -365,10 +506,11 @@ def _check_type(where, value, annotation):
         _require(
             isinstance(value, (int, float))
             and not isinstance(value, bool)
-            and math.isfinite(value),
+            and math.isfinite(value)
+            and abs(value) <= MAX_MAGNITUDE,
             where,
             value,
-            "a finite number",
+            f"a finite number (at most {MAX_MAGNITUDE:g} in magnitude)",
         )
     elif annotation is int:
         _require(isinstance(value, int) and not isinstance(value, bool), where, value, "an integer")
@@ -387,6 +529,18 @@ def _check_type(where, value, annotation):
             _check_type(where, value, kind)
 
 
+def _check_ranges(node, path=""):
+    """Every field against the ``Range`` beside it, through every section: one walker."""
+    for f in dc.fields(node):
+        value = getattr(node, f.name)
+        where = f"{path}.{f.name}" if path else f.name
+        if dc.is_dataclass(value):
+            _check_ranges(value, where)
+        elif "range" in f.metadata and value is not None:
+            allowed = f.metadata["range"]
+            _require(value in allowed, where, value, allowed.text(int if f.type is int else float))
+
+
 def _check_payload(config, field, value):
     if value is None:
         return
@@ -403,16 +557,6 @@ def _check_payload(config, field, value):
 
 
 def _check_hydraulics(h):
-    for name in (
-        "bulk_modulus",
-        "supply_pressure",
-        "laminar_pressure",
-        "command_limit",
-        "end_stop_stiffness",
-    ):
-        _positive(f"hydraulics.{name}", getattr(h, name))
-    _non_negative("hydraulics.cavitation_pressure", h.cavitation_pressure)
-    _non_negative("hydraulics.end_stop_damping", h.end_stop_damping)
     order = "(p_cav < p_return < p_supply)"
     _require(
         h.cavitation_pressure < h.return_pressure,
@@ -432,13 +576,9 @@ def _check_hydraulics(h):
         h.laminar_pressure,
         f"< p_supply - p_return = {h.supply_pressure - h.return_pressure:g} Pa",
     )
-    _positive("hydraulics.spool.natural_frequency_hz", h.spool.natural_frequency_hz)
-    _positive("hydraulics.spool.damping", h.spool.damping)
 
 
 def _check_cylinder(p, cyl, margin):
-    for field in ("bore_diameter", "rod_diameter", "stroke", "dead_length"):
-        _positive(f"{p}.{field}", getattr(cyl, field))
     _require(
         cyl.rod_diameter < cyl.bore_diameter,
         f"{p}.rod_diameter",
@@ -451,26 +591,9 @@ def _check_cylinder(p, cyl, margin):
         margin,
         f"< half of {p}.stroke = {cyl.stroke:g} m",
     )
-    for field in ("dead_volume_a", "dead_volume_b", "leakage"):
-        _non_negative(f"{p}.{field}", getattr(cyl, field))
-    for field in ("c_pa", "c_na", "c_pb", "c_nb"):
-        _positive(f"{p}.valve.{field}", getattr(cyl.valve, field))
-
-
-def _check_friction(p, friction):
-    for name, _ in _schema_fields(FrictionConfig):
-        value = getattr(friction, name)
-        if name == "smoothing":  # the tanh slope of s(v), eq. 5
-            _positive(f"{p}.{name}", value)
-        else:
-            _non_negative(f"{p}.{name}", value)
 
 
 def _check_controller(c, h, log_period):
-    for name in ("K_A", "sample_period", "rate_filter_hz", "model_mass_scale", "model_flow_scale"):
-        _positive(f"controller.{name}", getattr(c, name))
-    if c.model_bulk_modulus is not None:
-        _positive("controller.model_bulk_modulus", c.model_bulk_modulus)
     _require(
         c.sample_period <= log_period * (1 + 1e-12),
         "controller.sample_period",
@@ -483,7 +606,6 @@ def _check_controller(c, h, log_period):
         c.split_policy,
         f"one of {SPLIT_POLICIES}",
     )
-    _non_negative("controller.pressure_margin", c.pressure_margin)
     lo = h.return_pressure + c.pressure_margin
     hi = h.supply_pressure - c.pressure_margin
     _require(
@@ -512,8 +634,6 @@ def _check_controller(c, h, log_period):
 
 
 def _check_trajectory(t):
-    _positive("trajectory.t_f", t.t_f)
-    _non_negative("trajectory.stroke_margin", t.stroke_margin)
     _require(
         len(t.corners) == 4 and all(len(p) == 2 for p in t.corners),
         "trajectory.corners",
@@ -529,14 +649,20 @@ def _check_trajectory(t):
         )
 
 
-def _check_simulation(sim):
-    _positive("simulation.log_period", sim.log_period)
-    _non_negative("simulation.settle_time", sim.settle_time)
+def _check_simulation(sim, t_f):
     _require(
         sim.stop_time == 0 or sim.stop_time >= sim.log_period,
         "simulation.stop_time",
         sim.stop_time,
         f"0 (the whole path) or >= simulation.log_period = {sim.log_period:g} s",
+    )
+    # The desired speed is zero at the corners only: a log sample inside the first
+    # segment makes the indicator's peak speed (Table II) positive.
+    _require(
+        sim.log_period <= t_f / 2,
+        "simulation.log_period",
+        sim.log_period,
+        f"<= trajectory.t_f / 2 = {t_f / 2:g} s (the log must sample the path between corners)",
     )
     s = sim.simulator
     # CENIC needs a discrete-contact plant named "plant"; every other scheme works here.
@@ -558,13 +684,26 @@ def _check_simulation(sim):
     _non_negative("simulation.simulator.target_realtime_rate", s.target_realtime_rate)
 
 
+def _check_samples(config):
+    """Refuse a run whose logs or noise table would exceed ``MAX_SAMPLES``, before allocating."""
+    sim = config.simulation
+    duration = sim.duration(config.trajectory.t_f)
+    periods = [("simulation.log_period", sim.log_period, "logs")]
+    if config.mode == "realistic":  # the sampled controller draws its noise table up front
+        periods.append(("controller.sample_period", config.controller.sample_period, "draws"))
+    for field, period, verb in periods:
+        samples = duration / period
+        _require(
+            samples <= MAX_SAMPLES,
+            field,
+            period,
+            f">= {duration / MAX_SAMPLES:.3g} s for a run of {duration:g} s: it {verb} "
+            f"{samples:.3g} samples per signal, at most {MAX_SAMPLES:g} "
+            "(raise the period or shorten the run: trajectory.t_f, simulation.stop_time)",
+        )
+
+
 def _check_faults(f, h, valve):
-    _require(
-        0 <= f.supply_drop_fraction < 1,
-        "faults.supply_drop_fraction",
-        f.supply_drop_fraction,
-        "in [0, 1)",
-    )
     if f.supply_drop_time >= 0:
         dropped = (1 - f.supply_drop_fraction) * h.supply_pressure
         _require(
@@ -581,32 +720,28 @@ def _check_faults(f, h, valve):
         f.stuck_valve,
         f"'' or a valve index 0..{n_valves - 1}",
     )
-    _non_negative("faults.stuck_valve_limit", f.stuck_valve_limit)
 
 
 def validate(config: CraneConfig) -> None:
     """Check every field's type, range and physical consistency, before anything is built.
 
-    The rectangle is checked against the strokes and the pin geometry when the
-    diagram is built (``RectanglePath``), which needs the plant's frames.
+    Types first, then each field against its own ``Range``, then the rules
+    that relate fields, then the run's size. The rectangle is checked against
+    the strokes and the pin geometry when the diagram is built
+    (``RectanglePath``), which needs the plant's frames.
     """
     _check_type("", config, CraneConfig)
+    _check_ranges(config)
     _require(config.valve in VALVES, "valve", config.valve, f"one of {VALVES}")
     _require(config.mode in MODES, "mode", config.mode, f"one of {MODES}")
     c, h = config.controller, config.hydraulics
     _check_payload(config, "payload_kg", config.payload_kg)
     _check_payload(config, "controller.model_payload_kg", c.model_payload_kg)
     _check_hydraulics(h)
-    for name, cyl, gains, model_friction in config.cylinders():
+    for name, cyl, _, _ in config.cylinders():
         _check_cylinder(f"hydraulics.{name}", cyl, config.trajectory.stroke_margin)
-        _check_friction(f"hydraulics.{name}.friction", cyl.friction)
-        _check_friction(f"controller.model_friction_{name}", model_friction)
-        for field in ("lambda_", "k_x", "k_x_four_way", "k_fa", "k_fb", "k_f", "alpha"):
-            _positive(f"controller.{name}.{field}", getattr(gains, field))
     _check_controller(c, h, config.simulation.log_period)
-    _non_negative("sensors.encoder_resolution", config.sensors.encoder_resolution)
-    _non_negative("sensors.pressure_noise_std", config.sensors.pressure_noise_std)
-    _require(config.sensors.seed >= 0, "sensors.seed", config.sensors.seed, "an integer >= 0")
     _check_trajectory(config.trajectory)
-    _check_simulation(config.simulation)
+    _check_simulation(config.simulation, config.trajectory.t_f)
     _check_faults(config.faults, h, config.valve)
+    _check_samples(config)

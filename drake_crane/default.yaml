@@ -137,3 +137,7 @@ simulation:
     use_error_control: true
   log_period: 1.0e-3
   settle_time: 0.0
+
+health:                       # [D] the verdict of a run that completes (README "Exit codes")
+  max_tracking_error_mm: 50.0 # [D] largest piston error; the paper's runs stay below 1 mm
+  max_saturated_fraction: 0.05  # [D] share of the sampled valve commands at +-command_limit

@@ -1,7 +1,10 @@
-"""The block-diagram export: meaningful names everywhere, SVG through Graphviz, DOT without it."""
+"""The block-diagram export: meaningful names everywhere, SVG through Graphviz, DOT without it,
+the loggers left out unless asked for."""
 
+import re
 import shutil
 
+import pydot
 import pytest
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer, PassThrough
@@ -14,6 +17,7 @@ from drake_crane.viz.block_diagram import (
     build_full,
     default_names,
     graph_names,
+    hide_loggers,
 )
 
 # The blocks the acceptance names: plant, both chamber pairs, controller,
@@ -67,17 +71,41 @@ def test_default_names_are_found():
     assert "named_pass.u" in bad
 
 
+def _edges(dot_text):
+    """``(from node, to node)`` of every edge in a Graphviz string."""
+    return re.findall(r"^(s\d+)\S* -> (s\d+)", dot_text, re.M)
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")  # pyparsing, inside pydot
+@pytest.mark.parametrize("depth", [1, 2])
+def test_hiding_the_loggers_keeps_every_other_block_and_edge(depth):
+    dot = build_full(load_config()).diagram.GetGraphvizString(max_depth=depth)
+    hidden = hide_loggers(dot)
+    names, kept = graph_names(dot), graph_names(hidden)
+    loggers = {n for n in names if n.startswith("log_")}
+    assert "log_plant_state" in loggers and "log_power_flows" in loggers
+    assert set(kept) == set(names) - loggers
+    # Every edge that ends at a kept block is still there; the others are gone.
+    ids = dict(re.findall(r"^(s\d+) \[shape=none.*?name=([^<\n]+)", dot, re.M | re.S))
+    expected = [e for e in _edges(dot) if not ids.get(e[1], "").startswith("log_")]
+    assert _edges(hidden) == expected and len(expected) < len(_edges(dot))
+    (graph,) = pydot.graph_from_dot_data(hidden)  # still a graph Graphviz reads
+    assert graph.get_name() == pydot.graph_from_dot_data(dot)[0].get_name()
+
+
 @pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz dot is not installed")
 def test_cli_writes_an_svg_with_every_block_named(tmp_path, capsys):
     out = tmp_path / "crane.svg"
     assert main(["diagram", "--out", str(out)]) == 0
     svg = out.read_text()
     assert svg.lstrip().startswith("<?xml") and "</svg>" in svg
-    for name in REQUIRED + CHAMBERS["smimo"]:
+    for name in REQUIRED[:-1] + CHAMBERS["smimo"]:
         assert f"name={name}" in svg, name
-    if diagram_export.recorder_extend(load_config()) is not None:
-        assert "name=power_flow_recorder" in svg and "name=log_power_flows" in svg
+    assert "name=power_flow_recorder" in svg and "name=log_" not in svg
     assert str(out) in capsys.readouterr().out
+    assert main(["diagram", "--loggers", "--out", str(out)]) == 0
+    svg = out.read_text()
+    assert "name=log_plant_state" in svg and "name=log_power_flows" in svg
 
 
 def test_cli_without_graphviz_writes_dot_and_says_how_to_install(tmp_path, monkeypatch, capsys):
@@ -87,6 +115,7 @@ def test_cli_without_graphviz_writes_dot_and_says_how_to_install(tmp_path, monke
     assert not out.exists()
     dot = (tmp_path / "crane.dot").read_text()
     assert dot.startswith("digraph") and "name=vdc_controller" in dot
+    assert "name=log_plant_state" not in dot
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "apt-get install graphviz" in err[0]
 
@@ -111,7 +140,7 @@ def test_max_depth_and_one_system(tmp_path):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["--out", "crane.png"], "--out crane.png: the diagram is written as .svg or .dot"),
+        (["--out", "crane.png"], "--out crane.png: must end in .svg or .dot"),
         (["--out", "c.dot", "--max-depth", "-1"], "--max-depth -1: must be >= 0"),
         (["--out", "c.dot", "--system", "nope"], "--system nope: no such system"),
     ],
@@ -119,5 +148,7 @@ def test_max_depth_and_one_system(tmp_path):
 def test_bad_arguments_exit_2_with_one_line(argv, message, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     assert main(["diagram", *argv]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and message in err[0]
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and captured.out == ""
+    assert list(tmp_path.iterdir()) == []  # nothing written, no lock file left

@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from drake_crane.cli.main import main
-from drake_crane.config import ConfigError, CraneConfig, _schema_fields, load_config
+from drake_crane.config import ConfigError, CraneConfig, schema_fields, load_config
 
 FUZZ = settings(
     max_examples=100,
@@ -29,10 +29,10 @@ FUZZ = settings(
 
 def _leaves(node, path=""):
     """Dotted paths of every scalar or list field of the configuration."""
-    for name, _ in _schema_fields(type(node)):
+    for name, _ in schema_fields(type(node)):
         value = getattr(node, name)
         where = f"{path}.{name}" if path else name
-        if _schema_fields(type(value)):
+        if schema_fields(type(value)):
             yield from _leaves(value, where)
         else:
             yield where

@@ -1,21 +1,32 @@
-"""``drake-crane animate``: a run recorded as one self-contained Meshcat HTML file."""
+"""``drake-crane animate``: a run recorded as one self-contained Meshcat HTML file.
 
-import json
+The Meshcat server the recording needs listens on localhost only, unless
+``--meshcat-host`` opens it (``*``: every interface).
+"""
+
 import sys
 from pathlib import Path
 
-from drake_crane.cli.options import add_common_arguments, config_from_args
-from drake_crane.config import ConfigError
-from drake_crane.studies.progress import progress_bar
-from drake_crane.viz.animation import record, screenshot
+from drake_crane.cli.options import (
+    RUN,
+    Output,
+    add_options,
+    check_out,
+    config_from_args,
+    dumps,
+    holding_out,
+    progress,
+)
+from drake_crane.cli.simulate import UNHEALTHY, format_health
+from drake_crane.loop.metrics import health
+from drake_crane.studies.outputs import atomic_path, check_output, write_atomic
+from drake_crane.viz.animation import MESHCAT_HOST, record, screenshot
+
+OUT = Output("file", "the HTML file to write", suffixes=(".html", ".htm"), required=True)
 
 
 def add_arguments(parser):
-    add_common_arguments(parser)
-    parser.add_argument("--out", type=Path, required=True, help="the HTML file to write")
-    parser.add_argument(
-        "--stop-time", type=float, default=None, help="record only the first S seconds"
-    )
+    add_options(parser, *RUN, "json", "quiet", out=OUT)
     parser.add_argument("--2d", dest="render_2d", action="store_true", help="2D side view")
     parser.add_argument(
         "--png",
@@ -23,34 +34,40 @@ def add_arguments(parser):
         default=None,
         help="also save the frame ~8 s in, or the last (needs Chromium)",
     )
+    parser.add_argument(
+        "--meshcat-host",
+        default=MESHCAT_HOST,
+        metavar="HOST",
+        help=f"where Meshcat's web server listens while recording (default {MESHCAT_HOST}: "
+        "this machine only; '*' opens every network interface)",
+    )
 
 
 def run(args) -> int:
-    if args.out.suffix.lower() not in (".html", ".htm"):
-        raise ConfigError(f"--out {args.out}: the animation is written as .html")
     config = config_from_args(args)
-    if args.stop_time is not None:
-        if not args.stop_time > 0:
-            raise ConfigError(f"--stop-time {args.stop_time:g}: must be > 0 s")
-        config.simulation.stop_time = args.stop_time
-    with progress_bar(config, quiet=args.json) as bar:
-        animation = record(config, render_2d=args.render_2d, progress=bar)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(animation.html)
-    outputs = [str(args.out)]
+    check_out(args)
     if args.png is not None:
-        try:
-            screenshot(args.out, args.png)
-            outputs.append(str(args.png))
-        except FileNotFoundError as e:
-            print(f"drake-crane: no frame saved: {e}", file=sys.stderr)
-    r = animation.results
-    if args.json:
-        print(
-            json.dumps(
-                {"outputs": outputs, "sim_time_s": r.sim_time_s, "wall_time_s": r.wall_time_s}
+        check_output(args.png, "file", (".png",), flag="--png")
+    with holding_out(args):
+        with progress(config, args) as bar:
+            animation = record(
+                config, render_2d=args.render_2d, progress=bar, host=args.meshcat_host
             )
-        )
+        write_atomic(args.out, animation.html)
+        outputs = [str(args.out)]
+        if args.png is not None:
+            try:
+                with atomic_path(args.png) as tmp:
+                    screenshot(args.out, tmp)
+                outputs.append(str(args.png))
+            except FileNotFoundError as e:
+                print(f"drake-crane: no frame saved: {e}", file=sys.stderr)
+    r = animation.results
+    verdict = health(r)
+    if args.json:
+        report = {"outputs": outputs, "sim_time_s": r.sim_time_s, "wall_time_s": r.wall_time_s}
+        print(dumps({**report, "health": verdict}))
     else:
         print(f"{r.sim_time_s:.2f} s recorded in {r.wall_time_s:.1f} s: wrote {', '.join(outputs)}")
-    return 0
+        print(format_health(verdict))
+    return 0 if verdict["healthy"] else UNHEALTHY

@@ -1,17 +1,24 @@
 """``drake-crane diagram``: the closed loop's block diagram as SVG or DOT."""
 
-import json
 import sys
-from pathlib import Path
 
-from drake_crane.cli.options import add_common_arguments, config_from_args
+from drake_crane.cli.options import (
+    Output,
+    add_options,
+    check_out,
+    config_from_args,
+    dumps,
+    holding_out,
+)
 from drake_crane.config import ConfigError
+from drake_crane.studies.outputs import check_output
 from drake_crane.viz.block_diagram import INSTALL_HINT, build_full, export, find_system
+
+OUT = Output("file", "FILE.svg or FILE.dot", suffixes=(".svg", ".dot"), required=True)
 
 
 def add_arguments(parser):
-    add_common_arguments(parser, tf_required=False)
-    parser.add_argument("--out", type=Path, required=True, help="FILE.svg or FILE.dot")
+    add_options(parser, "config", "valve", "mode", "tf", "payload", "json", out=OUT)
     parser.add_argument(
         "--max-depth",
         type=int,
@@ -20,21 +27,28 @@ def add_arguments(parser):
         "2 shows the C++ systems inside the cylinders and chambers)",
     )
     parser.add_argument("--system", default=None, help="export only this named subsystem")
+    parser.add_argument(
+        "--loggers", action="store_true", help="also draw the loggers (one per logged signal)"
+    )
 
 
 def run(args) -> int:
-    if args.max_depth is not None and args.max_depth < 0:
+    if args.max_depth < 0:
         raise ConfigError(f"--max-depth {args.max_depth}: must be >= 0")
-    diagram = build_full(config_from_args(args)).diagram
-    system = diagram if args.system is None else find_system(diagram, args.system)
-    written = export(system, args.out, args.max_depth)
+    config = config_from_args(args)
+    check_out(args)
+    check_output(args.out.with_suffix(".dot"))  # written instead when Graphviz is missing
+    with holding_out(args):
+        diagram = build_full(config).diagram
+        system = diagram if args.system is None else find_system(diagram, args.system)
+        written = export(system, args.out, args.max_depth, loggers=args.loggers)
     if written.suffix != args.out.suffix.lower():
         print(
             f"drake-crane: Graphviz `dot` not found, wrote {written}; {INSTALL_HINT}",
             file=sys.stderr,
         )
     if args.json:
-        print(json.dumps({"output": str(written), "format": written.suffix[1:]}))
+        print(dumps({"output": str(written), "format": written.suffix[1:]}))
     else:
         print(f"wrote {written}")
     return 0

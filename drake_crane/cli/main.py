@@ -1,15 +1,27 @@
 """The ``drake-crane`` command line.
 
 Each subcommand lives in its own module, which provides
-``add_arguments(parser)`` and ``run(args) -> int``. Bad input exits with code
-2 and one line that names the field and its allowed range; a run that
-diverges exits with code 3 and says when and why.
+``add_arguments(parser)`` and ``run(args) -> int``; the options they share are
+defined once in ``options``. Every failure is one line on stderr and an exit
+code (README "Exit codes"):
+
+==== =====================================================================
+0    done
+1    a check failed (verification, robustness), or a sweep lost its workers
+2    bad input: a value, a file, an output path, a usage error
+3    the run diverged (the line says when and why)
+4    the run completed but is unhealthy (``config.health``)
+5    an internal error (a bug; ``DRAKE_CRANE_DEBUG=1`` shows the traceback)
+130  interrupted (Ctrl-C)
+141  the reader of stdout went away (a closed pipe): quiet
+==== =====================================================================
 """
 
-import argparse
 import importlib
+import os
 import sys
 
+from drake_crane.cli.options import Parser
 from drake_crane.config import ConfigError
 
 COMMANDS = {
@@ -27,23 +39,32 @@ COMMANDS = {
     ),
     "verify": ("drake_crane.cli.verify", "check the virtual power flows and the stability bound"),
 }
+INTERRUPTED, BROKEN_PIPE, INTERNAL = 130, 141, 5
 
 
-def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else list(argv)
-    parser = argparse.ArgumentParser(
+def _parse(argv):
+    """The parsed arguments and the chosen command's module (only that one is imported)."""
+    parser = Parser(
         prog="drake-crane",
         description="Simulate and verify VDC of a hydraulic crane (SMIMO vs 4-way valves).",
     )
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     module = None
     for name, (module_name, help_text) in COMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
-        if argv and argv[0] == name:  # import only the chosen command's module
+        if argv and argv[0] == name:
             module = importlib.import_module(module_name)
             module.add_arguments(p)
-    args = parser.parse_args(argv)
+    return parser.parse_args(argv), module
+
+
+def _run(argv) -> int:
+    try:
+        args, module = _parse(argv)
+    except SystemExit as e:  # --help (0) or a usage error (2), already printed
+        return e.code if isinstance(e.code, int) else 0
     from drake_crane.loop.run import SimulationError  # noqa: PLC0415
+    from drake_crane.studies.pool import WorkersLost  # noqa: PLC0415
 
     try:
         return module.run(args)
@@ -53,6 +74,40 @@ def main(argv=None) -> int:
     except SimulationError as e:
         print(f"drake-crane: {e}", file=sys.stderr)
         return 3
+    except WorkersLost as e:
+        print(f"drake-crane: {e}", file=sys.stderr)
+        return 1
+    except (BrokenPipeError, KeyboardInterrupt):
+        raise
+    except Exception as e:
+        if os.environ.get("DRAKE_CRANE_DEBUG"):
+            raise
+        print(f"drake-crane: internal error: {type(e).__name__}: {e}", file=sys.stderr)
+        return INTERNAL
+
+
+def _silence_stdout():
+    """Point stdout at /dev/null, so that the interpreter's last flush cannot fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # stdout is not a file (a test's capture)
+        pass
+
+
+def main(argv=None) -> int:
+    """Run ``drake-crane`` with ``argv`` (default: the process's); return the exit code."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        code = _run(argv)
+        sys.stdout.flush()
+        return code
+    except KeyboardInterrupt:
+        print("drake-crane: interrupted", file=sys.stderr)
+        return INTERRUPTED
+    except BrokenPipeError:
+        _silence_stdout()
+        return BROKEN_PIPE
 
 
 if __name__ == "__main__":

@@ -1,35 +1,174 @@
-"""The options shared by the subcommands, defined once."""
+"""The options the subcommands share, each defined once and meaning the same everywhere.
 
+* ``--config FILE``: the YAML configuration; every flag below overrides the
+  value the file gives, and a value the file gives is kept otherwise.
+* ``--valve``, ``--mode``, ``--tf``, ``--payload``, ``--stop-time``: the
+  configuration fields ``valve``, ``mode``, ``trajectory.t_f``,
+  ``payload_kg`` and ``simulation.stop_time``.
+* ``--out``: where the command writes its results (a directory or a file, as
+  the command says), checked before any work, locked for the run and written
+  atomically (``drake_crane.studies.outputs``).
+* ``--jobs N``: worker processes; ``--json``: one JSON object on stdout and no
+  progress bar; ``--quiet``: no progress bar.
+
+Usage errors are one line, ``drake-crane: error: ...``, exit code 2, like a
+bad configuration value.
+"""
+
+import argparse
+import contextlib
+import dataclasses as dc
+import functools
+import json
+import math
 from pathlib import Path
 
-from drake_crane.config import load_config, validate
+import numpy as np
+
+from drake_crane.config import MODES, VALVES, load_config, parse_yaml, read_text, validate
+from drake_crane.studies import outputs
+from drake_crane.studies.progress import progress_bar
 
 
-def add_common_arguments(parser, tf_required=True, one_run=True):
-    """The run-selection flags shared by the commands that simulate.
+class Parser(argparse.ArgumentParser):
+    """``argparse`` whose usage errors are one line and exit 2; usage shows only with ``--help``."""
 
-    ``one_run=False`` leaves out ``--valve`` and ``--tf``, for commands that run
-    a matrix of them.
+    def error(self, message):
+        self.exit(2, f"drake-crane: error: {message.removeprefix('argument ')}\n")
+
+
+def positive_int(text):
+    """An integer >= 1 (for ``--jobs``, ``--max-cases``)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer >= 1") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer >= 1")
+    return value
+
+
+# name: (flag, the configuration field it sets or None, add_argument keywords)
+OPTIONS = {
+    "config": (
+        "--config",
+        None,
+        dict(type=Path, metavar="FILE", help="YAML configuration; the flags override its values"),
+    ),
+    "valve": ("--valve", "valve", dict(choices=VALVES, help="valve set-up")),
+    "mode": ("--mode", "mode", dict(choices=MODES, help="ideal or realistic (sampled) loop")),
+    "tf": ("--tf", "trajectory.t_f", dict(type=float, metavar="S", help="segment time t_f [s]")),
+    "payload": ("--payload", "payload_kg", dict(type=float, metavar="KG", help="payload [kg]")),
+    "stop_time": (
+        "--stop-time",
+        "simulation.stop_time",
+        dict(type=float, metavar="S", help="simulate only the first S seconds (0: the whole run)"),
+    ),
+    "jobs": (
+        "--jobs",
+        None,
+        dict(type=positive_int, metavar="N", help="worker processes (default: all cores)"),
+    ),
+    "json": ("--json", None, dict(action="store_true", help="print one JSON object, no progress")),
+    "quiet": ("--quiet", None, dict(action="store_true", help="no progress bar")),
+}
+RUN = ("config", "valve", "mode", "tf", "payload", "stop_time")  # what selects one run
+
+
+@dc.dataclass(frozen=True)
+class Output:
+    """What ``--out`` names for a command: a ``dir`` or a ``file`` (of ``suffixes``)."""
+
+    kind: str
+    help: str
+    suffixes: tuple = ()
+    required: bool = False
+
+
+def add_options(parser, *names, out: Output = None):
+    """Add the shared options ``names`` (keys of ``OPTIONS``) and, with ``out``, ``--out``."""
+    for name in names:
+        flag, _, keywords = OPTIONS[name]
+        parser.add_argument(flag, **keywords)
+    if out is not None:
+        metavar = "DIR" if out.kind == "dir" else "FILE"
+        parser.add_argument(
+            "--out", type=Path, required=out.required, metavar=metavar, help=out.help
+        )
+        parser.set_defaults(out_kind=out)
+
+
+def _set(config, dotted, value):
+    *parents, leaf = dotted.split(".")
+    setattr(functools.reduce(getattr, parents, config), leaf, value)
+
+
+def config_from_args(args, defaults=None):
+    """The configuration file (or the default), with the values of the flags given.
+
+    ``defaults`` (``{top-level field: value}``) apply only where neither a flag
+    nor the file sets the field: ``verify`` runs ideal mode unless told.
     """
-    if one_run:
-        parser.add_argument("--valve", choices=("smimo", "four_way"), default=None)
-        parser.add_argument("--tf", type=float, required=tf_required, help="segment time t_f [s]")
-    parser.add_argument("--mode", choices=("ideal", "realistic"), default=None)
-    parser.add_argument("--config", type=Path, default=None, help="YAML configuration file")
-    parser.add_argument("--payload", type=float, default=None, help="payload mass [kg]")
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
-
-
-def config_from_args(args):
-    """The configuration file (or the default), overridden by the flags."""
-    config = load_config(args.config)
-    if getattr(args, "valve", None):
-        config.valve = args.valve
-    if getattr(args, "mode", None):
-        config.mode = args.mode
-    if getattr(args, "tf", None) is not None:
-        config.trajectory.t_f = args.tf
-    if getattr(args, "payload", None) is not None:
-        config.payload_kg = args.payload
+    path = getattr(args, "config", None)
+    text = read_text(path) if path is not None else None
+    config = load_config(text=text)
+    in_file = parse_yaml(text) if text is not None else None
+    in_file = in_file if isinstance(in_file, dict) else {}
+    for field, value in (defaults or {}).items():
+        if field not in in_file and getattr(args, field, None) is None:
+            setattr(config, field, value)
+    for name, (_, field, _) in OPTIONS.items():
+        value = getattr(args, name, None)
+        if field is not None and value is not None:
+            _set(config, field, value)
     validate(config)
     return config
+
+
+def check_out(args, names=()):
+    """Pre-flight of ``--out`` (and of ``names`` inside a directory), before any work."""
+    if getattr(args, "out", None) is None:
+        return
+    spec = args.out_kind
+    outputs.check_output(args.out, spec.kind, spec.suffixes)
+    for name in names:
+        outputs.check_output(args.out / name, "file")
+
+
+@contextlib.contextmanager
+def holding_out(args):
+    """Hold ``--out`` for the block (nothing to hold without it)."""
+    if getattr(args, "out", None) is None:
+        yield
+        return
+    with outputs.locked(args.out, args.out_kind.kind):
+        yield
+
+
+def quiet(args) -> bool:
+    return bool(getattr(args, "json", False) or getattr(args, "quiet", False))
+
+
+def progress(config, args, desc=None):
+    """The progress bar of one run, unless ``--json`` or ``--quiet``."""
+    return progress_bar(config, quiet=quiet(args), desc=desc)
+
+
+def _strict(obj):
+    """``obj`` with NaN and infinities as ``null`` and numpy scalars as Python numbers."""
+    if isinstance(obj, dict):
+        return {str(k): _strict(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_strict(v) for v in obj]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def dumps(obj, **kwargs) -> str:
+    """JSON that every strict parser reads: no NaN, no Infinity."""
+    return json.dumps(_strict(obj), allow_nan=False, **kwargs)

@@ -1,10 +1,16 @@
 """``drake-crane reproduce``: the paper's six experiments, Tables II and III."""
 
-import json
-from pathlib import Path
-
-from drake_crane.cli.options import add_common_arguments, config_from_args
+from drake_crane.cli.options import (
+    Output,
+    add_options,
+    check_out,
+    config_from_args,
+    dumps,
+    holding_out,
+    quiet,
+)
 from drake_crane.config import SPLIT_POLICIES, validate
+from drake_crane.studies.outputs import placed, staged
 from drake_crane.studies.reproduce import (
     format_policy_study,
     format_supply,
@@ -15,9 +21,11 @@ from drake_crane.studies.reproduce import (
     tf_key,
 )
 
+OUT = Output("dir", "write the figures and reproduce.json here")
+
 
 def add_arguments(parser):
-    add_common_arguments(parser, one_run=False)
+    add_options(parser, "config", "mode", "payload", "stop_time", "jobs", "json", "quiet", out=OUT)
     parser.add_argument(
         "--policy", choices=SPLIT_POLICIES, default=None, help="SMIMO pressure split policy"
     )
@@ -26,8 +34,6 @@ def add_arguments(parser):
         action="store_true",
         help="also run SMIMO under each split policy and compare (adds policy_study to --json)",
     )
-    parser.add_argument("--out", type=Path, default=None, help="write figures and JSON here")
-    parser.add_argument("--jobs", type=int, default=None, help="processes (default: all cores)")
 
 
 def run(args) -> int:
@@ -35,22 +41,24 @@ def run(args) -> int:
     if args.policy:
         config.controller.split_policy = args.policy
     validate(config)
+    check_out(args, ["reproduce.json"])
     policies = SPLIT_POLICIES if args.policy_study else None
-    rep = reproduce(config, jobs=args.jobs, quiet=args.json, policies=policies)
-    report = rep.to_json()
-    if args.policy_study:
-        report["policy_study"] = {
-            p: {tf_key(t): rep.savings(t, p)[2] for t in rep.t_fs} for p in SPLIT_POLICIES
-        }
-    if args.out is not None:
-        from drake_crane.viz.figures import write_figures  # noqa: PLC0415
+    with holding_out(args):
+        rep = reproduce(config, jobs=args.jobs, quiet=quiet(args), policies=policies)
+        report = rep.to_json()
+        if args.policy_study:
+            report["policy_study"] = {
+                p: {tf_key(t): rep.savings(t, p)[2] for t in rep.t_fs} for p in SPLIT_POLICIES
+            }
+        if args.out is not None:
+            from drake_crane.viz.figures import write_figures  # noqa: PLC0415
 
-        args.out.mkdir(parents=True, exist_ok=True)
-        paths = write_figures(rep, args.out)
-        (args.out / "reproduce.json").write_text(json.dumps(report, indent=1))
-        paths.append(args.out / "reproduce.json")
+            with staged(args.out) as stage:
+                names = write_figures(rep, stage)
+                (stage / "reproduce.json").write_text(dumps(report, indent=1))
+            paths = placed(args.out, [*names, "reproduce.json"])
     if args.json:
-        print(json.dumps(report))
+        print(dumps(report))
         return 0
     parts = [format_table_ii(rep), format_table_iii(rep)]
     parts.append(format_supply(rep, config.hydraulics.supply_pressure))

@@ -1,39 +1,57 @@
-"""``drake-crane simulate``: one run, its summary, its logs and its figure."""
-
-import json
-from pathlib import Path
+"""``drake-crane simulate``: one run, its summary, its health, its logs and its figure."""
 
 import numpy as np
 
-from drake_crane.cli.options import add_common_arguments, config_from_args
+from drake_crane.cli.options import (
+    RUN,
+    Output,
+    add_options,
+    check_out,
+    config_from_args,
+    dumps,
+    holding_out,
+    progress,
+)
 from drake_crane.loop.metrics import summary
 from drake_crane.loop.run import simulate
-from drake_crane.studies.progress import progress_bar
+from drake_crane.studies.outputs import placed, staged
+
+OUT = Output("dir", "write the logs (.npz) and a PNG here")
+UNHEALTHY = 4  # the exit code of a run that completed but lost its path or saturated
 
 
 def add_arguments(parser):
-    add_common_arguments(parser)
-    parser.add_argument("--out", type=Path, default=None, help="write logs (.npz) and a PNG here")
+    add_options(parser, *RUN, "json", "quiet", out=OUT)
+
+
+def stem(config) -> str:
+    return f"{config.valve}_{config.mode}_tf{config.trajectory.t_f:g}"
 
 
 def run(args) -> int:
     config = config_from_args(args)
-    with progress_bar(config, quiet=args.json) as bar:
-        results = simulate(config, progress=bar)
-    report = summary(results)
-    if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        stem = f"{config.valve}_{config.mode}_tf{config.trajectory.t_f:g}"
-        np.savez_compressed(args.out / f"{stem}.npz", times=results.times, **results.logs)
-        from drake_crane.viz.plots import plot_run  # noqa: PLC0415
+    npz, png = f"{stem(config)}.npz", f"{stem(config)}.png"
+    check_out(args, [npz, png])
+    with holding_out(args):
+        with progress(config, args) as bar:
+            results = simulate(config, progress=bar)
+        report = summary(results)
+        if args.out is not None:
+            from drake_crane.viz.plots import plot_run  # noqa: PLC0415
 
-        plot_run(results, args.out / f"{stem}.png")
-        report["outputs"] = [str(args.out / f"{stem}.npz"), str(args.out / f"{stem}.png")]
-    if args.json:
-        print(json.dumps(report))
-    else:
-        print(format_summary(report))
-    return 0
+            with staged(args.out) as stage:
+                np.savez_compressed(stage / npz, times=results.times, **results.logs)
+                plot_run(results, stage / png)
+            report["outputs"] = [str(p) for p in placed(args.out, [npz, png])]
+    print(dumps(report) if args.json else format_summary(report))
+    return 0 if report["health"]["healthy"] else UNHEALTHY
+
+
+def format_health(health) -> str:
+    """The verdict as one line of the summary."""
+    if health["healthy"]:
+        return "health: ok"
+    return "health: UNHEALTHY: " + "; ".join(health["reasons"])
 
 
 def format_summary(report) -> str:
@@ -53,4 +71,7 @@ def format_summary(report) -> str:
         f"pressure clips: {report['pressure_clips']}, "
         f"command saturations: {report['command_saturations']}"
     )
+    lines.append(format_health(report["health"]))
+    if "outputs" in report:
+        lines.append("wrote " + ", ".join(report["outputs"]))
     return "\n".join(lines)

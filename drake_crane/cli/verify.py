@@ -1,23 +1,31 @@
-"""``drake-crane verify``: the power-flow checks of one run."""
+"""``drake-crane verify``: the power-flow checks of one run.
+
+The run is in ideal mode unless ``--mode`` or the configuration file says
+otherwise: the stability proof holds exactly there.
+"""
 
 import functools
-import json
-from pathlib import Path
 
-from drake_crane.config import validate
+from drake_crane.cli.options import (
+    RUN,
+    Output,
+    add_options,
+    check_out,
+    config_from_args,
+    dumps,
+    holding_out,
+    progress,
+    quiet,
+)
+from drake_crane.studies.outputs import placed, staged
 from drake_crane.studies.progress import progress_bar
 from drake_crane.verification.checks import attribute, format_attribution, format_report, verify
-from drake_crane.viz.verification import write_plots
+
+OUT = Output("dir", "write the plots here")
 
 
 def add_arguments(parser):
-    from drake_crane.cli.simulate import add_common_arguments  # noqa: PLC0415
-
-    add_common_arguments(parser)
-    parser.add_argument("--out", type=Path, default=None, help="write the plots here")
-    parser.add_argument(
-        "--stop-time", type=float, default=None, help="stop after this many seconds [s]"
-    )
+    add_options(parser, *RUN, "json", "quiet", out=OUT)
     parser.add_argument(
         "--attribute",
         action="store_true",
@@ -26,24 +34,28 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    from drake_crane.cli.simulate import config_from_args  # noqa: PLC0415
-
-    config = config_from_args(args)
-    if args.mode is None:
-        config.mode = "ideal"
-    if args.stop_time is not None:
-        config.simulation.stop_time = args.stop_time
-    validate(config)
+    config = config_from_args(args, defaults={"mode": "ideal"})
     if args.attribute:
-        rows = attribute(config, progress_bar=functools.partial(progress_bar, quiet=args.json))
+        rows = attribute(config, progress_bar=functools.partial(progress_bar, quiet=quiet(args)))
         if args.json:
-            print(json.dumps([{"source": r.source, **r.report.to_dict()} for r in rows]))
+            print(dumps([{"source": r.source, **r.report.to_dict()} for r in rows]))
         else:
             print(format_attribution(rows))
         return 0
-    with progress_bar(config, quiet=args.json) as bar:
-        v = verify(config, progress=bar)
-    if args.out is not None:
-        write_plots(v, args.out)
-    print(json.dumps(v.report.to_dict()) if args.json else format_report(v.report))
+    check_out(args)
+    with holding_out(args):
+        with progress(config, args) as bar:
+            v = verify(config, progress=bar)
+        written = []
+        if args.out is not None:
+            from drake_crane.viz.verification import write_plots  # noqa: PLC0415
+
+            with staged(args.out) as stage:
+                written = placed(args.out, write_plots(v, stage))
+    if args.json:
+        print(dumps(v.report.to_dict()))
+    else:
+        print(format_report(v.report))
+        if written:
+            print("wrote " + ", ".join(str(p) for p in written))
     return 0 if v.report.passed else 1

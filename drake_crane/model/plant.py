@@ -29,14 +29,25 @@ def set_payload(plant: MultibodyPlant, context, mass_kg: float):
 
 
 class _JointLimitNotice(logging.Filter):
-    """Drops Drake's notice that a continuous plant ignores joint limits.
+    """Drops Drake's notice that a continuous plant ignores this crane's joint limits.
 
     The URDF's limits only document the joints' range and pick the closed-form
-    kinematics' branch; the cylinders' end stops bound the motion.
+    kinematics' branch; the cylinders' end stops bound the motion. Drake
+    prepares the notice in ``Finalize`` and logs it the first time a
+    computation would have needed the limits (the reaction forces that the
+    power-flow recorder reads), so the filter stays on Drake's logger; it
+    drops only the notice that names these two joints.
     """
 
     def filter(self, record):
-        return "does not handle joint limits" not in record.getMessage()
+        message = record.getMessage()
+        return not (
+            "does not handle joint limits" in message
+            and message.endswith("'lift_joint', 'tilt_joint'")
+        )
+
+
+_NOTICE = _JointLimitNotice()
 
 
 def make_plant(builder=None):
@@ -48,12 +59,8 @@ def make_plant(builder=None):
         plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
     plant.set_name("crane_plant")
     add_crane(plant)
-    drake_log, notice = logging.getLogger("drake"), _JointLimitNotice()
-    drake_log.addFilter(notice)
-    try:
-        plant.Finalize()
-    finally:
-        drake_log.removeFilter(notice)
+    logging.getLogger("drake").addFilter(_NOTICE)  # once: a logger holds a filter once
+    plant.Finalize()
     return plant, scene_graph
 
 

@@ -1,6 +1,7 @@
 """One case of a study: a base configuration plus overrides, simulated to a flat row.
 
-A bad value or a diverging run is a result (a row with its status), not a crash.
+A bad value, a diverging run or a case that fails in any other way is a result
+(a row with its status and a one-line message), not a crash of the study.
 """
 
 import yaml
@@ -10,7 +11,15 @@ from drake_crane.loop.metrics import summary, tracking_error
 from drake_crane.loop.run import SimulationError, simulate
 
 CYLINDER_METRICS = ("indicator_s", "max_abs_error_m", "final_abs_error_m", "energy_kJ")
-RUN_METRICS = ("pressure_clips", "command_saturations", "sim_time_s", "wall_time_s")
+RUN_METRICS = (
+    "pressure_clips",
+    "command_saturations",
+    "saturated_fraction",
+    "healthy",
+    "sim_time_s",
+    "wall_time_s",
+)
+STATUSES = ("ok", "config_error", "simulation_error", "error")
 METRIC_COLUMNS = (
     tuple(f"{name}_{m}" for name in ("lift", "tilt") for m in CYLINDER_METRICS) + RUN_METRICS
 )
@@ -46,8 +55,14 @@ def flat_metrics(results) -> dict:
     for k, c in enumerate(report["cylinders"]):
         c["final_abs_error_m"] = float(abs(tracking_error(results, k)[-1]))
     row = {f"{c['name']}_{m}": c[m] for c in report["cylinders"] for m in CYLINDER_METRICS}
+    report.update({m: report["health"][m] for m in ("saturated_fraction", "healthy")})
     row.update({m: report[m] for m in RUN_METRICS})
     return row
+
+
+def one_line(error: BaseException) -> str:
+    """An exception as one line (a row's message never spans lines)."""
+    return " ".join(str(error).split()) or type(error).__name__
 
 
 def run_case(base_text: str, overrides: dict, verified=False) -> dict:
@@ -75,7 +90,9 @@ def run_case(base_text: str, overrides: dict, verified=False) -> dict:
             results = simulate(config)
         row = flat_metrics(results)
     except ConfigError as e:
-        return {"status": "config_error", "message": str(e)}
+        return {"status": "config_error", "message": one_line(e)}
     except SimulationError as e:
-        return {"status": "simulation_error", "message": str(e)}
+        return {"status": "simulation_error", "message": one_line(e)}
+    except Exception as e:  # a failure of this case alone: the study goes on
+        return {"status": "error", "message": f"{type(e).__name__}: {one_line(e)}"}
     return {"status": "ok", "message": "", **row, **extra}

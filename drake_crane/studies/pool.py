@@ -1,36 +1,97 @@
-"""The one process pool the studies share: local spawn workers or a Dask cluster."""
+"""The one process pool the studies share: local spawn workers or a Dask cluster.
+
+Local workers ignore Ctrl-C (the parent handles it and stops them) and watch
+their parent: a worker whose parent died (``kill -9``) exits within
+``WATCH_PERIOD_S`` instead of finishing its case as an orphan.
+"""
 
 import concurrent.futures as cf
 import contextlib
+import logging
 import multiprocessing
 import os
+import signal
+import threading
+import time
 
 from drake_crane.config import ConfigError
 
 CONNECT_TIMEOUT_S = 10
+WATCH_PERIOD_S = 0.5
+
+
+class WorkersLost(RuntimeError):
+    """The pool's workers or the Dask scheduler went away; finished rows are kept."""
 
 
 def resolve_jobs(jobs):
     """``jobs``, or all cores when ``None``; anything but an integer >= 1 is a ConfigError."""
     jobs = (os.cpu_count() or 1) if jobs is None else jobs
-    if not isinstance(jobs, int) or jobs < 1:
+    if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 1:
         raise ConfigError(f"--jobs = {jobs!r}: must be an integer >= 1")
     return jobs
+
+
+def _watch_parent(parent_pid):
+    while True:
+        time.sleep(WATCH_PERIOD_S)
+        if os.getppid() != parent_pid:
+            os._exit(1)  # the parent is gone: nobody will read this worker's result
+
+
+def worker_init(parent_pid):
+    """Initializer of every local worker: no Ctrl-C of its own, and a watchdog on the parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
+
+
+def process_pool(jobs=None) -> cf.ProcessPoolExecutor:
+    """A pool of ``jobs`` "spawn" workers (safe with Drake's threads) set up by ``worker_init``."""
+    return cf.ProcessPoolExecutor(
+        max_workers=resolve_jobs(jobs),
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=worker_init,
+        initargs=(os.getpid(),),
+    )
+
+
+def stop_workers():
+    """Terminate this process's worker processes (after an interruption)."""
+    for child in multiprocessing.active_children():
+        child.terminate()
+
+
+@contextlib.contextmanager
+def local_pool(jobs=None):
+    """``process_pool(jobs)`` for the block; an exception in the block stops the workers at once."""
+    pool = process_pool(jobs)
+    try:
+        yield pool
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        stop_workers()
+        raise
+    pool.shutdown(wait=True)
 
 
 @contextlib.contextmanager
 def executor_for(jobs=None, scheduler=None):
     """Local worker processes, or the executor of the Dask cluster at ``scheduler``."""
     if scheduler is None:
-        context = multiprocessing.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=jobs or os.cpu_count(), mp_context=context) as ex:
+        with local_pool(jobs) as ex:
             yield ex
         return
     from dask.distributed import Client  # noqa: PLC0415
 
+    # distributed logs every lost connection and retry to stderr: the CLI says it once.
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
     try:
         client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
     except (OSError, ValueError) as e:
         raise ConfigError(f"--scheduler {scheduler}: cannot connect ({e})") from None
-    with client, client.get_executor() as ex:
-        yield ex
+    try:
+        with client.get_executor() as ex:
+            yield ex
+    finally:
+        with contextlib.suppress(Exception):
+            client.close(timeout=CONNECT_TIMEOUT_S)

@@ -17,7 +17,6 @@ the figures need. The configuration travels as YAML text (Drake's
 import concurrent.futures as cf
 import dataclasses as dc
 import math
-import multiprocessing
 import sys
 import time
 
@@ -30,7 +29,7 @@ from drake_crane.loop.energy import LS_MARGIN, run_supply_energy
 from drake_crane.loop.metrics import energy_kJ, indicator, tracking_error
 from drake_crane.loop.run import Results, simulate
 from drake_crane.studies import paper_data
-from drake_crane.studies.pool import resolve_jobs
+from drake_crane.studies.pool import local_pool, resolve_jobs
 
 VALVES = ("four_way", "smimo")
 VALVE_LABEL = {"four_way": "4-way", "smimo": "SMIMO"}
@@ -109,7 +108,7 @@ def run_cases(configs, jobs=None, quiet=False, keep_traces=True) -> list:
     """Run ``configs`` on ``jobs`` processes (default: all cores); results in input order.
 
     The longest runs start first. ``jobs = 1`` runs in this process; more use
-    "spawn" worker processes (safe with Drake's threads), so a script that
+    the studies' pool of "spawn" workers (``pool.local_pool``), so a script that
     calls this needs the ``if __name__ == "__main__":`` guard. A tqdm bar
     counts simulated seconds, on a terminal and unless ``quiet``.
     """
@@ -128,8 +127,7 @@ def run_cases(configs, jobs=None, quiet=False, keep_traces=True) -> list:
                 if bar is not None:
                     bar.update(durations[i])
         else:
-            context = multiprocessing.get_context("spawn")
-            with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+            with local_pool(jobs) as pool:
                 futures = {pool.submit(run_case, texts[i], keep_traces): i for i in order}
                 for future in cf.as_completed(futures):
                     i = futures[future]

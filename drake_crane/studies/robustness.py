@@ -26,7 +26,7 @@ from pydrake.common.yaml import yaml_dump_typed
 
 from drake_crane.config import CYLINDERS, MAX_RATED_PAYLOAD_KG, ConfigError, CraneConfig
 from drake_crane.studies.case import run_case
-from drake_crane.studies.pool import executor_for
+from drake_crane.studies.pool import local_pool
 
 SETTLED_M = 1e-3  # m: largest final error of a stable run, after t_f of holding
 
@@ -145,6 +145,7 @@ SCENARIOS = (
     ),
 )
 NAMES = tuple(s.name for s in SCENARIOS)
+OUTCOMES = {"simulation_error": "diverged", "config_error": "not run", "error": "failed"}
 
 
 def run_scenario(base_text: str, overrides: dict) -> dict:
@@ -171,15 +172,17 @@ def run_scenarios(config: CraneConfig, names=NAMES, jobs=None) -> list:
     ``outcome`` is ``stable`` (within both bounds of its expectation),
     ``degraded`` (back on its path, but a larger indicator than expected),
     ``lost tracking`` (a piston ends more than ``max_final_m`` off its path), ``diverged`` (stopped
-    by the runtime guard) or ``not run`` (a value the scenario sets is
-    invalid). A short horizon (``stop_time``) ends mid-path: it is not held
-    and not judged on settling.
+    by the runtime guard), ``not run`` (a value the scenario sets is
+    invalid) or ``failed`` (any other error, in its message). A short horizon
+    (``stop_time``) ends mid-path: it is not held and not judged on settling.
+    Each completed row also carries the run's health verdict (``healthy``,
+    ``saturated_fraction``; ``drake_crane.loop.metrics.health``).
     """
     short = config.simulation.stop_time > 0
     hold = {} if short else {"simulation.settle_time": config.trajectory.t_f}
     base_text = yaml_dump_typed(config)
     chosen = [s for s in SCENARIOS if s.name == "nominal" or s.name in names]
-    with executor_for(jobs) as executor:
+    with local_pool(jobs) as executor:
         futures = [
             executor.submit(run_scenario, base_text, {**hold, **s.overrides(config)})
             for s in chosen
@@ -200,9 +203,7 @@ def run_scenarios(config: CraneConfig, names=NAMES, jobs=None) -> list:
             else:
                 entry["outcome"] = "stable" if ratio <= s.max_ratio else "degraded"
         else:
-            entry["outcome"] = {"simulation_error": "diverged", "config_error": "not run"}[
-                row["status"]
-            ]
+            entry["outcome"] = OUTCOMES[row["status"]]
         table.append(entry)
     return table
 
@@ -240,7 +241,7 @@ def format_table(table, config) -> str:
         )
         if has_residual:
             line += f" {r['residual']:>9.2e} {r['checks_passed']:>6}"
-        lines.append(f"{line}  {r['outcome']}")
+        lines.append(f"{line}  {r['outcome']}" + ("" if r["healthy"] else ", unhealthy"))
     gain = adaptation_gain(table)
     if not math.isnan(gain):
         lines.append(f"adaptation reduces the unknown-payload indicator by {100 * gain:.1f} %")

@@ -18,38 +18,86 @@ configuration (``controller.lift.k_x``, ``hydraulics.supply_pressure``)::
         valve: {choice: [smimo, four_way]}
 
 Each case is keyed by a hash of its base configuration and overrides. Results
-go to one CSV table, a row as soon as its case finishes, so that an
-interrupted sweep resumes where it stopped: cases already in the table are
-skipped. Cases run through any ``concurrent.futures.Executor``: local
-processes by default, or a Dask cluster's ``Client.get_executor()``.
+go to one CSV table, a row as soon as its case finishes (appended, flushed and
+synced one at a time, one line each), so that an interrupted sweep resumes
+where it stopped: cases already in the table are skipped. A row whose line
+was cut short (the process killed while writing it) is dropped on resume and
+its case runs again; so is a malformed or repeated one. A lock beside the
+table keeps a second sweep from writing it at the same time. A case that
+fails in any way is a row with its error (``drake_crane.studies.case``).
+
+A spec may define at most ``MAX_CASES`` cases unless the caller raises the
+limit (``--max-cases``), and its values must be scalars (numbers, strings,
+true/false, null): a grid over a whole section or a date is refused. Cases
+run through any ``concurrent.futures.Executor``: local processes by default,
+or a Dask cluster's ``Client.get_executor()``; losing the executor's workers
+raises ``WorkersLost`` with the finished rows kept.
 """
 
 import concurrent.futures as cf
 import csv
 import dataclasses as dc
 import hashlib
+import io
 import itertools
 import json
+import math
+import os
+import re
 import sys
 from pathlib import Path
 
 import numpy as np
-import yaml
 from tqdm import tqdm
 
-from drake_crane.config import DEFAULT_YAML, ConfigError, CraneConfig
-from drake_crane.studies.case import METRIC_COLUMNS, configure, run_case
+from drake_crane.config import (
+    DEFAULT_YAML,
+    ConfigError,
+    CraneConfig,
+    parse_yaml,
+    read_text,
+    schema_fields,
+)
+from drake_crane.studies.case import METRIC_COLUMNS, STATUSES, configure, one_line, run_case
+from drake_crane.studies.outputs import locked, write_atomic
+from drake_crane.studies.pool import WorkersLost
 
+MAX_CASES = 10_000  # [D] cases a spec may define unless --max-cases raises it
+KEY = re.compile(r"^[0-9a-f]{16}$")
 DISTRIBUTIONS = ("uniform", "normal", "choice")
 
 
 def check_field(path: str) -> None:
-    """A ``ConfigError`` unless ``path`` names a configuration field."""
-    node = CraneConfig()
+    """A ``ConfigError`` unless ``path`` names one configuration field (not a section)."""
+    node = CraneConfig
     for key in path.split("."):
-        if not dc.is_dataclass(node) or key not in {f.name for f in dc.fields(node)}:
+        fields = dict(schema_fields(node)) if isinstance(node, type) else {}
+        if key not in fields:
             raise ConfigError(f"sweep field {path}: not a configuration field")
-        node = getattr(node, key)
+        node = fields[key]
+    if isinstance(node, type) and schema_fields(node):
+        raise ConfigError(
+            f"sweep field {path}: a whole section; sweep the fields inside it "
+            f"({', '.join(name for name, _ in schema_fields(node)[:3])}, ...)"
+        )
+
+
+def _plain(value, where, lists=False):
+    """``value`` if it is a scalar a case may hold (or, with ``lists``, a list of them)."""
+    if lists and isinstance(value, list):
+        for i, v in enumerate(value):
+            _plain(v, f"{where}[{i}]", lists)
+        return value
+    ok = value is None or isinstance(value, (bool, int, str))
+    if isinstance(value, float):
+        ok = math.isfinite(value)
+    if isinstance(value, str):
+        ok = value.isprintable()
+    if not ok:
+        raise ConfigError(
+            f"{where} = {value!r}: must be a finite number, a printable string, true/false or null"
+        )
+    return value
 
 
 def case_key(base_text: str, overrides: dict) -> str:
@@ -100,6 +148,8 @@ def _draw(rng, field, dist):
     if kind == "choice":
         if not isinstance(args, list) or not args:
             raise ConfigError(f"{where}.choice = {args!r}: must be a non-empty list")
+        for i, v in enumerate(args):
+            _plain(v, f"{where}.choice[{i}]")
         return args[int(rng.integers(len(args)))]
     if (
         not isinstance(args, list)
@@ -117,18 +167,51 @@ def _draw(rng, field, dist):
     return float(rng.normal(*args))
 
 
-def load_spec(path=None, text=None) -> Spec:
-    """Read and check a sweep spec; every error is a ``ConfigError`` naming the key."""
+def _grid_cases(grid, max_cases):
+    grid = _mapping(grid, "grid")
+    for field, values in grid.items():
+        check_field(field)
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"grid.{field} = {values!r}: must be a non-empty list")
+        for i, v in enumerate(values):
+            _plain(v, f"grid.{field}[{i}]")
+    n = math.prod(len(v) for v in grid.values())
+    if n > max_cases:
+        sizes = " x ".join(str(len(v)) for v in grid.values())
+        raise ConfigError(
+            f"grid: {n} cases ({sizes}), more than {max_cases}; --max-cases N raises the limit"
+        )
+    fields = list(grid)
+    return fields, [dict(zip(fields, combo)) for combo in itertools.product(*grid.values())]
+
+
+def _monte_carlo_cases(mc, max_cases):
+    mc = _mapping(mc, "monte_carlo")
+    unknown = set(mc) - {"samples", "seed", "fields"}
+    if unknown or "fields" not in mc:
+        raise ConfigError("monte_carlo: give samples, seed and fields (and nothing else)")
+    samples = _integer(mc.get("samples"), "monte_carlo.samples", 1)
+    if samples > max_cases:
+        raise ConfigError(
+            f"monte_carlo.samples = {samples}: more than {max_cases} cases; "
+            "--max-cases N raises the limit"
+        )
+    rng = np.random.default_rng(_integer(mc.get("seed"), "monte_carlo.seed", 0))
+    dists = _mapping(mc["fields"], "monte_carlo.fields")
+    for field in dists:
+        check_field(field)
+    fields = list(dists)
+    return fields, [{f: _draw(rng, f, d) for f, d in dists.items()} for _ in range(samples)]
+
+
+def load_spec(path=None, text=None, max_cases=MAX_CASES) -> Spec:
+    """Read and check a sweep spec; every error is a ``ConfigError`` naming the key.
+
+    The number of cases is checked before any of them is made.
+    """
     if path is not None:
-        try:
-            text = Path(path).read_text()
-        except OSError as e:
-            raise ConfigError(f"sweep spec {path}: {e.strerror}") from None
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        raise ConfigError(f"sweep spec is not valid YAML: {str(e).splitlines()[0]}") from None
-    raw = _mapping(raw, "sweep spec")
+        text = read_text(path, "sweep spec")
+    raw = _mapping(parse_yaml(text, "sweep spec"), "sweep spec")
     unknown = set(raw) - {"base", "set", "grid", "monte_carlo"}
     if unknown:
         raise ConfigError(
@@ -143,94 +226,114 @@ def load_spec(path=None, text=None) -> Spec:
         base = Path(raw["base"])
         if path is not None and not base.is_absolute():
             base = Path(path).parent / base
-        try:
-            base_text = base.read_text()
-        except OSError as e:
-            raise ConfigError(f"base {base}: {e.strerror}") from None
+        base_text = read_text(base, "base")
     fixed = _mapping(raw["set"], "set") if "set" in raw else {}
-    for field in fixed:
+    for field, value in fixed.items():
         check_field(field)
+        _plain(value, f"set.{field}", lists=True)
     configure(base_text, fixed)
     if "grid" in raw:
-        grid = _mapping(raw["grid"], "grid")
-        for field, values in grid.items():
-            check_field(field)
-            if not isinstance(values, list) or not values:
-                raise ConfigError(f"grid.{field} = {values!r}: must be a non-empty list")
-        fields = list(grid)
-        cases = [dict(zip(fields, combo)) for combo in itertools.product(*grid.values())]
+        fields, cases = _grid_cases(raw["grid"], max_cases)
     else:
-        mc = _mapping(raw["monte_carlo"], "monte_carlo")
-        unknown = set(mc) - {"samples", "seed", "fields"}
-        if unknown or "fields" not in mc:
-            raise ConfigError("monte_carlo: give samples, seed and fields (and nothing else)")
-        samples = _integer(mc.get("samples"), "monte_carlo.samples", 1)
-        rng = np.random.default_rng(_integer(mc.get("seed"), "monte_carlo.seed", 0))
-        dists = _mapping(mc["fields"], "monte_carlo.fields")
-        for field in dists:
-            check_field(field)
-        fields = list(dists)
-        cases = [{f: _draw(rng, f, d) for f, d in dists.items()} for _ in range(samples)]
+        fields, cases = _monte_carlo_cases(raw["monte_carlo"], max_cases)
     overlap = set(fixed) & set(fields)
     if overlap:
         raise ConfigError(f"sweep spec: {sorted(overlap)[0]} is both set and swept")
     return Spec(base_text=base_text, fixed=fixed, fields=fields, cases=cases)
 
 
-def finished_cases(out: Path, columns) -> set:
-    """The keys of the cases already in ``out`` (which must have this spec's columns)."""
+def _header(columns) -> str:
+    text = io.StringIO()
+    csv.writer(text).writerow(columns)
+    return text.getvalue()
+
+
+def resume(out: Path, columns) -> set:
+    """The keys of the whole rows already in ``out``, after repairing it.
+
+    A row is whole when its line ends (the newline is written last), has one
+    value per column, a case key and a known status, and its case is not in
+    an earlier row. Anything else (a line cut short by a kill, a malformed or
+    repeated row) is dropped, and the file rewritten atomically without it,
+    so that its case runs again and no row is glued to the next one.
+    """
     if not out.exists() or out.stat().st_size == 0:
+        write_atomic(out, _header(columns))
         return set()
-    with out.open(newline="") as f:
-        reader = csv.DictReader(f)
-        if reader.fieldnames != list(columns):
-            raise ConfigError(
-                f"--out {out}: its columns {reader.fieldnames} are not this sweep's {columns}; "
-                "use another file"
-            )
-        return {row["case"] for row in reader}
+    data = out.read_bytes()
+    lines = data[: data.rfind(b"\n") + 1].decode("utf-8", "replace").splitlines(keepends=True)
+    if not lines:  # not even the header is whole
+        write_atomic(out, _header(columns))
+        return set()
+    header = next(csv.reader(lines[:1]))
+    if header != list(columns):
+        raise ConfigError(
+            f"--out {out}: its columns {header} are not this sweep's {columns}; use another file"
+        )
+    status = columns.index("status")
+    done, kept = set(), [lines[0]]
+    for line in lines[1:]:
+        row = next(csv.reader([line]), [])
+        if (
+            len(row) == len(columns)
+            and KEY.match(row[0])
+            and row[status] in STATUSES
+            and row[0] not in done
+        ):
+            done.add(row[0])
+            kept.append(line)
+    if len(kept) != len(lines) or len(data) != sum(len(line.encode()) for line in lines):
+        write_atomic(out, "".join(kept))
+    return done
 
 
 def run_sweep(spec: Spec, out: Path, executor: cf.Executor, progress=False) -> int:
     """Run the cases not yet in ``out`` through ``executor``, appending a row per case.
 
-    Returns the number of cases run now. On an interruption the pending cases
-    are cancelled; the rows written so far stay, and a rerun resumes.
+    Returns the number of cases run now. ``out`` is locked for the sweep (a
+    second writer gets a ``ConfigError``). On an interruption the pending
+    cases are cancelled; the rows written so far stay, and a rerun resumes.
+    If the executor's workers go away, ``WorkersLost`` says so.
     """
     out = Path(out)
     columns = spec.columns
-    done = finished_cases(out, columns)
-    keyed = spec.keyed_cases()
-    todo = [(key, case) for key, case in keyed if key not in done]
-    new_file = not done and not (out.exists() and out.stat().st_size > 0)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with (
-        out.open("a", newline="") as f,
-        tqdm(
-            total=len(keyed),
-            initial=len(keyed) - len(todo),
-            desc="sweep",
-            unit="case",
-            file=sys.stderr,
-            disable=not progress,
-        ) as bar,
-    ):
-        writer = csv.DictWriter(f, columns)
-        if new_file:
-            writer.writeheader()
-        futures = {
-            executor.submit(run_case, spec.base_text, {**spec.fixed, **case}): (key, case)
-            for key, case in todo
-        }
-        try:
-            for future in cf.as_completed(futures):
-                key, case = futures[future]
-                writer.writerow({"case": key, **case, **future.result()})
-                f.flush()
-                bar.update()
-        finally:
-            for future in futures:
-                future.cancel()
+    with locked(out):
+        done = resume(out, columns)
+        keyed = spec.keyed_cases()
+        todo = [(key, case) for key, case in keyed if key not in done]
+        with (
+            out.open("a", newline="") as f,
+            tqdm(
+                total=len(keyed),
+                initial=len(keyed) - len(todo),
+                desc="sweep",
+                unit="case",
+                file=sys.stderr,
+                disable=not progress,
+            ) as bar,
+        ):
+            writer = csv.DictWriter(f, columns)
+            futures = {
+                executor.submit(run_case, spec.base_text, {**spec.fixed, **case}): (key, case)
+                for key, case in todo
+            }
+            try:
+                for future in cf.as_completed(futures):
+                    key, case = futures[future]
+                    try:
+                        row = future.result()
+                    except Exception as e:  # run_case returns a case's own failures as rows
+                        raise WorkersLost(
+                            f"sweep stopped, its workers are gone ({type(e).__name__}: "
+                            f"{one_line(e)}); the finished cases are in {out}: rerun to resume"
+                        ) from None
+                    writer.writerow({"case": key, **case, **row})
+                    f.flush()
+                    os.fsync(f.fileno())
+                    bar.update()
+            finally:
+                for future in futures:
+                    future.cancel()
     return len(todo)
 
 

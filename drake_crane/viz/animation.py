@@ -7,6 +7,10 @@ every frame from the pin positions (``CraneGeometry.pins_world``), so the rod
 visibly slides out of the barrel as the piston moves. The reference rectangle
 is drawn as a line, with a marker at the desired tool point. The recording is
 saved with ``Meshcat.StaticHtml()``: one HTML file that plays offline.
+
+Meshcat is a web server. Drake's default host is ``*`` (every network
+interface, unauthenticated); ``meshcat_server`` binds it to ``localhost``
+unless another host is asked for explicitly.
 """
 
 import dataclasses as dc
@@ -16,16 +20,17 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import Cylinder, Meshcat, Rgba, Sphere
+from pydrake.geometry import Cylinder, Meshcat, MeshcatParams, Rgba, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
-from drake_crane.config import CYLINDERS, CraneConfig
+from drake_crane.config import CYLINDERS, ConfigError, CraneConfig
 from drake_crane.loop.build import build_diagram
 from drake_crane.loop.run import simulate
 from drake_crane.model.geometry import CraneGeometry
 
 FPS = 64.0  # MeshcatVisualizer's default publish rate: one recorded frame per publish
+MESHCAT_HOST = "localhost"  # only this machine can connect; "*" opens every interface
 ROOT = "/crane_overlay"
 # The cylinders lie in the crane's plane; drawn this far towards the viewer (-y)
 # they stay visible in front of the booms in the side view.
@@ -172,12 +177,29 @@ class Animation:
     html: str
 
 
-def record(config: CraneConfig, meshcat=None, render_2d=False, live=False, progress=None):
+def meshcat_server(host=MESHCAT_HOST, port=None) -> Meshcat:
+    """A Meshcat server listening on ``host`` (default: loopback only) and ``port`` (or the
+    first free one from 7000)."""
+    try:
+        return Meshcat(MeshcatParams(host=host, port=port))
+    except RuntimeError as e:
+        raise ConfigError(f"--meshcat-host {host}: cannot listen there ({e})") from None
+
+
+def record(
+    config: CraneConfig,
+    meshcat=None,
+    render_2d=False,
+    live=False,
+    progress=None,
+    host=MESHCAT_HOST,
+):
     """Simulate ``config`` while Meshcat records it; return the ``Animation``.
 
-    ``live`` also sends every frame to connected browsers while simulating.
+    Without ``meshcat`` a server is started on ``host``. ``live`` also sends
+    every frame to connected browsers while simulating.
     """
-    meshcat = meshcat or Meshcat()
+    meshcat = meshcat or meshcat_server(host)
     meshcat.Delete()
     meshcat.DeleteRecording()
 

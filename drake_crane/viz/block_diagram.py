@@ -6,7 +6,9 @@ text is Drake's ``Diagram.GetGraphvizString``; SVG goes through Graphviz
 ``dot``. Every system and every port of the closed loop's blocks carries its
 own name, and ``default_names`` finds any that Drake named by default in the
 graph. Inside the compiled cylinder and chamber blocks, Drake's multiplexers
-and symbolic systems keep their positional port names.
+and symbolic systems keep their positional port names. The loggers (one
+``VectorLogSink`` per logged signal) are left out of the drawing unless asked
+for (``hide_loggers``): they only record, and they would double its size.
 """
 
 import importlib
@@ -19,12 +21,17 @@ from pydrake.systems.framework import PortDataType
 
 from drake_crane.config import ConfigError
 from drake_crane.loop.build import build_diagram
+from drake_crane.studies.outputs import write_atomic
 
 INSTALL_HINT = "install Graphviz for SVG output: apt-get install graphviz"
 # Drake's default names: systems "drake/systems/<Class>@<address>" (left out of the
 # graph, see graph_names), ports "u", "y0", ...
 DEFAULT_SYSTEM_NAME = re.compile(r"^<unnamed |^drake/|@[0-9a-f]{8,}$")
 DEFAULT_PORT_NAME = re.compile(r"^[uy]\d*$")
+# One system's node in Drake's Graphviz text, and an edge into a node.
+NODE = re.compile(r"^(s\d+) \[shape=none, border=0, label=<\n.*?\n>\];\n", re.M | re.S)
+EDGE_INTO = re.compile(r"^\S+ -> (s\d+)\b[^\n]*\n", re.M)
+LOGGER_CLASS = "<B>VectorLogSink</B>"
 
 
 def recorder_extend(config):
@@ -103,6 +110,20 @@ def default_names(dot_text: str) -> list:
     return bad
 
 
+def hide_loggers(dot_text: str) -> str:
+    """``dot_text`` without its loggers' nodes and the edges into them."""
+    hidden = set()
+
+    def drop(match):
+        if LOGGER_CLASS not in match.group(0):
+            return match.group(0)
+        hidden.add(match.group(1))
+        return ""
+
+    text = NODE.sub(drop, dot_text)
+    return EDGE_INTO.sub(lambda m: "" if m.group(1) in hidden else m.group(0), text)
+
+
 def to_svg(dot_text: str) -> str:
     """Lay out ``dot_text`` with Graphviz ``dot``; ``FileNotFoundError`` without it."""
     dot = shutil.which("dot")
@@ -114,22 +135,22 @@ def to_svg(dot_text: str) -> str:
     return done.stdout
 
 
-def export(system, out: Path, max_depth=None) -> Path:
-    """Write ``system``'s graph to ``out`` (.svg or .dot); return the path written.
+def export(system, out: Path, max_depth=None, loggers=False) -> Path:
+    """Write ``system``'s graph to ``out`` (.svg or .dot) atomically; return the path written.
 
     Without Graphviz an .svg request writes the .dot beside it instead.
+    ``loggers`` keeps the loggers in the drawing.
     """
     out = Path(out)
     suffix = out.suffix.lower()
     if suffix not in (".svg", ".dot"):
         raise ConfigError(f"--out {out}: the diagram is written as .svg or .dot")
     text = system.GetGraphvizString() if max_depth is None else system.GetGraphvizString(max_depth)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    if not loggers:
+        text = hide_loggers(text)
     if suffix == ".svg":
         try:
-            out.write_text(to_svg(text))
-            return out
+            return write_atomic(out, to_svg(text))
         except FileNotFoundError:
             out = out.with_suffix(".dot")
-    out.write_text(text)
-    return out
+    return write_atomic(out, text)
