@@ -422,15 +422,16 @@ def parse_yaml(text: str, what="config"):
     """``text`` parsed by ``StrictLoader``; every failure is a one-line ``ConfigError``."""
     if len(text.encode("utf-8", "surrogatepass")) > MAX_FILE_BYTES:
         raise ConfigError(f"{what}: larger than {MAX_FILE_BYTES} bytes (1 MiB), the limit")
-    loader = StrictLoader(text)
     try:
-        return loader.get_single_data()
+        loader = StrictLoader(text)  # its reader rejects control characters at once
+        try:
+            return loader.get_single_data()
+        finally:
+            loader.dispose()
     except yaml.YAMLError as e:
         raise ConfigError(f"{what} is not valid YAML: {str(e).splitlines()[0]}") from None
     except RecursionError:
         raise ConfigError(f"{what}: nested too deeply to be a configuration") from None
-    finally:
-        loader.dispose()
 
 
 def load_config(path=None, text=None) -> CraneConfig:

@@ -1,10 +1,13 @@
 """Property-based tests: random and malformed input never gives a traceback or a NaN.
 
-The loader gets arbitrary text and valid configurations with one field
-replaced by an arbitrary value; the CLI gets the same mutations and runs them
-for a few milliseconds (the checks all happen before the first step). Every
-outcome must be a configuration, a one-line ``ConfigError`` (exit 2) or a
-stopped run (exit 3), and every number a successful run reports is finite.
+The loader gets arbitrary text and bytes and valid configurations with one
+field replaced by an arbitrary value (the health thresholds and the run-size
+fields included); sweep specs get arbitrary grid values; the CLI gets the same
+mutations and arbitrary flag values and runs them for a few milliseconds (the
+checks all happen before the first step). Every outcome must be a
+configuration, a one-line ``ConfigError`` (exit 2), a stopped run (exit 3) or
+a completed run with its health verdict (exit 0 healthy, 4 unhealthy), and
+every number a completed run reports is finite; its JSON parses strictly.
 """
 
 import dataclasses as dc
@@ -16,7 +19,8 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from drake_crane.cli.main import main
-from drake_crane.config import ConfigError, CraneConfig, schema_fields, load_config
+from drake_crane.config import ConfigError, CraneConfig, load_config, read_text, schema_fields
+from drake_crane.studies.sweep import load_spec
 
 FUZZ = settings(
     max_examples=100,
@@ -91,6 +95,13 @@ def _check_loaded(config):
             assert math.isfinite(value), field.name
 
 
+def _strict_json(text):
+    def reject(constant):
+        raise ValueError(f"not strict JSON: {constant}")
+
+    return json.loads(text, parse_constant=reject)
+
+
 def _finite(obj):
     if isinstance(obj, float):
         return math.isfinite(obj)
@@ -152,10 +163,88 @@ def test_cli_on_one_field_replaced(mutation, tf, tmp_path_factory, capsys):
     code = main(["simulate", "--tf", tf, "--config", str(config), "--json"])
     out, err = capsys.readouterr()
     event(f"exit {code}")
-    assert code in (0, 2, 3), (code, err)
-    if code == 0:
-        report = json.loads(out)
+    assert code in (0, 2, 3, 4), (code, err)
+    if code in (0, 4):
+        report = _strict_json(out)
         assert _finite(report), report
+        assert report["health"]["healthy"] == (code == 0)
     else:
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("drake-crane: "), err
+        assert out == ""
+
+
+@FUZZ
+@given(data=st.binary(max_size=300))
+def test_file_reader_on_arbitrary_bytes(data, tmp_path_factory):
+    """Any bytes as a configuration file: a configuration or one line naming the file."""
+    path = tmp_path_factory.mktemp("bytes") / "config.yaml"
+    path.write_bytes(data)
+    try:
+        text = read_text(path)
+    except ConfigError as e:
+        assert str(e).startswith(f"config file {path}: ") and "\n" not in str(e)
+        return
+    _load(text)
+
+
+SPEC_VALUES = st.one_of(
+    values,
+    st.dates(),
+    st.datetimes(),
+    st.lists(st.dates(), max_size=2),
+)
+
+
+@FUZZ
+@given(
+    field=st.sampled_from(FIELDS + ["hydraulics", "controller.lift", "nope", "valve.x"]),
+    grid=st.lists(SPEC_VALUES, max_size=4),
+)
+def test_sweep_spec_on_arbitrary_grids(field, grid):
+    """A grid of anything over any name: a spec of scalar cases, or one ``ConfigError`` line."""
+    text = yaml.safe_dump({"set": {"simulation.stop_time": 0.003}, "grid": {field: grid}})
+    try:
+        spec = load_spec(text=text)
+    except ConfigError as e:
+        assert str(e) and "\n" not in str(e)
+        return
+    for case in spec.cases:
+        (value,) = case.values()
+        assert value is None or isinstance(value, (bool, int, float, str))
+        assert not isinstance(value, float) or math.isfinite(value)
+    assert len(spec.keyed_cases()) == len(grid)
+
+
+# --stop-time stays 0.003 s so that every accepted example is short; tests/test_cli_errors.py
+# covers its bad values.
+FLAGS = ["--tf", "--payload", "--mode", "--valve", "--jobs", "--out", "--config"]
+
+
+@FUZZ
+@given(
+    command=st.sampled_from(["simulate", "verify", "reproduce"]),
+    flag=st.sampled_from(FLAGS),
+    value=st.one_of(
+        st.floats(allow_nan=True, allow_infinity=True).map(str),
+        st.sampled_from(["", "-1", "0", "1e400", "abc", "--json", "/", "x.mp4", "1e-300"]),
+        st.text(max_size=8),
+    ),
+)
+def test_cli_flags_on_arbitrary_values(command, flag, value, tmp_path_factory, capsys, monkeypatch):
+    """A bad flag value is one line and exit 2 before any run starts (reproduce has no --tf
+    and no --valve: a usage error); an accepted one runs for 0.003 s."""
+    monkeypatch.chdir(tmp_path_factory.mktemp("flags"))
+    argv = [command, "--stop-time", "0.003", "--json", flag, value]
+    if command == "reproduce":
+        argv = ["reproduce", "--jobs", "1", *argv[1:]]  # in this process, unless --jobs is fuzzed
+    code = main(argv)
+    out, err = capsys.readouterr()
+    event(f"{command} {flag}: exit {code}")
+    assert code in (0, 1, 2, 3, 4), (code, err)
+    if code == 2:
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("drake-crane: error: "), err
+        assert out == ""
+    else:
+        _strict_json(out)
