@@ -385,6 +385,8 @@ class StrictLoader(yaml.SafeLoader):
     billions of them).
     """
 
+    what = "config"  # what the error messages call the document
+
     def get_single_data(self):
         node = self.get_single_node()
         if node is None:
@@ -392,15 +394,16 @@ class StrictLoader(yaml.SafeLoader):
         self.check(node)
         return self.construct_document(node)
 
-    @staticmethod
-    def check(root):
+    def check(self, root):
         """Walk the node tree (aliases counted each time they occur), without recursion."""
         stack, count = [(root, "")], 0
         while stack:
             node, path = stack.pop()
             count += 1
             if count > MAX_YAML_NODES:
-                raise ConfigError(f"more than {MAX_YAML_NODES} YAML nodes once aliases expand")
+                raise ConfigError(
+                    f"{self.what}: more than {MAX_YAML_NODES} YAML nodes once its aliases expand"
+                )
             if isinstance(node, yaml.MappingNode):
                 seen = {}
                 for key, value in node.value:
@@ -424,6 +427,7 @@ def parse_yaml(text: str, what="config"):
         raise ConfigError(f"{what}: larger than {MAX_FILE_BYTES} bytes (1 MiB), the limit")
     try:
         loader = StrictLoader(text)  # its reader rejects control characters at once
+        loader.what = what
         try:
             return loader.get_single_data()
         finally:

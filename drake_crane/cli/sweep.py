@@ -4,7 +4,7 @@ import sys
 from pathlib import Path
 
 from drake_crane.cli.options import Output, add_options, check_out, dumps, positive_int, quiet
-from drake_crane.studies.pool import executor_for
+from drake_crane.studies.pool import WorkersLost, executor_for
 from drake_crane.studies.sweep import MAX_CASES, load_spec, read_results, run_sweep
 
 OUT = Output("file", "results CSV (default: SPEC.csv)")
@@ -38,6 +38,9 @@ def run(args) -> int:
     except KeyboardInterrupt:
         print(f"drake-crane: sweep interrupted; rerun to resume from {out}", file=sys.stderr)
         return 130
+    except WorkersLost as e:
+        lost = f"lost the Dask scheduler {args.scheduler}" if args.scheduler else "a worker died"
+        raise WorkersLost(f"sweep stopped, {lost} ({e}); rerun to resume from {out}") from None
     rows = read_results(out)
     counts = {s: sum(r["status"] == s for r in rows) for s in sorted({r["status"] for r in rows})}
     unhealthy = sum(r["healthy"] == "False" for r in rows)

@@ -60,9 +60,12 @@ def flat_metrics(results) -> dict:
     return row
 
 
-def one_line(error: BaseException) -> str:
-    """An exception as one line (a row's message never spans lines)."""
-    return " ".join(str(error).split()) or type(error).__name__
+def one_line(error: BaseException, kind=False) -> str:
+    """An exception as one line (a row's message never spans lines); ``kind`` names its type."""
+    text = " ".join(str(error).split())
+    if not kind:
+        return text or type(error).__name__
+    return f"{type(error).__name__}: {text}" if text else type(error).__name__
 
 
 def run_case(base_text: str, overrides: dict, verified=False) -> dict:
@@ -94,5 +97,5 @@ def run_case(base_text: str, overrides: dict, verified=False) -> dict:
     except SimulationError as e:
         return {"status": "simulation_error", "message": one_line(e)}
     except Exception as e:  # a failure of this case alone: the study goes on
-        return {"status": "error", "message": f"{type(e).__name__}: {one_line(e)}"}
+        return {"status": "error", "message": one_line(e, kind=True)}
     return {"status": "ok", "message": "", **row, **extra}

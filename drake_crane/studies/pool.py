@@ -84,7 +84,9 @@ def executor_for(jobs=None, scheduler=None):
     from dask.distributed import Client  # noqa: PLC0415
 
     # distributed logs every lost connection and retry to stderr: the CLI says it once.
-    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+    for name in ["distributed", *logging.root.manager.loggerDict]:
+        if name.startswith("distributed"):
+            logging.getLogger(name).setLevel(logging.CRITICAL)
     try:
         client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
     except (OSError, ValueError) as e:

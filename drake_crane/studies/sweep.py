@@ -299,8 +299,8 @@ def run_sweep(spec: Spec, out: Path, executor: cf.Executor, progress=False) -> i
     columns = spec.columns
     with locked(out):
         done = resume(out, columns)
-        keyed = spec.keyed_cases()
-        todo = [(key, case) for key, case in keyed if key not in done]
+        keyed = dict(spec.keyed_cases())  # a case drawn twice is one case
+        todo = [(key, case) for key, case in keyed.items() if key not in done]
         with (
             out.open("a", newline="") as f,
             tqdm(
@@ -323,10 +323,7 @@ def run_sweep(spec: Spec, out: Path, executor: cf.Executor, progress=False) -> i
                     try:
                         row = future.result()
                     except Exception as e:  # run_case returns a case's own failures as rows
-                        raise WorkersLost(
-                            f"sweep stopped, its workers are gone ({type(e).__name__}: "
-                            f"{one_line(e)}); the finished cases are in {out}: rerun to resume"
-                        ) from None
+                        raise WorkersLost(one_line(e, kind=True)) from None
                     writer.writerow({"case": key, **case, **row})
                     f.flush()
                     os.fsync(f.fileno())
