@@ -702,7 +702,7 @@ def _check_samples(config):
             samples <= MAX_SAMPLES,
             field,
             period,
-            f">= {duration / MAX_SAMPLES:.3g} s for a run of {duration:g} s: it {verb} "
+            f">= {duration / MAX_SAMPLES:g} s for a run of {duration:g} s: it {verb} "
             f"{samples:.3g} samples per signal, at most {MAX_SAMPLES:g} "
             "(raise the period or shorten the run: trajectory.t_f, simulation.stop_time)",
         )

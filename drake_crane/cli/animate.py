@@ -20,7 +20,7 @@ from drake_crane.cli.options import (
 from drake_crane.cli.simulate import UNHEALTHY, format_health
 from drake_crane.loop.metrics import health
 from drake_crane.studies.outputs import atomic_path, check_output, write_atomic
-from drake_crane.viz.animation import MESHCAT_HOST, record, screenshot
+from drake_crane.viz.animation import MESHCAT_HOST, check_host, record, screenshot
 
 OUT = Output("file", "the HTML file to write", suffixes=(".html", ".htm"), required=True)
 
@@ -39,12 +39,13 @@ def add_arguments(parser):
         default=MESHCAT_HOST,
         metavar="HOST",
         help=f"where Meshcat's web server listens while recording (default {MESHCAT_HOST}: "
-        "this machine only; '*' opens every network interface)",
+        "this machine only; '*' opens every network interface; or an IP address)",
     )
 
 
 def run(args) -> int:
     config = config_from_args(args)
+    check_host(args.meshcat_host)
     check_out(args)
     if args.png is not None:
         check_output(args.png, "file", (".png",), flag="--png")

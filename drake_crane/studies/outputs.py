@@ -33,6 +33,20 @@ def _exists(path: Path, flag) -> bool:
         raise ConfigError(f"{flag} {path}: {getattr(e, 'strerror', None) or e}") from None
 
 
+def _writable(directory: Path) -> str:
+    """Why no file can be made in ``directory`` ("" if one can): a file is made and removed.
+
+    ``os.access`` would say yes to root on a read-only mount or in ``/proc``.
+    """
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".drake-crane-probe-", dir=directory)
+    except OSError as e:
+        return e.strerror or str(e)
+    os.close(fd)
+    os.unlink(probe)
+    return ""
+
+
 def check_output(path, kind="file", suffixes=(), flag="--out") -> Path:
     """``path`` if it can be written as a ``kind`` ("file" or "dir"); a ``ConfigError`` if not.
 
@@ -52,17 +66,19 @@ def check_output(path, kind="file", suffixes=(), flag="--out") -> Path:
             raise ConfigError(f"{flag} {path}: is a directory; give a file name")
         if kind == "file" and not path.is_file():
             raise ConfigError(f"{flag} {path}: exists and is not a regular file")
-        writable = path if kind == "dir" else path.parent
-        if not os.access(writable, os.W_OK | os.X_OK):
-            raise ConfigError(f"{flag} {path}: {writable} is not writable")
+        directory = path if kind == "dir" else path.parent
+        why = _writable(directory)
+        if why:
+            raise ConfigError(f"{flag} {path}: cannot write in {directory} ({why})")
         return path
     ancestor = path.absolute().parent
     while not _exists(ancestor, flag):
         ancestor = ancestor.parent
     if not ancestor.is_dir():
         raise ConfigError(f"{flag} {path}: {ancestor} is not a directory")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise ConfigError(f"{flag} {path}: cannot create it, {ancestor} is not writable")
+    why = _writable(ancestor)
+    if why:
+        raise ConfigError(f"{flag} {path}: cannot create it in {ancestor} ({why})")
     return path
 
 

@@ -14,8 +14,10 @@ unless another host is asked for explicitly.
 """
 
 import dataclasses as dc
+import ipaddress
 import math
 import shutil
+import socket
 import subprocess
 from pathlib import Path
 
@@ -177,9 +179,32 @@ class Animation:
     html: str
 
 
+def check_host(host: str) -> str:
+    """``host`` if Meshcat can listen on it: ``localhost``, ``*`` or an address of this machine.
+
+    An address is tried with a socket first (instantly), because Meshcat
+    retries a hundred ports, resolving the name each time, before it gives up.
+    """
+    if host in ("localhost", "*"):
+        return host
+    allowed = "localhost, * (every interface) or an IP address of this machine"
+    try:
+        address = ipaddress.ip_address(host)
+    except ValueError:
+        raise ConfigError(f"--meshcat-host {host!r}: must be {allowed}") from None
+    family = socket.AF_INET6 if address.version == 6 else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as probe:
+        try:
+            probe.bind((host, 0))
+        except OSError as e:
+            raise ConfigError(f"--meshcat-host {host}: must be {allowed} ({e.strerror})") from None
+    return host
+
+
 def meshcat_server(host=MESHCAT_HOST, port=None) -> Meshcat:
     """A Meshcat server listening on ``host`` (default: loopback only) and ``port`` (or the
     first free one from 7000)."""
+    check_host(host)
     try:
         return Meshcat(MeshcatParams(host=host, port=port))
     except RuntimeError as e:
