@@ -1,12 +1,16 @@
-"""The Meshcat animation: cylinder poses from the pins, the HTML recording, and what it shows."""
+"""The Meshcat animation: cylinder poses from the pins, the HTML recording, what it shows, and
+where its web server listens."""
 
+import ipaddress
 import math
 import shutil
 
 import numpy as np
+import psutil
 import pytest
 
 from drake_crane.cli.main import main
+from drake_crane.viz import animation
 from drake_crane.viz.animation import CylinderShape, cylinder_poses, screenshot
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -101,3 +105,32 @@ def test_colour_fractions_of_a_blank_frame(tmp_path):
     Image.new("RGB", (64, 48), "white").save(tmp_path / "blank.png")
     red, grey, green, distinct = colour_fractions(tmp_path / "blank.png")
     assert (red, grey, green, distinct) == (0.0, 0.0, 0.0, 1)
+
+
+def listening(port):
+    """The local addresses that listen on TCP ``port``."""
+    return [
+        ipaddress.ip_address(c.laddr.ip)
+        for c in psutil.net_connections(kind="tcp")
+        if c.status == psutil.CONN_LISTEN and c.laddr.port == port
+    ]
+
+
+def test_animate_listens_on_loopback_only_unless_asked(tmp_path, monkeypatch):
+    """Drake's default host is every interface; ``animate`` binds Meshcat to localhost, and
+    ``--meshcat-host '*'`` opens it."""
+    servers = []
+
+    def server(*args, **kwargs):
+        servers.append(real(*args, **kwargs))
+        return servers[-1]
+
+    real = animation.meshcat_server
+    monkeypatch.setattr(animation, "meshcat_server", server)
+    argv = ["animate", "--tf", "5", "--stop-time", "0.02", "--quiet"]
+    assert main([*argv, "--out", str(tmp_path / "a.html")]) == 0
+    addresses = listening(servers[0].port())
+    assert addresses and all(a.is_loopback for a in addresses)
+    assert main([*argv, "--out", str(tmp_path / "b.html"), "--meshcat-host", "*"]) == 0
+    assert any(a.is_unspecified for a in listening(servers[1].port()))
+    assert (tmp_path / "a.html").stat().st_size > 500_000

@@ -5,6 +5,8 @@ a configuration changed in Python, and the CLI (exit code 2, one line on
 stderr, nothing simulated).
 """
 
+import dataclasses as dc
+import functools
 import subprocess
 import sys
 
@@ -229,3 +231,98 @@ def test_cli_flag_out_of_range_exits_2_in_a_fresh_process():
 def test_default_configuration_is_valid():
     validate(CraneConfig())
     validate(load_config())
+
+
+def ranged_fields(node=None, path=""):
+    """``(dotted path, Range, kind)`` of every field that carries a ``Range``."""
+    node = CraneConfig() if node is None else node
+    for f in dc.fields(node):
+        value, where = getattr(node, f.name), f"{path}.{f.name}" if path else f.name
+        if dc.is_dataclass(value):
+            yield from ranged_fields(value, where)
+        elif "range" in f.metadata:
+            yield where, f.metadata["range"], int if f.type is int else float
+
+
+RANGED = {where: (allowed, kind) for where, allowed, kind in ranged_fields()}
+# The fields that validate() checked one by one before the ranges moved beside the
+# fields, with the words it used: the walker must say exactly the same.
+CYLINDER = ["bore_diameter", "rod_diameter", "stroke", "dead_length"]
+VALVE = [f"valve.{c}" for c in ("c_pa", "c_na", "c_pb", "c_nb")]
+FRICTION = [f"{p}_{d}" for p in ("coulomb", "stribeck", "viscous") for d in ("pos", "neg")]
+GAINS = ["lambda_", "k_x", "k_x_four_way", "k_fa", "k_fb", "k_f", "alpha"]
+OLD_POSITIVE = [
+    *(f"hydraulics.{n}" for n in ("bulk_modulus", "supply_pressure", "laminar_pressure")),
+    "hydraulics.command_limit",
+    "hydraulics.end_stop_stiffness",
+    "hydraulics.spool.natural_frequency_hz",
+    "hydraulics.spool.damping",
+    *(f"hydraulics.{c}.{n}" for c in ("lift", "tilt") for n in CYLINDER + VALVE),
+    *(f"hydraulics.{c}.friction.smoothing" for c in ("lift", "tilt")),
+    *(f"controller.model_friction_{c}.smoothing" for c in ("lift", "tilt")),
+    *(f"controller.{c}.{g}" for c in ("lift", "tilt") for g in GAINS),
+    *(f"controller.{n}" for n in ("K_A", "sample_period", "rate_filter_hz")),
+    *(f"controller.{n}" for n in ("model_mass_scale", "model_flow_scale", "model_bulk_modulus")),
+    "trajectory.t_f",
+    "simulation.log_period",
+]
+OLD_NON_NEGATIVE = [
+    "hydraulics.cavitation_pressure",
+    "hydraulics.end_stop_damping",
+    *(f"hydraulics.{c}.{n}" for c in ("lift", "tilt") for n in ("dead_volume_a", "leakage")),
+    *(f"hydraulics.{c}.dead_volume_b" for c in ("lift", "tilt")),
+    *(
+        f"{s}.{n}"
+        for s in (
+            "hydraulics.lift.friction",
+            "hydraulics.tilt.friction",
+            "controller.model_friction_lift",
+            "controller.model_friction_tilt",
+        )
+        for n in (*FRICTION, "stribeck_decay")
+    ),  # fmt: skip
+    "controller.pressure_margin",
+    "sensors.encoder_resolution",
+    "sensors.pressure_noise_std",
+    "trajectory.stroke_margin",
+    "simulation.settle_time",
+    "faults.stuck_valve_limit",
+]
+
+
+def test_the_ranges_beside_the_fields_say_what_validate_said():
+    texts = {where: allowed.text(kind) for where, (allowed, kind) in RANGED.items()}
+    for where in OLD_POSITIVE:
+        assert texts.pop(where) == "a finite number > 0", where
+    for where in OLD_NON_NEGATIVE:
+        assert texts.pop(where) == "a finite number >= 0", where
+    assert texts == {
+        "sensors.seed": "an integer >= 0",
+        "faults.supply_drop_fraction": "in [0, 1)",
+        "health.max_tracking_error_mm": "a finite number > 0",
+        "health.max_saturated_fraction": "in [0, 1]",
+    }
+
+
+@pytest.mark.parametrize("where", sorted(RANGED))
+def test_every_range_is_enforced_at_both_ends(where):
+    """Just outside each bound: the one generic walker names the field and the range."""
+    allowed, kind = RANGED[where]
+    *parents, leaf = where.split(".")
+    outside = [allowed.low if allowed.low_open else allowed.low - 1]
+    if allowed.high is not None:
+        outside.append(allowed.high if allowed.high_open else allowed.high + 1)
+    for value in (kind(v) for v in outside):
+        config = CraneConfig()
+        setattr(functools.reduce(getattr, parents, config), leaf, value)
+        with pytest.raises(ConfigError) as err:
+            validate(config)
+        assert str(err.value) == f"{where} = {value!r}: must be {allowed.text(kind)}"
+    # Just inside the lower bound the range holds (a rule relating fields may still object).
+    config = CraneConfig()
+    inside = kind(allowed.low + (1e-9 if kind is float else 0))
+    setattr(functools.reduce(getattr, parents, config), leaf, inside)
+    try:
+        validate(config)
+    except ConfigError as e:
+        assert not str(e).startswith(f"{where} = {inside!r}: must be {allowed.text(kind)}")
