@@ -139,5 +139,7 @@ simulation:
   settle_time: 0.0
 
 health:                       # [D] the verdict of a run that completes (README "Exit codes")
-  max_tracking_error_mm: 50.0 # [D] largest piston error; the paper's runs stay below 1 mm
-  max_saturated_fraction: 0.05  # [D] share of the sampled valve commands at +-command_limit
+  max_tracking_error_mm: 50.0 # [D] largest piston error: the paper's runs stay below 1 mm, the
+                              #     worst stable robustness scenario (stuck valve) reaches 21 mm
+  max_saturated_fraction: 0.05  # [D] share of the sampled valve commands at +-command_limit:
+                                #     0 in the paper's runs, 3.4 % with the stuck valve
