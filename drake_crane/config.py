@@ -74,10 +74,12 @@ def ranged(default, allowed: Range):
 
 
 def positive(default):
+    """A field whose values must be > 0."""
     return ranged(default, Range(0, low_open=True))
 
 
 def non_negative(default):
+    """A field whose values must be >= 0."""
     return ranged(default, Range(0))
 
 
