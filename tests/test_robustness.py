@@ -26,9 +26,12 @@ def _scenario_config(base, name):
 
 
 def test_every_scenario_is_a_valid_configuration(base):
-    assert NAMES[0] == "nominal" and len(set(NAMES)) == len(NAMES) == 12
-    for name in NAMES:
-        _scenario_config(base, name)
+    """Each scenario loads, and each but nominal changes the configuration it is given."""
+    assert NAMES[0] == "nominal" and len(set(NAMES)) == len(NAMES)
+    nominal = yaml_dump_typed(_scenario_config(base, "nominal"))
+    assert nominal == yaml_dump_typed(base)
+    for name in NAMES[1:]:
+        assert yaml_dump_typed(_scenario_config(base, name)) != nominal, name
 
 
 def test_bulk_modulus_changes_the_plant_only(base):

@@ -9,6 +9,7 @@ import yaml
 from drake_crane.config import ConfigError, CraneConfig, load_config
 from drake_crane.loop.metrics import summary, tracking_error
 from drake_crane.loop.run import SimulationError, simulate
+from drake_crane.verification.checks import verify
 
 CYLINDER_METRICS = ("indicator_s", "max_abs_error_m", "final_abs_error_m", "energy_kJ")
 RUN_METRICS = (
@@ -80,8 +81,6 @@ def run_case(base_text: str, overrides: dict, verified=False) -> dict:
     try:
         config = configure(base_text, overrides)
         if verified:
-            from drake_crane.verification.checks import verify  # noqa: PLC0415
-
             v = verify(config, piston_offset=(0.0, 0.0))
             results = v.results
             checks = v.report.checks

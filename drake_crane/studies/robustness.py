@@ -18,7 +18,6 @@ a margin; README "Robustness").
 
 import dataclasses as dc
 import functools
-import importlib.util
 import math
 from collections.abc import Callable
 
@@ -149,9 +148,8 @@ OUTCOMES = {"simulation_error": "diverged", "config_error": "not run", "error": 
 
 
 def run_scenario(base_text: str, overrides: dict) -> dict:
-    """One scenario's metrics, with the verification residual where ``verify`` exists."""
-    verified = importlib.util.find_spec("drake_crane.verification.checks") is not None
-    return run_case(base_text, overrides, verified=verified)
+    """One scenario's metrics, with its verification residual (a process-pool worker)."""
+    return run_case(base_text, overrides, verified=True)
 
 
 def _worst_indicator(row):

@@ -1,7 +1,7 @@
 """``drake-crane diagram``: the closed loop's block diagram as SVG or Graphviz DOT.
 
 The diagram is the one ``build_diagram`` makes, plus the power-flow recorder
-(``drake_crane.verification.power_flows.recorder_extension``) when it is installed. The DOT
+(``drake_crane.verification.power_flows.recorder_extension``). The DOT
 text is Drake's ``Diagram.GetGraphvizString``; SVG goes through Graphviz
 ``dot``. Every system and every port of the closed loop's blocks carries its
 own name, and ``default_names`` finds any that Drake named by default in the
@@ -11,7 +11,6 @@ and symbolic systems keep their positional port names. The loggers (one
 for (``hide_loggers``): they only record, and they would double its size.
 """
 
-import importlib
 import re
 import shutil
 import subprocess
@@ -22,6 +21,7 @@ from pydrake.systems.framework import PortDataType
 from drake_crane.config import ConfigError
 from drake_crane.loop.build import build_diagram
 from drake_crane.studies.outputs import write_atomic
+from drake_crane.verification.power_flows import recorder_extension
 
 INSTALL_HINT = "install Graphviz for SVG output: apt-get install graphviz"
 # Drake's default names: systems "drake/systems/<Class>@<address>" (left out of the
@@ -34,20 +34,9 @@ EDGE_INTO = re.compile(r"^\S+ -> (s\d+)\b[^\n]*\n", re.M)
 LOGGER_CLASS = "<B>VectorLogSink</B>"
 
 
-def recorder_extend(config):
-    """The power-flow recorder's ``extend`` hook for ``config``, or ``None`` without one."""
-    try:
-        module = importlib.import_module("drake_crane.verification.power_flows")
-    except ModuleNotFoundError as e:
-        if e.name != "drake_crane.verification.power_flows":
-            raise
-        return None
-    return module.recorder_extension(config)
-
-
 def build_full(config):
     """``build_diagram(config)`` with the verification recorder, when there is one."""
-    return build_diagram(config, extend=recorder_extend(config))
+    return build_diagram(config, extend=recorder_extension(config))
 
 
 def find_system(diagram, name):
