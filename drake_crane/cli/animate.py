@@ -7,26 +7,17 @@ The Meshcat server the recording needs listens on localhost only, unless
 import sys
 from pathlib import Path
 
-from drake_crane.cli.options import (
-    RUN,
-    Output,
-    add_options,
-    check_out,
-    config_from_args,
-    dumps,
-    holding_out,
-    progress,
-)
+from drake_crane.cli import options
 from drake_crane.cli.simulate import UNHEALTHY, format_health
 from drake_crane.loop.metrics import health
 from drake_crane.studies.outputs import atomic_path, check_output, write_atomic
 from drake_crane.viz.animation import MESHCAT_HOST, check_host, record, screenshot
 
-OUT = Output("file", "the HTML file to write", suffixes=(".html", ".htm"), required=True)
+OUT = options.Output("file", "the HTML file to write", suffixes=(".html", ".htm"), required=True)
 
 
 def add_arguments(parser):
-    add_options(parser, *RUN, "json", "quiet", out=OUT)
+    options.add_options(parser, *options.RUN, "json", "quiet", out=OUT)
     parser.add_argument("--2d", dest="render_2d", action="store_true", help="2D side view")
     parser.add_argument(
         "--png",
@@ -44,13 +35,13 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    config = config_from_args(args)
+    config = options.config_from_args(args)
     check_host(args.meshcat_host)
-    check_out(args)
+    options.check_out(args)
     if args.png is not None:
         check_output(args.png, "file", (".png",), flag="--png")
-    with holding_out(args):
-        with progress(config, args) as bar:
+    with options.holding_out(args):
+        with options.progress(config, args) as bar:
             animation = record(
                 config, render_2d=args.render_2d, progress=bar, host=args.meshcat_host
             )
@@ -67,7 +58,7 @@ def run(args) -> int:
     verdict = health(r)
     if args.json:
         report = {"outputs": outputs, "sim_time_s": r.sim_time_s, "wall_time_s": r.wall_time_s}
-        print(dumps({**report, "health": verdict}))
+        print(options.dumps({**report, "health": verdict}))
     else:
         print(f"{r.sim_time_s:.2f} s recorded in {r.wall_time_s:.1f} s: wrote {', '.join(outputs)}")
         print(format_health(verdict))

@@ -2,23 +2,16 @@
 
 import sys
 
-from drake_crane.cli.options import (
-    Output,
-    add_options,
-    check_out,
-    config_from_args,
-    dumps,
-    holding_out,
-)
+from drake_crane.cli import options
 from drake_crane.config import ConfigError
 from drake_crane.studies.outputs import check_output
 from drake_crane.viz.block_diagram import INSTALL_HINT, build_full, export, find_system
 
-OUT = Output("file", "FILE.svg or FILE.dot", suffixes=(".svg", ".dot"), required=True)
+OUT = options.Output("file", "FILE.svg or FILE.dot", suffixes=(".svg", ".dot"), required=True)
 
 
 def add_arguments(parser):
-    add_options(parser, "config", "valve", "mode", "tf", "payload", "json", out=OUT)
+    options.add_options(parser, "config", "valve", "mode", "tf", "payload", "json", out=OUT)
     parser.add_argument(
         "--max-depth",
         type=int,
@@ -35,10 +28,10 @@ def add_arguments(parser):
 def run(args) -> int:
     if args.max_depth < 0:
         raise ConfigError(f"--max-depth {args.max_depth}: must be >= 0")
-    config = config_from_args(args)
-    check_out(args)
+    config = options.config_from_args(args)
+    options.check_out(args)
     check_output(args.out.with_suffix(".dot"))  # written instead when Graphviz is missing
-    with holding_out(args):
+    with options.holding_out(args):
         diagram = build_full(config).diagram
         system = diagram if args.system is None else find_system(diagram, args.system)
         written = export(system, args.out, args.max_depth, loggers=args.loggers)
@@ -48,7 +41,7 @@ def run(args) -> int:
             file=sys.stderr,
         )
     if args.json:
-        print(dumps({"output": str(written), "format": written.suffix[1:]}))
+        print(options.dumps({"output": str(written), "format": written.suffix[1:]}))
     else:
         print(f"wrote {written}")
     return 0

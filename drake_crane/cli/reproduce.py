@@ -1,14 +1,6 @@
 """``drake-crane reproduce``: the paper's six experiments, Tables II and III."""
 
-from drake_crane.cli.options import (
-    Output,
-    add_options,
-    check_out,
-    config_from_args,
-    dumps,
-    holding_out,
-    quiet,
-)
+from drake_crane.cli import options
 from drake_crane.config import SPLIT_POLICIES
 from drake_crane.loop.build import validate
 from drake_crane.studies.outputs import placed, staged
@@ -22,11 +14,13 @@ from drake_crane.studies.reproduce import (
     tf_key,
 )
 
-OUT = Output("dir", "write the figures and reproduce.json here")
+OUT = options.Output("dir", "write the figures and reproduce.json here")
 
 
 def add_arguments(parser):
-    add_options(parser, "config", "mode", "payload", "stop_time", "jobs", "json", "quiet", out=OUT)
+    options.add_options(
+        parser, "config", "mode", "payload", "stop_time", "jobs", "json", "quiet", out=OUT
+    )
     parser.add_argument(
         "--policy", choices=SPLIT_POLICIES, default=None, help="SMIMO pressure split policy"
     )
@@ -38,14 +32,14 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    config = config_from_args(args)
+    config = options.config_from_args(args)
     if args.policy:
         config.controller.split_policy = args.policy
     validate(config)
-    check_out(args, ["reproduce.json"])
+    options.check_out(args, ["reproduce.json"])
     policies = SPLIT_POLICIES if args.policy_study else None
-    with holding_out(args):
-        rep = reproduce(config, jobs=args.jobs, quiet=quiet(args), policies=policies)
+    with options.holding_out(args):
+        rep = reproduce(config, jobs=args.jobs, quiet=options.quiet(args), policies=policies)
         report = rep.to_json()
         if args.policy_study:
             report["policy_study"] = {
@@ -56,10 +50,10 @@ def run(args) -> int:
 
             with staged(args.out) as stage:
                 names = write_figures(rep, stage)
-                (stage / "reproduce.json").write_text(dumps(report, indent=1))
+                (stage / "reproduce.json").write_text(options.dumps(report, indent=1))
             paths = placed(args.out, [*names, "reproduce.json"])
     if args.json:
-        print(dumps(report))
+        print(options.dumps(report))
         return 0
     parts = [format_table_ii(rep), format_table_iii(rep)]
     parts.append(format_supply(rep, config.hydraulics.supply_pressure))

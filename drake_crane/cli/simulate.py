@@ -2,27 +2,18 @@
 
 import numpy as np
 
-from drake_crane.cli.options import (
-    RUN,
-    Output,
-    add_options,
-    check_out,
-    config_from_args,
-    dumps,
-    holding_out,
-    progress,
-)
+from drake_crane.cli import options
 from drake_crane.loop.metrics import summary
 from drake_crane.loop.run import simulate
 from drake_crane.studies.outputs import placed, staged
 from drake_crane.viz.style import DPI
 
-OUT = Output("dir", "write the logs (.npz) and a PNG here")
+OUT = options.Output("dir", "write the logs (.npz) and a PNG here")
 UNHEALTHY = 4  # the exit code of a run that completed but lost its path or saturated
 
 
 def add_arguments(parser):
-    add_options(parser, *RUN, "json", "quiet", out=OUT)
+    options.add_options(parser, *options.RUN, "json", "quiet", out=OUT)
 
 
 def stem(config) -> str:
@@ -30,11 +21,11 @@ def stem(config) -> str:
 
 
 def run(args) -> int:
-    config = config_from_args(args)
+    config = options.config_from_args(args)
     npz, png = f"{stem(config)}.npz", f"{stem(config)}.png"
-    check_out(args, [npz, png])
-    with holding_out(args):
-        with progress(config, args) as bar:
+    options.check_out(args, [npz, png])
+    with options.holding_out(args):
+        with options.progress(config, args) as bar:
             results = simulate(config, progress=bar)
         report = summary(results)
         if args.out is not None:
@@ -44,7 +35,7 @@ def run(args) -> int:
                 np.savez_compressed(stage / npz, times=results.times, **results.logs)
                 run_figure(results).savefig(stage / png, dpi=DPI)
             report["outputs"] = [str(p) for p in placed(args.out, [npz, png])]
-    print(dumps(report) if args.json else format_summary(report))
+    print(options.dumps(report) if args.json else format_summary(report))
     return 0 if report["health"]["healthy"] else UNHEALTHY
 
 

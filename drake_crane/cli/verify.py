@@ -6,26 +6,16 @@ otherwise: the stability proof holds exactly there.
 
 import functools
 
-from drake_crane.cli.options import (
-    RUN,
-    Output,
-    add_options,
-    check_out,
-    config_from_args,
-    dumps,
-    holding_out,
-    progress,
-    quiet,
-)
+from drake_crane.cli import options
 from drake_crane.studies.outputs import placed, staged
 from drake_crane.studies.progress import progress_bar
 from drake_crane.verification.checks import attribute, format_attribution, format_report, verify
 
-OUT = Output("dir", "write the plots here")
+OUT = options.Output("dir", "write the plots here")
 
 
 def add_arguments(parser):
-    add_options(parser, *RUN, "json", "quiet", out=OUT)
+    options.add_options(parser, *options.RUN, "json", "quiet", out=OUT)
     parser.add_argument(
         "--attribute",
         action="store_true",
@@ -34,17 +24,19 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    config = config_from_args(args, defaults={"mode": "ideal"})
+    config = options.config_from_args(args, defaults={"mode": "ideal"})
     if args.attribute:
-        rows = attribute(config, progress_bar=functools.partial(progress_bar, quiet=quiet(args)))
+        rows = attribute(
+            config, progress_bar=functools.partial(progress_bar, quiet=options.quiet(args))
+        )
         if args.json:
-            print(dumps([{"source": r.source, **r.report.to_dict()} for r in rows]))
+            print(options.dumps([{"source": r.source, **r.report.to_dict()} for r in rows]))
         else:
             print(format_attribution(rows))
         return 0
-    check_out(args)
-    with holding_out(args):
-        with progress(config, args) as bar:
+    options.check_out(args)
+    with options.holding_out(args):
+        with options.progress(config, args) as bar:
             v = verify(config, progress=bar)
         written = []
         if args.out is not None:
@@ -53,7 +45,7 @@ def run(args) -> int:
             with staged(args.out) as stage:
                 written = placed(args.out, write_plots(v, stage))
     if args.json:
-        print(dumps(v.report.to_dict()))
+        print(options.dumps(v.report.to_dict()))
     else:
         print(format_report(v.report))
         if written:
