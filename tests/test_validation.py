@@ -11,116 +11,88 @@ import subprocess
 import sys
 
 import pytest
+import yaml
 
 from drake_crane.cli.main import main
 from drake_crane.config import ConfigError, CraneConfig, load_config, validate
 
-# (YAML, a Python change of CraneConfig(), the words the message must contain)
+# name: (YAML, the words the message must contain); validate gets the same change in Python
 CASES = {
     "rod wider than bore": (
         "hydraulics: {lift: {rod_diameter: 0.09}}",
-        lambda c: setattr(c.hydraulics.lift, "rod_diameter", 0.09),
         ["hydraulics.lift.rod_diameter", "0.09", "< hydraulics.lift.bore_diameter = 0.08"],
     ),
     "rod as wide as bore": (
         "hydraulics: {tilt: {rod_diameter: 0.08}}",
-        lambda c: setattr(c.hydraulics.tilt, "rod_diameter", 0.08),
         ["hydraulics.tilt.rod_diameter", "0.08", "< hydraulics.tilt.bore_diameter"],
     ),
     "negative dead volume": (
         "hydraulics: {lift: {dead_volume_b: -1.0e-4}}",
-        lambda c: setattr(c.hydraulics.lift, "dead_volume_b", -1e-4),
         ["hydraulics.lift.dead_volume_b", "-0.0001", ">= 0"],
     ),
     "cavitation above return": (
         "hydraulics: {cavitation_pressure: 2.0e+6}",
-        lambda c: setattr(c.hydraulics, "cavitation_pressure", 2e6),
         ["hydraulics.cavitation_pressure", "2000000.0", "< hydraulics.return_pressure = 1e+06"],
     ),
     "return above supply": (
         "hydraulics: {return_pressure: 2.0e+7}",
-        lambda c: setattr(c.hydraulics, "return_pressure", 2e7),
         ["hydraulics.return_pressure", "20000000.0", "< hydraulics.supply_pressure = 1.9e+07"],
     ),
     "supply below return": (
         "hydraulics: {supply_pressure: 0.5e+6}",
-        lambda c: setattr(c.hydraulics, "supply_pressure", 0.5e6),
         ["hydraulics.return_pressure", "< hydraulics.supply_pressure = 500000"],
     ),
-    "zero position gain": (
-        "controller: {lift: {k_x: 0.0}}",
-        lambda c: setattr(c.controller.lift, "k_x", 0.0),
-        ["controller.lift.k_x", "0.0", "> 0"],
-    ),
+    "zero position gain": ("controller: {lift: {k_x: 0.0}}", ["controller.lift.k_x", "0.0", "> 0"]),
     "negative lambda": (
         "controller: {tilt: {lambda_: -15.0}}",
-        lambda c: setattr(c.controller.tilt, "lambda_", -15.0),
         ["controller.tilt.lambda_", "-15.0", "> 0"],
     ),
-    "zero K_A": (
-        "controller: {K_A: 0.0}",
-        lambda c: setattr(c.controller, "K_A", 0.0),
-        ["controller.K_A", "0.0", "> 0"],
-    ),
+    "zero K_A": ("controller: {K_A: 0.0}", ["controller.K_A", "0.0", "> 0"]),
     "zero sample period": (
         "controller: {sample_period: 0.0}",
-        lambda c: setattr(c.controller, "sample_period", 0.0),
         ["controller.sample_period", "0.0", "> 0"],
     ),
     "sample period above log period": (
         "controller: {sample_period: 2.0e-3}",
-        lambda c: setattr(c.controller, "sample_period", 2e-3),
         ["controller.sample_period", "0.002", "<= simulation.log_period = 0.001"],
     ),
     "payload above rating": (
         "payload_kg: 500.0",
-        lambda c: setattr(c, "payload_kg", 500.0),
         ["payload_kg", "500.0", "in [0, 475] kg", "allow_overload"],
     ),
-    "negative payload": (
-        "payload_kg: -1.0",
-        lambda c: setattr(c, "payload_kg", -1.0),
-        ["payload_kg", "-1.0", "in [0, 475] kg"],
-    ),
+    "negative payload": ("payload_kg: -1.0", ["payload_kg", "-1.0", "in [0, 475] kg"]),
     "controller payload above rating": (
         "controller: {model_payload_kg: 600.0}",
-        lambda c: setattr(c.controller, "model_payload_kg", 600.0),
         ["controller.model_payload_kg", "600.0", "in [0, 475] kg"],
     ),
-    "string for a number": (
-        "payload_kg: heavy",
-        lambda c: setattr(c, "payload_kg", "heavy"),
-        ["payload_kg", "'heavy'", "a finite number"],
-    ),
+    "string for a number": ("payload_kg: heavy", ["payload_kg", "'heavy'", "a finite number"]),
     "string for a nested number": (
         "hydraulics: {lift: {bore_diameter: 80 mm}}",
-        lambda c: setattr(c.hydraulics.lift, "bore_diameter", "80 mm"),
         ["hydraulics.lift.bore_diameter", "'80 mm'", "a finite number"],
     ),
     "NaN gain": (
         "controller: {lift: {lambda_: .nan}}",
-        lambda c: setattr(c.controller.lift, "lambda_", float("nan")),
         ["controller.lift.lambda_", "nan", "a finite number"],
     ),
-    "number for a string": (
-        "valve: 4",
-        lambda c: setattr(c, "valve", 4),
-        ["valve", "4", "a string"],
-    ),
+    "number for a string": ("valve: 4", ["valve", "4", "a string"]),
     "supply drop below return": (
         "faults: {supply_drop_time: 1.0, supply_drop_fraction: 0.99}",
-        lambda c: (
-            setattr(c.faults, "supply_drop_time", 1.0),
-            setattr(c.faults, "supply_drop_fraction", 0.99),
-        ),
         ["faults.supply_drop_fraction", "0.99", "above hydraulics.return_pressure"],
     ),
     "unknown integrator": (
         "simulation: {simulator: {integration_scheme: rk45}}",
-        lambda c: setattr(c.simulation.simulator, "integration_scheme", "rk45"),
         ["simulation.simulator.integration_scheme", "'rk45'", "runge_kutta3"],
     ),
 }
+
+
+def _change(config, tree):
+    """Set the fields of a parsed YAML ``tree`` on ``config`` in Python, as a script would."""
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            _change(getattr(config, key), value)
+        else:
+            setattr(config, key, value)
 
 
 def _cli(tmp_path, yaml_text, capsys):
@@ -133,7 +105,7 @@ def _cli(tmp_path, yaml_text, capsys):
 
 @pytest.mark.parametrize("name", CASES)
 def test_load_config_names_field_value_and_range(name):
-    text, _, words = CASES[name]
+    text, words = CASES[name]
     with pytest.raises(ConfigError) as err:
         load_config(text=text)
     message = str(err.value)
@@ -144,9 +116,9 @@ def test_load_config_names_field_value_and_range(name):
 
 @pytest.mark.parametrize("name", CASES)
 def test_validate_names_field_value_and_range(name):
-    _, change, words = CASES[name]
+    text, words = CASES[name]
     config = CraneConfig()
-    change(config)
+    _change(config, yaml.safe_load(text))
     with pytest.raises(ConfigError) as err:
         validate(config)
     for w in words:
@@ -155,7 +127,7 @@ def test_validate_names_field_value_and_range(name):
 
 @pytest.mark.parametrize("name", CASES)
 def test_cli_exits_2_with_one_line(name, tmp_path, capsys):
-    text, _, words = CASES[name]
+    text, words = CASES[name]
     code, out, err = _cli(tmp_path, text, capsys)
     assert code == 2
     assert out == ""
