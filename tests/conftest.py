@@ -1,4 +1,8 @@
-"""Shared fixtures: the parsed plant, its closed-form geometry and the exact model."""
+"""Shared fixtures: the parsed plant, its closed-form geometry and the exact model; the
+command line in a fresh process."""
+
+import subprocess
+import sys
 
 import pytest
 
@@ -37,3 +41,14 @@ def model_and_plant(request, plant, geometry, config):
         setup_for(config.valve).cylinder_gains(config),
     )
     return model, ctx
+
+
+def run_cli(*argv, stdin=None, timeout=300):
+    """``python -m drake_crane.cli ARGV`` in a fresh process: the installed entry point."""
+    return subprocess.run(
+        [sys.executable, "-m", "drake_crane.cli", *argv],
+        input=stdin,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )

@@ -2,11 +2,10 @@
 
 import dataclasses
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from conftest import run_cli
 
 from drake_crane.config import CYLINDERS, CraneConfig, load_config
 from drake_crane.config import run_config as _config
@@ -54,27 +53,12 @@ def test_starts_in_static_equilibrium():
 
 
 def test_cli_json_summary():
-    out = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "drake_crane.cli.main",
-            "simulate",
-            "--valve",
-            "four_way",
-            "--tf",
-            "2.5",
-            "--mode",
-            "ideal",
-            "--json",
-            "--config",
-            "/dev/stdin",
-        ],
-        input="simulation: {stop_time: 0.2}\n",
-        capture_output=True,
-        text=True,
-        check=True,
+    out = run_cli(
+        *("simulate", "--valve", "four_way", "--tf", "2.5", "--mode", "ideal", "--json"),
+        *("--config", "/dev/stdin"),
+        stdin="simulation: {stop_time: 0.2}\n",
     )
+    assert out.returncode == 0, out.stderr
     report = json.loads(out.stdout)
     assert set(report) >= {
         "valve",
@@ -109,21 +93,7 @@ def test_cli_json_summary():
     ],
 )
 def test_bad_input_exits_2_with_one_line(yaml_text, field):
-    out = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "drake_crane.cli.main",
-            "simulate",
-            "--tf",
-            "2.5",
-            "--config",
-            "/dev/stdin",
-        ],
-        input=yaml_text + "\n",
-        capture_output=True,
-        text=True,
-    )
+    out = run_cli("simulate", "--tf", "2.5", "--config", "/dev/stdin", stdin=yaml_text + "\n")
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and field in lines[0] and "Traceback" not in out.stderr
@@ -160,11 +130,7 @@ def test_payload_changes_the_load(config):
     "command", ["simulate", "verify", "reproduce", "diagram", "animate", "robustness", "sweep"]
 )
 def test_every_subcommand_has_help(command):
-    out = subprocess.run(
-        [sys.executable, "-m", "drake_crane.cli.main", command, "--help"],
-        capture_output=True,
-        text=True,
-    )
+    out = run_cli(command, "--help")
     assert out.returncode == 0 and "usage: drake-crane" in out.stdout and not out.stderr
 
 

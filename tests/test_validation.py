@@ -7,11 +7,10 @@ stderr, nothing simulated).
 
 import dataclasses as dc
 import functools
-import subprocess
-import sys
 
 import pytest
 import yaml
+from conftest import run_cli
 
 from drake_crane.cli.main import main
 from drake_crane.config import ConfigError, CraneConfig, load_config, validate
@@ -177,21 +176,7 @@ def test_trajectory_inconsistent_with_stroke_or_pins_exits_2(text, words, tmp_pa
 
 def test_cli_flag_out_of_range_exits_2_in_a_fresh_process():
     """The installed entry point, not only ``main``: exit status 2 and one stderr line."""
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "drake_crane.cli.main",
-            "simulate",
-            "--tf",
-            "2.5",
-            "--payload",
-            "476",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    proc = run_cli("simulate", "--tf", "2.5", "--payload", "476", timeout=120)
     assert proc.returncode == 2
     assert proc.stdout == ""
     assert proc.stderr.strip().splitlines() == [
