@@ -1,6 +1,8 @@
 """Shared fixtures: the parsed plant, its closed-form geometry and the exact model; the
 command line in a fresh process."""
 
+import json
+import math
 import subprocess
 import sys
 
@@ -52,3 +54,23 @@ def run_cli(*argv, stdin=None, timeout=300):
         text=True,
         timeout=timeout,
     )
+
+
+def strict_json(text):
+    """``json.loads`` that rejects NaN and the infinities, as strict parsers do."""
+
+    def reject(constant):
+        raise ValueError(f"not strict JSON: {constant}")
+
+    return json.loads(text, parse_constant=reject)
+
+
+def all_finite(obj):
+    """Whether every float in a JSON-like ``obj`` is finite."""
+    if isinstance(obj, float):
+        return math.isfinite(obj)
+    if isinstance(obj, dict):
+        return all(all_finite(v) for v in obj.values())
+    if isinstance(obj, list):
+        return all(all_finite(v) for v in obj)
+    return True

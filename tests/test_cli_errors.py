@@ -403,3 +403,15 @@ def test_the_installed_entry_point_gives_the_same_line(argv, workspace):
     assert line.startswith("drake-crane: error: ")
     assert case.words.format(d=workspace) in line
     assert snapshot(workspace) == before
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["simulate", "--config", "a\nb.yaml"], ["reproduce", "--tf", "\x1e0"], ["simulate", "\r"]],
+    ids=["newline in a file name", "record separator in a flag", "carriage return"],
+)
+def test_control_characters_in_the_input_stay_one_escaped_line(argv, capsys):
+    assert main(argv) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and len(err.splitlines()) == 1 and err.endswith("\n")
+    assert "\\n" in err or "\\x1e" in err or "\\r" in err

@@ -2,8 +2,6 @@
 the configuration file honoured unless a flag overrides it, the health verdict and its exit
 code, and a whole run with nothing on stderr."""
 
-import json
-import math
 import os
 import subprocess
 import sys
@@ -11,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import all_finite, strict_json
 
 from drake_crane.cli.main import COMMANDS, main
 from drake_crane.config import load_config
@@ -20,32 +19,13 @@ from drake_crane.loop.run import simulate
 ENV = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
 
 
-def strict(text):
-    """``json.loads`` that rejects NaN and the infinities, as strict parsers do."""
-
-    def reject(constant):
-        raise ValueError(f"{constant} is not JSON")
-
-    return json.loads(text, parse_constant=reject)
-
-
-def finite(obj):
-    if isinstance(obj, float):
-        return math.isfinite(obj)
-    if isinstance(obj, dict):
-        return all(finite(v) for v in obj.values())
-    if isinstance(obj, list):
-        return all(finite(v) for v in obj)
-    return True
-
-
 def run_json(argv, capsys, expected=0):
     code = main([*argv, "--json"])
     captured = capsys.readouterr()
     assert code == expected, captured.err
     assert captured.out.count("\n") == 1  # one JSON document, one line
-    report = strict(captured.out)
-    assert finite(report)
+    report = strict_json(captured.out)
+    assert all_finite(report)
     return report
 
 

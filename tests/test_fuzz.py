@@ -11,10 +11,10 @@ every number a completed run reports is finite; its JSON parses strictly.
 """
 
 import dataclasses as dc
-import json
 import math
 
 import yaml
+from conftest import all_finite, strict_json
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
@@ -95,23 +95,6 @@ def _check_loaded(config):
             assert math.isfinite(value), field.name
 
 
-def _strict_json(text):
-    def reject(constant):
-        raise ValueError(f"not strict JSON: {constant}")
-
-    return json.loads(text, parse_constant=reject)
-
-
-def _finite(obj):
-    if isinstance(obj, float):
-        return math.isfinite(obj)
-    if isinstance(obj, dict):
-        return all(_finite(v) for v in obj.values())
-    if isinstance(obj, list):
-        return all(_finite(v) for v in obj)
-    return True
-
-
 def _load(text):
     try:
         config = load_config(text=text)
@@ -165,8 +148,8 @@ def test_cli_on_one_field_replaced(mutation, tf, tmp_path_factory, capsys):
     event(f"exit {code}")
     assert code in (0, 2, 3, 4), (code, err)
     if code in (0, 4):
-        report = _strict_json(out)
-        assert _finite(report), report
+        report = strict_json(out)
+        assert all_finite(report), report
         assert report["health"]["healthy"] == (code == 0)
     else:
         lines = err.strip().splitlines()
@@ -247,4 +230,4 @@ def test_cli_flags_on_arbitrary_values(command, flag, value, tmp_path_factory, c
         assert len(lines) == 1 and lines[0].startswith("drake-crane: error: "), err
         assert out == ""
     else:
-        _strict_json(out)
+        strict_json(out)

@@ -21,7 +21,7 @@ import importlib
 import os
 import sys
 
-from drake_crane.cli.options import Parser
+from drake_crane.cli.options import Parser, one_line
 from drake_crane.config import ConfigError
 
 COMMANDS = {
@@ -58,6 +58,11 @@ def _parse(argv):
     return parser.parse_args(argv), module
 
 
+def _say(message) -> None:
+    """Print ``drake-crane: message`` as one line (``options.one_line``)."""
+    print(f"drake-crane: {one_line(message)}", file=sys.stderr)
+
+
 def _run(argv) -> int:
     try:
         args, module = _parse(argv)
@@ -69,20 +74,20 @@ def _run(argv) -> int:
     try:
         return module.run(args)
     except ConfigError as e:
-        print(f"drake-crane: error: {e}", file=sys.stderr)
+        _say(f"error: {e}")
         return 2
     except SimulationError as e:
-        print(f"drake-crane: {e}", file=sys.stderr)
+        _say(e)
         return 3
     except WorkersLost as e:
-        print(f"drake-crane: {e}", file=sys.stderr)
+        _say(e)
         return 1
     except (BrokenPipeError, KeyboardInterrupt):
         raise
     except Exception as e:
         if os.environ.get("DRAKE_CRANE_DEBUG"):
             raise
-        print(f"drake-crane: internal error: {type(e).__name__}: {e}", file=sys.stderr)
+        _say(f"internal error: {type(e).__name__}: {e}")
         return INTERNAL
 
 

@@ -32,11 +32,17 @@ from drake_crane.studies import outputs
 from drake_crane.studies.progress import progress_bar
 
 
+def one_line(text) -> str:
+    """``text`` with its control characters escaped (``\\n``, ``\\x1e``): a message that
+    quotes the user's input stays one line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
+
+
 class Parser(argparse.ArgumentParser):
     """``argparse`` whose usage errors are one line and exit 2; usage shows only with ``--help``."""
 
     def error(self, message):
-        self.exit(2, f"drake-crane: error: {message.removeprefix('argument ')}\n")
+        self.exit(2, f"drake-crane: error: {one_line(message.removeprefix('argument '))}\n")
 
 
 def positive_int(text):
