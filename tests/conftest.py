@@ -1,4 +1,10 @@
-"""Shared fixtures: the parsed plant, its closed-form geometry and the exact model."""
+"""Shared fixtures: the parsed plant, its closed-form geometry and the exact model; the
+command line in a fresh process."""
+
+import json
+import math
+import subprocess
+import sys
 
 import pytest
 
@@ -37,3 +43,34 @@ def model_and_plant(request, plant, geometry, config):
         setup_for(config.valve).cylinder_gains(config),
     )
     return model, ctx
+
+
+def run_cli(*argv, stdin=None, timeout=300):
+    """``python -m drake_crane.cli ARGV`` in a fresh process: the installed entry point."""
+    return subprocess.run(
+        [sys.executable, "-m", "drake_crane.cli", *argv],
+        input=stdin,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def strict_json(text):
+    """``json.loads`` that rejects NaN and the infinities, as strict parsers do."""
+
+    def reject(constant):
+        raise ValueError(f"not strict JSON: {constant}")
+
+    return json.loads(text, parse_constant=reject)
+
+
+def all_finite(obj):
+    """Whether every float in a JSON-like ``obj`` is finite."""
+    if isinstance(obj, float):
+        return math.isfinite(obj)
+    if isinstance(obj, dict):
+        return all(all_finite(v) for v in obj.values())
+    if isinstance(obj, list):
+        return all(all_finite(v) for v in obj)
+    return True

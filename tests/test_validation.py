@@ -5,120 +5,93 @@ a configuration changed in Python, and the CLI (exit code 2, one line on
 stderr, nothing simulated).
 """
 
-import subprocess
-import sys
+import dataclasses as dc
+import functools
 
 import pytest
+import yaml
+from conftest import run_cli
 
 from drake_crane.cli.main import main
 from drake_crane.config import ConfigError, CraneConfig, load_config, validate
 
-# (YAML, a Python change of CraneConfig(), the words the message must contain)
+# name: (YAML, the words the message must contain); validate gets the same change in Python
 CASES = {
     "rod wider than bore": (
         "hydraulics: {lift: {rod_diameter: 0.09}}",
-        lambda c: setattr(c.hydraulics.lift, "rod_diameter", 0.09),
         ["hydraulics.lift.rod_diameter", "0.09", "< hydraulics.lift.bore_diameter = 0.08"],
     ),
     "rod as wide as bore": (
         "hydraulics: {tilt: {rod_diameter: 0.08}}",
-        lambda c: setattr(c.hydraulics.tilt, "rod_diameter", 0.08),
         ["hydraulics.tilt.rod_diameter", "0.08", "< hydraulics.tilt.bore_diameter"],
     ),
     "negative dead volume": (
         "hydraulics: {lift: {dead_volume_b: -1.0e-4}}",
-        lambda c: setattr(c.hydraulics.lift, "dead_volume_b", -1e-4),
         ["hydraulics.lift.dead_volume_b", "-0.0001", ">= 0"],
     ),
     "cavitation above return": (
         "hydraulics: {cavitation_pressure: 2.0e+6}",
-        lambda c: setattr(c.hydraulics, "cavitation_pressure", 2e6),
         ["hydraulics.cavitation_pressure", "2000000.0", "< hydraulics.return_pressure = 1e+06"],
     ),
     "return above supply": (
         "hydraulics: {return_pressure: 2.0e+7}",
-        lambda c: setattr(c.hydraulics, "return_pressure", 2e7),
         ["hydraulics.return_pressure", "20000000.0", "< hydraulics.supply_pressure = 1.9e+07"],
     ),
     "supply below return": (
         "hydraulics: {supply_pressure: 0.5e+6}",
-        lambda c: setattr(c.hydraulics, "supply_pressure", 0.5e6),
         ["hydraulics.return_pressure", "< hydraulics.supply_pressure = 500000"],
     ),
-    "zero position gain": (
-        "controller: {lift: {k_x: 0.0}}",
-        lambda c: setattr(c.controller.lift, "k_x", 0.0),
-        ["controller.lift.k_x", "0.0", "> 0"],
-    ),
+    "zero position gain": ("controller: {lift: {k_x: 0.0}}", ["controller.lift.k_x", "0.0", "> 0"]),
     "negative lambda": (
         "controller: {tilt: {lambda_: -15.0}}",
-        lambda c: setattr(c.controller.tilt, "lambda_", -15.0),
         ["controller.tilt.lambda_", "-15.0", "> 0"],
     ),
-    "zero K_A": (
-        "controller: {K_A: 0.0}",
-        lambda c: setattr(c.controller, "K_A", 0.0),
-        ["controller.K_A", "0.0", "> 0"],
-    ),
+    "zero K_A": ("controller: {K_A: 0.0}", ["controller.K_A", "0.0", "> 0"]),
     "zero sample period": (
         "controller: {sample_period: 0.0}",
-        lambda c: setattr(c.controller, "sample_period", 0.0),
         ["controller.sample_period", "0.0", "> 0"],
     ),
     "sample period above log period": (
         "controller: {sample_period: 2.0e-3}",
-        lambda c: setattr(c.controller, "sample_period", 2e-3),
         ["controller.sample_period", "0.002", "<= simulation.log_period = 0.001"],
     ),
     "payload above rating": (
         "payload_kg: 500.0",
-        lambda c: setattr(c, "payload_kg", 500.0),
         ["payload_kg", "500.0", "in [0, 475] kg", "allow_overload"],
     ),
-    "negative payload": (
-        "payload_kg: -1.0",
-        lambda c: setattr(c, "payload_kg", -1.0),
-        ["payload_kg", "-1.0", "in [0, 475] kg"],
-    ),
+    "negative payload": ("payload_kg: -1.0", ["payload_kg", "-1.0", "in [0, 475] kg"]),
     "controller payload above rating": (
         "controller: {model_payload_kg: 600.0}",
-        lambda c: setattr(c.controller, "model_payload_kg", 600.0),
         ["controller.model_payload_kg", "600.0", "in [0, 475] kg"],
     ),
-    "string for a number": (
-        "payload_kg: heavy",
-        lambda c: setattr(c, "payload_kg", "heavy"),
-        ["payload_kg", "'heavy'", "a finite number"],
-    ),
+    "string for a number": ("payload_kg: heavy", ["payload_kg", "'heavy'", "a finite number"]),
     "string for a nested number": (
         "hydraulics: {lift: {bore_diameter: 80 mm}}",
-        lambda c: setattr(c.hydraulics.lift, "bore_diameter", "80 mm"),
         ["hydraulics.lift.bore_diameter", "'80 mm'", "a finite number"],
     ),
     "NaN gain": (
         "controller: {lift: {lambda_: .nan}}",
-        lambda c: setattr(c.controller.lift, "lambda_", float("nan")),
         ["controller.lift.lambda_", "nan", "a finite number"],
     ),
-    "number for a string": (
-        "valve: 4",
-        lambda c: setattr(c, "valve", 4),
-        ["valve", "4", "a string"],
-    ),
+    "number for a string": ("valve: 4", ["valve", "4", "a string"]),
     "supply drop below return": (
         "faults: {supply_drop_time: 1.0, supply_drop_fraction: 0.99}",
-        lambda c: (
-            setattr(c.faults, "supply_drop_time", 1.0),
-            setattr(c.faults, "supply_drop_fraction", 0.99),
-        ),
         ["faults.supply_drop_fraction", "0.99", "above hydraulics.return_pressure"],
     ),
     "unknown integrator": (
         "simulation: {simulator: {integration_scheme: rk45}}",
-        lambda c: setattr(c.simulation.simulator, "integration_scheme", "rk45"),
         ["simulation.simulator.integration_scheme", "'rk45'", "runge_kutta3"],
     ),
 }
+
+
+def _change(config, tree):
+    """Set the fields of a parsed YAML ``tree`` on ``config`` in Python, as a script would."""
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            _change(getattr(config, key), value)
+        else:
+            setattr(config, key, value)
 
 
 def _cli(tmp_path, yaml_text, capsys):
@@ -131,7 +104,7 @@ def _cli(tmp_path, yaml_text, capsys):
 
 @pytest.mark.parametrize("name", CASES)
 def test_load_config_names_field_value_and_range(name):
-    text, _, words = CASES[name]
+    text, words = CASES[name]
     with pytest.raises(ConfigError) as err:
         load_config(text=text)
     message = str(err.value)
@@ -142,9 +115,9 @@ def test_load_config_names_field_value_and_range(name):
 
 @pytest.mark.parametrize("name", CASES)
 def test_validate_names_field_value_and_range(name):
-    _, change, words = CASES[name]
+    text, words = CASES[name]
     config = CraneConfig()
-    change(config)
+    _change(config, yaml.safe_load(text))
     with pytest.raises(ConfigError) as err:
         validate(config)
     for w in words:
@@ -153,7 +126,7 @@ def test_validate_names_field_value_and_range(name):
 
 @pytest.mark.parametrize("name", CASES)
 def test_cli_exits_2_with_one_line(name, tmp_path, capsys):
-    text, _, words = CASES[name]
+    text, words = CASES[name]
     code, out, err = _cli(tmp_path, text, capsys)
     assert code == 2
     assert out == ""
@@ -203,21 +176,7 @@ def test_trajectory_inconsistent_with_stroke_or_pins_exits_2(text, words, tmp_pa
 
 def test_cli_flag_out_of_range_exits_2_in_a_fresh_process():
     """The installed entry point, not only ``main``: exit status 2 and one stderr line."""
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "drake_crane.cli.main",
-            "simulate",
-            "--tf",
-            "2.5",
-            "--payload",
-            "476",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    proc = run_cli("simulate", "--tf", "2.5", "--payload", "476", timeout=120)
     assert proc.returncode == 2
     assert proc.stdout == ""
     assert proc.stderr.strip().splitlines() == [
@@ -229,3 +188,98 @@ def test_cli_flag_out_of_range_exits_2_in_a_fresh_process():
 def test_default_configuration_is_valid():
     validate(CraneConfig())
     validate(load_config())
+
+
+def ranged_fields(node=None, path=""):
+    """``(dotted path, Range, kind)`` of every field that carries a ``Range``."""
+    node = CraneConfig() if node is None else node
+    for f in dc.fields(node):
+        value, where = getattr(node, f.name), f"{path}.{f.name}" if path else f.name
+        if dc.is_dataclass(value):
+            yield from ranged_fields(value, where)
+        elif "range" in f.metadata:
+            yield where, f.metadata["range"], int if f.type is int else float
+
+
+RANGED = {where: (allowed, kind) for where, allowed, kind in ranged_fields()}
+# The fields that validate() checked one by one before the ranges moved beside the
+# fields, with the words it used: the walker must say exactly the same.
+CYLINDER = ["bore_diameter", "rod_diameter", "stroke", "dead_length"]
+VALVE = [f"valve.{c}" for c in ("c_pa", "c_na", "c_pb", "c_nb")]
+FRICTION = [f"{p}_{d}" for p in ("coulomb", "stribeck", "viscous") for d in ("pos", "neg")]
+GAINS = ["lambda_", "k_x", "k_x_four_way", "k_fa", "k_fb", "k_f", "alpha"]
+OLD_POSITIVE = [
+    *(f"hydraulics.{n}" for n in ("bulk_modulus", "supply_pressure", "laminar_pressure")),
+    "hydraulics.command_limit",
+    "hydraulics.end_stop_stiffness",
+    "hydraulics.spool.natural_frequency_hz",
+    "hydraulics.spool.damping",
+    *(f"hydraulics.{c}.{n}" for c in ("lift", "tilt") for n in CYLINDER + VALVE),
+    *(f"hydraulics.{c}.friction.smoothing" for c in ("lift", "tilt")),
+    *(f"controller.model_friction_{c}.smoothing" for c in ("lift", "tilt")),
+    *(f"controller.{c}.{g}" for c in ("lift", "tilt") for g in GAINS),
+    *(f"controller.{n}" for n in ("K_A", "sample_period", "rate_filter_hz")),
+    *(f"controller.{n}" for n in ("model_mass_scale", "model_flow_scale", "model_bulk_modulus")),
+    "trajectory.t_f",
+    "simulation.log_period",
+]
+OLD_NON_NEGATIVE = [
+    "hydraulics.cavitation_pressure",
+    "hydraulics.end_stop_damping",
+    *(f"hydraulics.{c}.{n}" for c in ("lift", "tilt") for n in ("dead_volume_a", "leakage")),
+    *(f"hydraulics.{c}.dead_volume_b" for c in ("lift", "tilt")),
+    *(
+        f"{s}.{n}"
+        for s in (
+            "hydraulics.lift.friction",
+            "hydraulics.tilt.friction",
+            "controller.model_friction_lift",
+            "controller.model_friction_tilt",
+        )
+        for n in (*FRICTION, "stribeck_decay")
+    ),  # fmt: skip
+    "controller.pressure_margin",
+    "sensors.encoder_resolution",
+    "sensors.pressure_noise_std",
+    "trajectory.stroke_margin",
+    "simulation.settle_time",
+    "faults.stuck_valve_limit",
+]
+
+
+def test_the_ranges_beside_the_fields_say_what_validate_said():
+    texts = {where: allowed.text(kind) for where, (allowed, kind) in RANGED.items()}
+    for where in OLD_POSITIVE:
+        assert texts.pop(where) == "a finite number > 0", where
+    for where in OLD_NON_NEGATIVE:
+        assert texts.pop(where) == "a finite number >= 0", where
+    assert texts == {
+        "sensors.seed": "an integer >= 0",
+        "faults.supply_drop_fraction": "in [0, 1)",
+        "health.max_tracking_error_mm": "a finite number > 0",
+        "health.max_saturated_fraction": "in [0, 1]",
+    }
+
+
+@pytest.mark.parametrize("where", sorted(RANGED))
+def test_every_range_is_enforced_at_both_ends(where):
+    """Just outside each bound: the one generic walker names the field and the range."""
+    allowed, kind = RANGED[where]
+    *parents, leaf = where.split(".")
+    outside = [allowed.low if allowed.low_open else allowed.low - 1]
+    if allowed.high is not None:
+        outside.append(allowed.high if allowed.high_open else allowed.high + 1)
+    for value in (kind(v) for v in outside):
+        config = CraneConfig()
+        setattr(functools.reduce(getattr, parents, config), leaf, value)
+        with pytest.raises(ConfigError) as err:
+            validate(config)
+        assert str(err.value) == f"{where} = {value!r}: must be {allowed.text(kind)}"
+    # Just inside the lower bound the range holds (a rule relating fields may still object).
+    config = CraneConfig()
+    inside = kind(allowed.low + (1e-9 if kind is float else 0))
+    setattr(functools.reduce(getattr, parents, config), leaf, inside)
+    try:
+        validate(config)
+    except ConfigError as e:
+        assert not str(e).startswith(f"{where} = {inside!r}: must be {allowed.text(kind)}")
