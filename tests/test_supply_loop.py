@@ -196,3 +196,25 @@ def test_every_supply_runs_both_set_ups_at_every_t_f():
             got = [c["indicator_s"] for c in od.case(valve, t)["cylinders"]]
             ref = [c["indicator_s"] for c in ideal.case(valve, t)["cylinders"]]
             assert all(g < 2.5 * r for g, r in zip(got, ref)), (valve, t, got, ref)
+
+
+def test_reproduce_supply_json_on_a_short_horizon(tmp_path, capsys):
+    """``--supply KIND``: the issue's keys; ``--supply all``: one such object per kind.
+
+    0.5 s: in its first tens of milliseconds a stand-by pump feeds no chamber at all."""
+    import json
+
+    from drake_crane.cli.main import main
+
+    config = tmp_path / "short.yaml"
+    config.write_text("simulation:\n  stop_time: 0.5\n")
+    args = ["reproduce", "--config", str(config), "--jobs", "2", "--json"]
+    assert main([*args, "--supply", "on_demand"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["supply"] == "on_demand"
+    assert set(out["pump_saving_total_percent"]) == {"2.5", "5", "10"}
+    assert all(c["pump_energy_kJ"] > 0 for c in out["cases"])
+    assert all(c["supply_summary"]["kind"] == "on_demand" for c in out["cases"])
+    assert main([*args, "--supply", "all"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out["supplies"]) == set(KINDS)

@@ -157,6 +157,7 @@ class Reproduction:
     wall_time_s: float = 0.0
     jobs: int = 1
     supply: str = "constant"
+    at_pump_shaft: bool = False  # run for ``--supply``: the JSON adds the shaft figures
 
     @property
     def t_fs(self):
@@ -191,28 +192,27 @@ class Reproduction:
         )
 
     def to_json(self) -> dict:
-        """The ``--json`` object."""
-        return {
-            "mode": self.mode,
-            "payload_kg": self.payload_kg,
-            "supply": self.supply,
-            "cases": [
-                {
-                    "valve": c["valve"],
-                    "t_f": c["t_f"],
-                    "cylinders": c["cylinders"],
-                    "supply_energy_kJ": c["supply_energy_kJ"],
-                    "pump_energy_kJ": c["supply"]["shaft_energy_kJ"],
-                    "supply_summary": c["supply"],
-                }
-                for c in self.cases
-                if c["policy"] == self.policy or c["valve"] == BASELINE
-            ],
-            "saving_total_percent": {tf_key(t): self.savings(t, self.policy)[2] for t in self.t_fs},
-            "pump_saving_total_percent": {
-                tf_key(t): self.pump_saving(t, self.policy) for t in self.t_fs
-            },
+        """The ``--json`` object; at the pump shaft (``--supply``) also ``supply``, each
+        case's ``pump_energy_kJ`` and ``supply_summary``, and ``pump_saving_total_percent``."""
+        cases = []
+        for c in self.cases:
+            if c["policy"] != self.policy and c["valve"] != BASELINE:
+                continue
+            case = {k: c[k] for k in ("valve", "t_f", "cylinders", "supply_energy_kJ")}
+            if self.at_pump_shaft:
+                case["pump_energy_kJ"] = c["supply"]["shaft_energy_kJ"]
+                case["supply_summary"] = c["supply"]
+            cases.append(case)
+        out = {"mode": self.mode, "payload_kg": self.payload_kg, "cases": cases}
+        out["saving_total_percent"] = {
+            tf_key(t): self.savings(t, self.policy)[2] for t in self.t_fs
         }
+        if self.at_pump_shaft:
+            out["supply"] = self.supply
+            out["pump_saving_total_percent"] = {
+                tf_key(t): self.pump_saving(t, self.policy) for t in self.t_fs
+            }
+        return out
 
 
 def reproduce(
@@ -228,9 +228,10 @@ def reproduce(
     ``policies`` defaults to the configured split policy alone; the 4-way
     valve has no split, so it runs once per ``t_f`` whatever the policies.
     """
-    return reproduce_supplies(
-        config, (config.supply.kind,), t_fs, jobs, quiet, policies, keep_traces
-    )[config.supply.kind]
+    kind = config.supply.kind
+    return reproduce_supplies(config, (kind,), t_fs, jobs, quiet, policies, keep_traces, False)[
+        kind
+    ]
 
 
 def reproduce_supplies(
@@ -241,6 +242,7 @@ def reproduce_supplies(
     quiet=False,
     policies=None,
     keep_traces=True,
+    at_pump_shaft=True,
 ) -> dict:
     """``reproduce`` once per supply kind, all cases in one process pool: ``{kind: rep}``."""
     validate(config)
@@ -265,6 +267,7 @@ def reproduce_supplies(
             wall_time_s=wall,
             jobs=min(jobs, len(configs)),
             supply=kind,
+            at_pump_shaft=at_pump_shaft,
         )
         for kind in kinds
     }
