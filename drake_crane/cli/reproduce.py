@@ -3,14 +3,17 @@
 from drake_crane.cli import options
 from drake_crane.config import SPLIT_POLICIES
 from drake_crane.loop.build import validate
+from drake_crane.model.supplies import SUPPLIES
 from drake_crane.studies.outputs import placed, staged
 from drake_crane.studies.reproduce import (
     format_policy_study,
+    format_pump_shaft,
     format_supply,
     format_table_ii,
     format_table_iii,
     format_timing,
     reproduce,
+    reproduce_supplies,
     tf_key,
 )
 
@@ -29,6 +32,12 @@ def add_arguments(parser):
         action="store_true",
         help="also run SMIMO under each split policy and compare (adds policy_study to --json)",
     )
+    parser.add_argument(
+        "--supply",
+        choices=(*SUPPLIES, "all"),
+        default=None,
+        help="run with this supply (or each) and add Table III at the pump shaft",
+    )
 
 
 def run(args) -> int:
@@ -36,8 +45,10 @@ def run(args) -> int:
     if args.policy:
         config.controller.split_policy = args.policy
     validate(config)
-    options.check_out(args, ["reproduce.json"])
     policies = SPLIT_POLICIES if args.policy_study else None
+    if args.supply is not None:
+        return _run_supplies(args, config, policies)
+    options.check_out(args, ["reproduce.json"])
     with options.holding_out(args):
         rep = reproduce(config, jobs=args.jobs, quiet=options.quiet(args), policies=policies)
         report = rep.to_json()
@@ -62,5 +73,41 @@ def run(args) -> int:
     parts.append(format_timing(rep))
     if args.out is not None:
         parts.append("wrote " + ", ".join(str(p) for p in paths))
+    print("\n\n".join(parts))
+    return 0
+
+
+def _run_supplies(args, config, policies) -> int:
+    """``--supply KIND|all``: Tables II and III with that supply (one kind) and Table III at
+    the pump shaft; ``--json`` adds ``supply``, ``pump_energy_kJ`` and
+    ``pump_saving_total_percent`` (``all``: one such object per kind under ``supplies``)."""
+    name = f"reproduce_supply_{args.supply}.json"
+    options.check_out(args, [name])
+    kinds = tuple(SUPPLIES) if args.supply == "all" else (args.supply,)
+    with options.holding_out(args):
+        reps = reproduce_supplies(
+            config, kinds, jobs=args.jobs, quiet=options.quiet(args), policies=policies
+        )
+        if args.supply == "all":
+            report = {"supply": "all", "supplies": {k: r.to_json() for k, r in reps.items()}}
+        else:
+            report = reps[args.supply].to_json()
+        if args.out is not None:
+            with staged(args.out) as stage:
+                (stage / name).write_text(options.dumps(report, indent=1))
+            placed(args.out, [name])
+    if args.json:
+        print(options.dumps(report))
+        return 0
+    parts = []
+    if args.supply != "all":
+        parts += [format_table_ii(reps[args.supply]), format_table_iii(reps[args.supply])]
+    rep = next(iter(reps.values()))
+    runs = sum(len(r.cases) for r in reps.values())
+    parts += [
+        format_pump_shaft(reps),
+        f"{runs} runs ({rep.mode} mode, payload {rep.payload_kg:g} kg) in "
+        f"{rep.wall_time_s:.0f} s wall on {rep.jobs} processes",
+    ]
     print("\n\n".join(parts))
     return 0

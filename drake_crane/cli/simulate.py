@@ -5,6 +5,7 @@ import numpy as np
 from drake_crane.cli import options
 from drake_crane.loop.metrics import summary
 from drake_crane.loop.run import simulate
+from drake_crane.loop.supply_books import supply_summary
 from drake_crane.studies.outputs import placed, staged
 from drake_crane.viz.style import DPI
 
@@ -28,6 +29,7 @@ def run(args) -> int:
         with options.progress(config, args) as bar:
             results = simulate(config, progress=bar)
         report = summary(results)
+        report["supply"] = supply_summary(results)
         if args.out is not None:
             from drake_crane.viz.figures import run_figure  # noqa: PLC0415
 
@@ -62,6 +64,12 @@ def format_summary(report) -> str:
     lines.append(
         f"pressure clips: {report['pressure_clips']}, "
         f"command saturations: {report['command_saturations']}"
+    )
+    s = report["supply"]
+    lines.append(
+        f"supply {s['kind']}: shaft {s['shaft_energy_kJ']:.1f} kJ, p_s "
+        f"{s['min_pressure_Pa'] / 1e5:.1f}-{s['max_pressure_Pa'] / 1e5:.1f} bar, relief "
+        f"{s['relief_time_s']:.2f} s, saturated {s['saturation_time_s']:.2f} s"
     )
     lines.append(format_health(report["health"]))
     if "outputs" in report:

@@ -15,7 +15,13 @@ import math
 from pydrake.geometry import SceneGraph
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
-from pydrake.systems.primitives import Demultiplexer, LogVectorOutput, Multiplexer, VectorLogSink
+from pydrake.systems.primitives import (
+    Demultiplexer,
+    Gain,
+    LogVectorOutput,
+    Multiplexer,
+    VectorLogSink,
+)
 
 from drake_crane import config as config_module
 from drake_crane.config import CYLINDERS, ConfigError, CraneConfig
@@ -197,9 +203,14 @@ def _add_controller(builder, config: CraneConfig, law, plant, chambers, supply):
         builder.Connect(
             controller.GetOutputPort(f"{name}_valve_command"), system.GetInputPort("valve_command")
         )
-    builder.Connect(
-        supply.GetOutputPort("supply_pressure"), controller.GetInputPort("supply_pressure")
-    )
+    reading = supply.GetOutputPort("supply_pressure")
+    error = config.faults.supply_sensor_error
+    if error != 0:  # a miscalibrated supply-pressure transducer
+        transducer = builder.AddSystem(Gain(1.0 + error, 1))
+        transducer.set_name("supply_pressure_transducer")
+        builder.Connect(reading, transducer.get_input_port())
+        reading = transducer.get_output_port()
+    builder.Connect(reading, controller.GetInputPort("supply_pressure"))
     if supply.HasInputPort("pressure_setpoint"):
         builder.Connect(
             controller.GetOutputPort("supply_pressure_demand"),
@@ -249,6 +260,7 @@ def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
         log(f"{name}_held", system.GetOutputPort("held_time"))
         log(f"{name}_throttling", system.GetOutputPort("throttling_loss"))
         log(f"{name}_return_volume", system.GetOutputPort("return_volume"))
+    log("supply_pressure", h.supply.GetOutputPort("supply_pressure"))
     for i in range(h.supply.num_output_ports()):
         port = h.supply.get_output_port(i)
         if port.get_name() != "supply_pressure":

@@ -18,6 +18,7 @@ class Supply:
     """A supply plug-in, built from the whole configuration."""
 
     kind = ""
+    takes_setpoint = False  # declares ``pressure_setpoint``: the controller computes its demand
 
     def __init__(self, config):
         self.config = config
@@ -27,3 +28,13 @@ class Supply:
 
     def validate(self) -> None:
         """Kind-specific rules (a ``ConfigError`` naming the field)."""
+
+    def available_pressure(self, measured: float) -> float:
+        """The highest supply pressure the controller may plan its required pressures for,
+        given the transducer's ``measured`` reading.
+
+        A supply that holds its pressure gives the reading itself (a drop is
+        real and caps what the chambers can reach); one whose pressure rises
+        on demand (load sensing, on demand) gives its cut-off instead.
+        """
+        return measured
