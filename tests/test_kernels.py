@@ -127,7 +127,7 @@ def _sampled_reference(law, z, x, q, p, noise, ps, d):
     kin = [cyl.piston(qk) for cyl, qk in zip(model.geometry.cylinders, q)]
     qd = (xdot[0] / kin[0][1], xdot[1] / kin[1][1])
     noisy = [(p[0] + noise[0], p[1] + noise[1]), (p[2] + noise[2], p[3] + noise[3])]
-    theta = list(z[S + 2 :])
+    theta = list(z[S + 3 :])
     adapting = law.adaptation.enabled
     req = vdc.required(
         model, q, qd, d[0:2], d[2:4], d[4:6], True, tuple(theta) if adapting else None
@@ -143,7 +143,8 @@ def _sampled_reference(law, z, x, q, p, noise, ps, d):
     us, clipped, log = _commands(
         law, req.x, req.xdot, req.xdot_r, req.chain.f_c, req.f_pr, noisy, refs, rates, ps
     )
-    new = [*us, *log, *x, *xdot, *flat, *rate, 1.0, z[S + 1] + sum(clipped), *theta]
+    demand = 0.0  # left for the controller, for a supply that takes a setpoint
+    new = [*us, *log, *x, *xdot, *flat, *rate, 1.0, z[S + 1] + sum(clipped), demand, *theta]
     return np.array(new)
 
 
@@ -194,7 +195,7 @@ def test_compiled_sampled_step_is_the_float_model(valve, policy, adapting):
     law = h.controller.law
     python = _python_steps(law)
     n, n_ref, n_log = law.steps.sizes
-    size = n_log + 4 + 2 * n_ref + 2 + 4
+    size = n_log + 4 + 2 * n_ref + 3 + 4
     saturated = 0
     for _ in range(25):
         s, p, ps, d = _random_inputs(h, config)
@@ -202,7 +203,7 @@ def test_compiled_sampled_step_is_the_float_model(valve, policy, adapting):
         z[n_log : n_log + 2] = [
             cyl.piston(q)[0] + RNG.normal(0, 1e-4) for cyl, q in zip(h.geometry.cylinders, s)
         ]
-        z[size - 6] = RNG.choice([0.0, 1.0])  # started, or the first sample
+        z[size - 7] = RNG.choice([0.0, 1.0])  # started, or the first sample
         z[-4:] = np.array(law.theta0) * RNG.uniform(0.5, 1.5, 4)
         r = config.sensors.encoder_resolution
         x = np.array([round(c.piston(q)[0] / r) * r for c, q in zip(h.geometry.cylinders, s)])
@@ -212,11 +213,13 @@ def test_compiled_sampled_step_is_the_float_model(valve, policy, adapting):
         noise = table[min(k, 49)]
         expected = _sampled_reference(law, z, x, q, p, noise, ps, d)
         for steps in (law.steps, python):
-            new, u = np.empty(size), [np.empty(n // 2), np.empty(n // 2)]
-            args = (z, s, p[:2], p[2:], ps, d, k * law.period, table, r, new, *u)
+            new, u, raw = np.empty(size), [np.empty(n // 2), np.empty(n // 2)], np.empty(n)
+            plan = law.available(ps)
+            args = (z, s, p[:2], p[2:], ps, plan, d, k * law.period, table, r, new, *u, raw)
             assert steps.sampled_update(*args)
             np.testing.assert_allclose(new, expected, rtol=1e-12, atol=1e-9)
             np.testing.assert_array_equal(np.concatenate(u), new[:n])
+            np.testing.assert_array_equal(np.clip(raw, -law.limit, law.limit), new[:n])
         saturated += np.any(np.abs(new[:n]) == law.limit)
     assert saturated >= 1
 
@@ -239,7 +242,7 @@ def test_compiled_ideal_output_is_the_float_model(valve, policy, adapting):
             steps.ideal_adaptation_rate(s, d, theta, rate)
             np.testing.assert_allclose(rate, dtheta, rtol=1e-12, atol=1e-12)
             out = np.empty(n_log)
-            steps.ideal_output(s, p[:2], p[2:], ps, d, theta, dtheta, out)
+            steps.ideal_output(s, p[:2], p[2:], ps, law.available(ps), d, theta, dtheta, out)
             np.testing.assert_allclose(out, expected, rtol=1e-12, atol=1e-9)
 
 

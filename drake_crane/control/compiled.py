@@ -181,14 +181,19 @@ def encoder(link, q, resolution):
 
 
 @register_jitable
-def sampled_update(P, z, s, lift_p, tilt_p, ps, d, t, noise, resolution, new, lift_u, tilt_u):
+def sampled_update(
+    P, z, s, lift_p, tilt_p, ps, ps_plan, d, t, noise, resolution, new, lift_u, tilt_u, raw
+):
     """One step of the sampled controller at time ``t``: ``new`` from the state ``z``.
 
     Sensors: the plant state ``s`` through the encoders (``resolution``),
     each cylinder's pressures ``[p_a, p_b]`` plus the row of the ``noise``
-    table for ``t``, the supply pressure ``ps``; ``d``: the desired piston
-    motion. ``lift_u``/``tilt_u`` get each cylinder's held commands. False
-    (nothing written) if an encoder reads a position out of reach.
+    table for ``t``, the supply pressure ``ps`` (``ps_plan``: what the
+    references may plan for, ``Supply.available_pressure``); ``d``: the
+    desired piston motion. ``lift_u``/``tilt_u`` get each cylinder's held
+    commands, ``raw`` the commands before saturation; the supply demand is
+    left at 0. False (nothing written) if an encoder reads a position out of
+    reach.
     """
     lean, T, a = P.lean, P.period, P.filter
     n, n_ref, n_log = sizes(P)
@@ -196,7 +201,7 @@ def sampled_update(P, z, s, lift_p, tilt_p, ps, d, t, noise, resolution, new, li
     PREV = XD + 2
     RATE = PREV + n_ref
     S = RATE + n_ref
-    TH = S + 2
+    TH = S + 3  # after started, saturations and the supply demand
     c1, c2 = lean.cylinders
     x0, q0, ok0 = encoder(c1.link, s[0], resolution)
     x1, q1, ok1 = encoder(c2.link, s[1], resolution)
@@ -233,7 +238,7 @@ def sampled_update(P, z, s, lift_p, tilt_p, ps, d, t, noise, resolution, new, li
             theta[3] + T * dtheta[3],
         )
     flat = np.empty(n_ref)
-    references(P, f_pr, xdot_r, ps, flat)
+    references(P, f_pr, xdot_r, ps_plan, flat)
     rate = np.empty(n_ref)
     for i in range(n_ref):
         prev = z[PREV + i] if started else flat[i]
@@ -246,12 +251,13 @@ def sampled_update(P, z, s, lift_p, tilt_p, ps, d, t, noise, resolution, new, li
         u = saturate(row[i], P.limit)
         saturations += u != row[i]
         new[i] = u
+        raw[i] = row[i]
     new[n:n_log] = row[n:]
     new[X], new[X + 1] = x0, x1
     new[XD], new[XD + 1] = xdot0, xdot1
     new[PREV:RATE] = flat
     new[RATE:S] = rate
-    new[S], new[S + 1] = 1.0, saturations
+    new[S], new[S + 1], new[S + 2] = 1.0, saturations, 0.0
     for i in range(4):
         new[TH + i] = theta[i]
     per = P.commands
@@ -280,11 +286,12 @@ def ideal_adaptation_rate(P, s, d, theta, out):
 
 
 @register_jitable
-def ideal_output(P, s, lift_p, tilt_p, ps, d, theta, dtheta, out):
+def ideal_output(P, s, lift_p, tilt_p, ps, ps_plan, d, theta, dtheta, out):
     """``out``: the ideal controller's saturated commands, then its log row.
 
     ``s``: the plant state; ``lift_p``/``tilt_p``: each cylinder's ``[p_a,
-    p_b]``; ``theta``/``dtheta``: O2's adapted parameters and their rates
+    p_b]``; ``ps``: the supply pressure (``ps_plan``: what the references may
+    plan for); ``theta``/``dtheta``: O2's adapted parameters and their rates
     (read only when adapting).
     """
     lean = P.lean
@@ -304,7 +311,7 @@ def ideal_output(P, s, lift_p, tilt_p, ps, d, theta, dtheta, out):
     fields = vdc.required_along_tuple(lean, complex(0.0, h), q, qd, qdd, d, th, dth)
     x, xdot_a, xdot_r, _, chain, f_pr = fields
     z = np.empty(m + 10, dtype=np.complex128)
-    references(P, f_pr, xdot_r, ps, z)
+    references(P, f_pr, xdot_r, ps_plan, z)
     for k in range(2):
         z[m + k] = x[k]
         z[m + 2 + k] = xdot_a[k]

@@ -25,6 +25,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from drake_crane.config import CYLINDERS, CraneConfig
 from drake_crane.control import compiled, vdc
 from drake_crane.control.setups import ValveSetup
+from drake_crane.model.supplies import make_supply
 
 THETA_FIELDS = ("theta_m", "theta_mx", "theta_mz", "theta_I")  # O2's inertial parameters
 
@@ -55,15 +56,39 @@ class VdcLaw:
         self.num_commands = setup.num_commands(len(laws))
         self.adaptation = config.controller.adaptation
         self.theta0 = model.tilt_body.theta
+        supply = make_supply(config)
+        self.available = supply.available_pressure
+        self.demands = supply.takes_setpoint  # the sampled controller computes its demand
+        self.demand_margin = config.supply.on_demand.margin
+        # meter-in valves plan for the same share of full opening as the split's meter-out
+        self.u_plan = vdc.OUTFLOW_HEADROOM * self.limit
         c = config.controller
         self.period = c.sample_period
         self.filter = 1.0 - math.exp(-2 * math.pi * c.rate_filter_hz * c.sample_period)
         self.steps = compiled.CompiledLaw(compiled.law_params(self, self.period, self.filter))
 
     def references(self, f_pr, xdot_r, ps):
-        """Per cylinder, the set-up's reference tuple under supply pressure ``ps``."""
+        """Per cylinder, the set-up's reference tuple under the supply pressure ``ps`` the
+        transducer reads (capped at what the supply can give, ``Supply.available_pressure``)."""
         cyls = self.model.lean.cylinders
+        ps = self.available(ps)
         return [law.references(cyls[k], f_pr[k], xdot_r[k], ps) for k, law in enumerate(self.laws)]
+
+    def supply_demand(self, pressures, refs, u, ps):
+        """The supply pressure this instant needs (the on-demand pump's setpoint).
+
+        The highest required meter-in pressure plus the drop its valve needs
+        for the required flow at ``u_plan`` (``CylinderLaw.meter_in_pressure``),
+        plus ``supply.on_demand.margin``; the margin alone if no chamber meters in.
+        """
+        per = self.setup.commands_per_cylinder
+        need = 0.0
+        for k, (law, cyl) in enumerate(zip(self.laws, self.model.lean.cylinders)):
+            u_k = u[k * per : (k + 1) * per]
+            p = law.meter_in_pressure(cyl, *pressures[k], refs[k], u_k, ps, self.u_plan)
+            if p is not None and p.real > need:
+                need = p.real
+        return need + self.demand_margin
 
 
 class _Inputs:
@@ -75,6 +100,9 @@ class _Inputs:
         self.desired = system.DeclareVectorInputPort("desired_piston", 8)
         # A supply-line pressure transducer: the inversions and the split use it.
         self.supply = system.DeclareVectorInputPort("supply_pressure", 1)
+
+    def pressures_of(self, context):
+        return [p.Eval(context).tolist() for p in self.pressures]
 
 
 def _command_outputs(system, law, log_port, per_cylinder=True):
@@ -128,6 +156,23 @@ class IdealVdcController(LeafSystem):
         )
         _command_outputs(self, law, self.log_port)
         self.no_theta = np.zeros(4)
+        self.LogView = control_log_view(law.setup)
+        self.DeclareVectorOutputPort(
+            "supply_pressure_demand",
+            1,
+            self._calc_demand,
+            prerequisites_of_calc={self.log_port.cache_entry().ticket(), *everything},
+        )
+
+    def _calc_demand(self, context, out):
+        """``VdcLaw.supply_demand`` from this instant's log row (references and commands)."""
+        row = self.LogView(self.log_port.Eval(context))
+        setup = self.law.setup
+        refs = [tuple(getattr(row, f"{c}_{r}") for r in setup.reference_names) for c in CYLINDERS]
+        u = [getattr(row, f"{c}_{v}") for c in CYLINDERS for v in setup.command_names]
+        ps = self.inputs.supply.Eval(context).item()
+        p = self.inputs.pressures_of(context)
+        out.SetFromVector([self.law.supply_demand(p, refs, u, ps)])
 
     def _theta(self, context):
         if not self.adapting:
@@ -148,11 +193,13 @@ class IdealVdcController(LeafSystem):
 
     def _calc(self, context, out):
         inputs = self.inputs
+        ps = inputs.supply.Eval(context)[0]
         self.law.steps.ideal_output(
             inputs.state.Eval(context),
             inputs.pressures[0].Eval(context),
             inputs.pressures[1].Eval(context),
-            inputs.supply.Eval(context)[0],
+            ps,
+            self.law.available(ps),
             inputs.desired.Eval(context),
             self._theta(context),
             self.rate_port.Eval(context) if self.adapting else self.no_theta,
@@ -188,6 +235,7 @@ def sampled_state_fields(setup: ValveSetup) -> tuple:
         *(f"{r}_rate" for r in refs),
         "started",
         "saturations",
+        "supply_pressure_demand",
         *THETA_FIELDS,
     )
 
@@ -219,9 +267,12 @@ class SampledVdcController(LeafSystem):
         self.State = namedview("SampledControllerState", self.fields)
         at = {name: i for i, name in enumerate(self.fields)}
         self.n_log = len(control_log_fields(setup))
-        theta_at = at[THETA_FIELDS[0]]
+        self.demand_at = at["supply_pressure_demand"]
+        # the references the step wrote, lead the filters' previous values
+        self.refs_at = at["started"] - 2 * len(setup.reference_names) * len(law.laws)
         z0 = np.zeros(len(self.fields))
-        z0[theta_at:] = law.theta0
+        z0[at[THETA_FIELDS[0]] :] = law.theta0
+        self.raw_commands = np.zeros(law.num_commands)  # before saturation, for the demand
         self.state_group = self.DeclareDiscreteState(BasicVector(z0))
         # Each cylinder's held commands also get a state group of their own, so
         # that the chambers read them through C++ state ports at every stage.
@@ -231,6 +282,13 @@ class SampledVdcController(LeafSystem):
             self.DeclareStateOutputPort(f"{name}_valve_command", group)
         self.DeclarePeriodicDiscreteUpdateEvent(self.T, 0.0, self._update)
         self.DeclareStateOutputPort("controller_state", self.state_group)
+        demand = at["supply_pressure_demand"]
+        self.DeclareVectorOutputPort(
+            "supply_pressure_demand",
+            1,
+            lambda ctx, o: o.SetFromVector(ctx.get_discrete_state(0).value()[demand : demand + 1]),
+            prerequisites_of_calc={self.xd_ticket()},
+        )
         log = self.DeclareVectorOutputPort(
             "control_log",
             self.n_log,
@@ -258,24 +316,36 @@ class SampledVdcController(LeafSystem):
         return self.held(context.get_discrete_state(0).value()).saturations
 
     def _update(self, context, discrete_state):
-        inputs = self.inputs
+        inputs, law = self.inputs, self.law
         s = inputs.state.Eval(context)
-        done = self.law.steps.sampled_update(
+        lift_p, tilt_p = inputs.pressures[0].Eval(context), inputs.pressures[1].Eval(context)
+        ps = inputs.supply.Eval(context)[0]
+        new = discrete_state.get_mutable_vector(0).get_mutable_value()
+        done = law.steps.sampled_update(
             context.get_discrete_state(0).value(),
             s,
-            inputs.pressures[0].Eval(context),
-            inputs.pressures[1].Eval(context),
-            inputs.supply.Eval(context)[0],
+            lift_p,
+            tilt_p,
+            ps,
+            law.available(ps),
             inputs.desired.Eval(context),
             context.get_time(),
             self.noise,
             self.resolution,
-            discrete_state.get_mutable_vector(0).get_mutable_value(),
+            new,
             discrete_state.get_mutable_vector(1).get_mutable_value(),
             discrete_state.get_mutable_vector(2).get_mutable_value(),
+            self.raw_commands,
         )
         if not done:  # an encoder reads a position out of reach: the geometry says which
-            model = self.law.model
+            model = law.model
             for link, cyl, q in zip(model.geometry.cylinders, model.lean.cylinders, s):
                 link.joint_angle(compiled.encoder(cyl.link, q, self.resolution)[0])
+        if law.demands:  # the on-demand supply's setpoint, from this sample's law
+            n = self.noise[min(round(context.get_time() / self.T), len(self.noise) - 1)]
+            p = [(lift_p[0] + n[0], lift_p[1] + n[1]), (tilt_p[0] + n[2], tilt_p[1] + n[3])]
+            m = len(law.setup.reference_names)
+            at = self.refs_at
+            refs = [tuple(new[at + k * m : at + (k + 1) * m]) for k in range(2)]
+            new[self.demand_at] = law.supply_demand(p, refs, list(self.raw_commands), ps)
         return EventStatus.Succeeded()

@@ -137,6 +137,7 @@ class CylinderModel(
     """
 
     __slots__ = ()
+    inv_root = _inv_root
     smimo = smimo_law
     four_way = four_way_law
 

@@ -14,8 +14,14 @@ import math
 
 from pydrake.geometry import SceneGraph
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Demultiplexer, LogVectorOutput, Multiplexer, VectorLogSink
+from pydrake.systems.framework import Diagram, DiagramBuilder, System
+from pydrake.systems.primitives import (
+    Demultiplexer,
+    Gain,
+    LogVectorOutput,
+    Multiplexer,
+    VectorLogSink,
+)
 
 from drake_crane import config as config_module
 from drake_crane.config import CYLINDERS, ConfigError, CraneConfig
@@ -59,7 +65,7 @@ class Handles:
     trajectory: PathSource | SampledPathSource
     forces: CylinderForceApplication
     chambers: list
-    supply: object
+    supply: System
     controller: IdealVdcController | SampledVdcController
     plant_model: vdc.ControllerModel
     controller_model: vdc.ControllerModel
@@ -233,9 +239,14 @@ def _add_controller(builder, config: CraneConfig, law, plant, chambers, supply):
             system.GetOutputPort("pressures"), controller.GetInputPort(f"{name}_pressures")
         )
         builder.Connect(command, system.GetInputPort("valve_command"))
-    builder.Connect(
-        supply.GetOutputPort("supply_pressure"), controller.GetInputPort("supply_pressure")
-    )
+    reading = supply.GetOutputPort("supply_pressure")
+    error = config.faults.supply_sensor_error
+    if error != 0:  # a miscalibrated supply-pressure transducer
+        transducer = builder.AddSystem(Gain(1.0 + error, 1))
+        transducer.set_name("supply_pressure_transducer")
+        builder.Connect(reading, transducer.get_input_port())
+        reading = transducer.get_output_port()
+    builder.Connect(reading, controller.GetInputPort("supply_pressure"))
     if supply.HasInputPort("pressure_setpoint"):
         builder.Connect(
             controller.GetOutputPort("supply_pressure_demand"),
@@ -282,34 +293,32 @@ class _Rows:
         return self.log.data()[self.start : self.stop]
 
 
-class SignalLog(Diagram):
-    """One logger for many signals: an input port per signal, by name (``log``).
+class LoggedSignals(Diagram):
+    """Every logged signal gathered into one vector: an input port per signal, by name.
 
-    A C++ multiplexer gathers them into one ``VectorLogSink``, so that a sample
-    costs one publish event; ``rows`` maps each signal to its rows of the log.
+    ``rows`` gives each signal's rows of the ``signals`` output.
     """
 
-    def __init__(self, sizes: dict, period: float):
+    def __init__(self, sizes: dict):
         super().__init__()
         builder = DiagramBuilder()
         gather = builder.AddSystem(Multiplexer(list(sizes.values())))
         gather.set_name("signals")
-        self.sink = LogVectorOutput(gather.get_output_port(), builder, period)
-        self.sink.set_name("samples")
         self.rows, start = {}, 0
         for i, (name, size) in enumerate(sizes.items()):
             builder.ExportInput(gather.get_input_port(i), name)
-            self.rows[name] = LoggedRows(self.sink, start, start + size)
+            self.rows[name] = (start, start + size)
             start += size
+        builder.ExportOutput(gather.get_output_port(), "signals")
         builder.BuildInto(self)
-        self.set_name("log")
+        self.set_name("logged_signals")
 
 
 def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
     """Every signal of interest, on the mode's log period (``CraneConfig.log_period``).
 
-    One ``SignalLog`` records them all, one publish event per sample; each
-    name maps to its rows.
+    One ``VectorLogSink`` (``log_signals``) records them all, gathered by
+    ``LoggedSignals``: one publish event per sample; each name maps to its rows.
     """
     ports = {}
 
@@ -340,16 +349,17 @@ def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
         log(f"{name}_held", system.GetOutputPort("held_time"))
         log(f"{name}_throttling", system.GetOutputPort("throttling_loss"))
         log(f"{name}_return_volume", system.GetOutputPort("return_volume"))
+    log("supply_pressure", h.supply.GetOutputPort("supply_pressure"))
     for i in range(h.supply.num_output_ports()):
         port = h.supply.get_output_port(i)
         if port.get_name() != "supply_pressure":
             log(f"supply_{port.get_name()}", port)
-    signal_log = builder.AddSystem(
-        SignalLog({name: port.size() for name, port in ports.items()}, config.log_period())
-    )
+    gather = builder.AddSystem(LoggedSignals({name: port.size() for name, port in ports.items()}))
     for name, port in ports.items():
-        builder.Connect(port, signal_log.GetInputPort(name))
-    rows = dict(signal_log.rows)
+        builder.Connect(port, gather.GetInputPort(name))
+    sink = LogVectorOutput(gather.GetOutputPort("signals"), builder, config.log_period())
+    sink.set_name("log_signals")
+    rows = {name: LoggedRows(sink, *span) for name, span in gather.rows.items()}
     if held_state:
         state = rows["controller_state"]
         size = controller.GetOutputPort("control_log").size()

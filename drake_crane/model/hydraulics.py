@@ -103,6 +103,12 @@ def held_rate(raw, rate, lo, hi):
     return where(raw <= lo, maximum(rate, 0.0), where(raw >= hi, minimum(rate, 0.0), rate))
 
 
+def add_named(builder, system, name):
+    """``builder.AddSystem(system)`` under ``name``."""
+    system.set_name(name)
+    return builder.AddSystem(system)
+
+
 class ChamberPair(CompiledSystem):
     """Shared valve and chamber dynamics; subclasses supply the valve flows (``flows``).
 

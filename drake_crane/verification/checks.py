@@ -11,7 +11,17 @@ checked against:
    (eqs. 25, 29);
 3. **whole_system**: eq. 31 with ``p_BCC1 = p_G = 0``:
    ``v(t) - v(0) + int_0^t(dissipation) <= 0``;
-4. **lemma1:<cylinder>**: eq. 27, ``v_fd(t1) - v_fd(t0) <= -int(loss + coupling)``.
+4. **lemma1:<cylinder>**: eq. 27, ``v_fd(t1) - v_fd(t0) <= -int(loss + coupling)``;
+5. **subsystem:supply** (a pump supply only): the supply line as a subsystem
+   of its own, with accompanying function ``v_s = V_s p_s^2 / (2 beta)``, the
+   pump's power ``p_s Q_out`` in, the valves' ``p_s sum Q_S,i`` out and the
+   relief's ``p_s Q_relief`` as its dissipation:
+   ``v_s(t1) - v_s(t0) <= int(p_s Q_out - p_s sum Q_S,i - p_s Q_relief)``.
+
+The supply enters the VDC argument through the valve inversions (eqs. 20-21):
+they use the measured ``p_s``, so a moving supply pressure leaves Lemma 1
+intact as long as the transducer is right and ``p_s`` stays above each
+meter-in chamber; a wrong reading breaks Lemma 1 (``faults.supply_sensor_error``).
 
 Every residual is relative, so that one tolerance fits every run:
 
@@ -23,7 +33,9 @@ Every residual is relative, so that one tolerance fits every run:
 * Lemma 1: over the largest interval throughput ``int(loss + |coupling|)`` of
   that cylinder;
 * whole system: ``v(t) - v(0) + int_0^t(dissipation)`` over the run's energy
-  budget ``max v + int_0^T dissipation``.
+  budget ``max v + int_0^T dissipation``;
+* supply: over the largest interval throughput ``int p_s Q_out + |int p_s sum Q_S,i| +
+  int p_s Q_relief``.
 
 The integrals are trapezoidal. The loop is started off its path by
 ``DEFAULT_OFFSET``: from exact initial conditions the ideal loop tracks
@@ -181,58 +193,89 @@ def check_pairwise(log: PowerFlowLog, tol) -> Check:
     return Check("pairwise", float(gaps[j, i]), tol, {"t": float(log.times[i]), "where": VCPS[j]})
 
 
-def check_subsystems(log: PowerFlowLog, tol, integrate=trapezoid) -> list:
+def check_subsystems(log: PowerFlowLog, tol, integrate=trapezoid, since=0.0) -> list:
+    """``since``: only intervals from then on count (the scale stays the whole run's)."""
     both, t0 = _intervals(log)
     t = log.times
+    later = t0 >= since
     terms = {name: subsystem_terms(log, name) for name in SUBSYSTEMS}
     throughput = sum(trapezoid(t, np.abs(d) + size) for _, d, _, size in terms.values())[both]
     scale = max(float(np.max(throughput, initial=0.0)), np.finfo(float).tiny)
     checks = []
     for name, (v, diss, net, _) in terms.items():
-        residual = (np.diff(v) - integrate(t, net - diss))[both] / scale
-        worst, at = _worst(residual, t0, [name] * len(t0))
+        residual = (np.diff(v) - integrate(t, net - diss))[both][later] / scale
+        worst, at = _worst(residual, t0[later], [name] * int(later.sum()))
         checks.append(Check(f"subsystem:{name}", worst, tol, at))
     return checks
 
 
-def check_whole_system(log: PowerFlowLog, tol, integrate=trapezoid) -> Check:
+def check_whole_system(log: PowerFlowLog, tol, integrate=trapezoid, since=0.0) -> Check:
+    """``since``: eq. 31 from then on, ``v(t) - v(since) + int_since^t``, on the whole run's
+    budget."""
     ok = log.valid
     t, names = log.times[ok], list(SUBSYSTEMS)
     v = sum(log.v(n)[ok] for n in names)
     diss = sum(log.dissipation(n)[ok] for n in names)
     spent = np.concatenate([[0.0], np.cumsum(integrate(t, diss))])
-    drift = v - v[0] + spent
     budget = max(float(np.max(v) + spent[-1]), np.finfo(float).tiny)
-    worst, at = _worst(drift / budget, t, ["all subsystems"] * len(t))
+    k = int(np.searchsorted(t, since))
+    drift = v[k:] - v[k] + spent[k:] - spent[k]
+    worst, at = _worst(drift / budget, t[k:], ["all subsystems"] * len(drift))
     return Check("whole_system", worst, tol, at)
 
 
-def check_lemma1(log: PowerFlowLog, tol, integrate=trapezoid) -> list:
+def check_lemma1(log: PowerFlowLog, tol, integrate=trapezoid, since=0.0) -> list:
     both, t0 = _intervals(log)
     t = log.times
+    later = t0 >= since
     checks = []
     for cyl in CYLINDERS:
         loss, coupling = log[f"{cyl}.loss"], log[f"{cyl}.coupling"]
         scale = float(np.max(trapezoid(t, loss + np.abs(coupling))[both], initial=0.0))
         scale = max(scale, np.finfo(float).tiny)
         residual = (np.diff(log[f"{cyl}.v_fd"]) + integrate(t, loss + coupling))[both] / scale
-        worst, at = _worst(residual, t0, [f"{cyl} cylinder"] * len(t0))
+        worst, at = _worst(residual[later], t0[later], [f"{cyl} cylinder"] * int(later.sum()))
         checks.append(Check(f"lemma1:{cyl}", worst, tol, at))
     return checks
 
 
-def run_checks(log: PowerFlowLog, tolerances: Tolerances, integrate=cubic):
+def check_supply(results, config: CraneConfig, tol, volume_scale=1.0):
+    """The supply line's balance (check 5); ``None`` for a source without a line.
+
+    ``v_s`` comes from the logged pressure alone; the powers are the supply's
+    exact integrals over each log interval (``supply_energy``: the pump's
+    ``p_s Q_out`` is the shaft's less its losses), so the residual is the
+    integrator's and any disagreement between the line's volume and its flows.
+    """
+    logs = results.logs
+    if "supply_energy" not in logs:
+        return None
+    t = results.times
+    p = logs["supply_pressure"][0]
+    shaft, delivered, relief, volumetric, mechanical, _ = np.diff(logs["supply_energy"], axis=1)
+    pump = shaft - volumetric - mechanical  # int p_s Q_out
+    capacitance = volume_scale * config.supply.line_volume / config.hydraulics.bulk_modulus
+    v = 0.5 * capacitance * p * p
+    throughput = pump + np.abs(delivered) + relief
+    scale = max(float(np.max(throughput, initial=0.0)), np.finfo(float).tiny)
+    residual = (np.diff(v) - (pump - delivered - relief)) / scale
+    worst, at = _worst(residual, t[:-1], ["supply line"] * (len(t) - 1))
+    return Check("subsystem:supply", worst, tol, at)
+
+
+def run_checks(log: PowerFlowLog, tolerances: Tolerances, integrate=cubic, since=0.0):
     """All checks of one recorded run, in the order of the module docstring.
 
     ``integrate``: the quadrature over each log interval. The cubic rule suits
     the smooth ideal loop; the sampled loop's required quantities jump at
-    every sample, which only the trapezoid rule does not smear.
+    every sample, which only the trapezoid rule does not smear. ``since``:
+    the balances and Lemma 1 count only from then on, on the whole run's scales.
     """
     return [
         check_pairwise(log, tolerances.pairwise),
-        *check_subsystems(log, tolerances.balance, integrate),
-        check_whole_system(log, tolerances.whole_system, integrate),
-        *check_lemma1(log, tolerances.lemma1, integrate),
+        *check_subsystems(log, tolerances.balance, integrate, since),
+        check_whole_system(log, tolerances.whole_system, integrate, since),
+        *check_lemma1(log, tolerances.lemma1, integrate, since),
     ]
 
 
@@ -268,6 +311,9 @@ def verify(
     log = PowerFlowLog(results.times, results.logs["power_flows"])
     integrate = cubic if config.mode == "ideal" else trapezoid
     checks = run_checks(log, tolerances, integrate)
+    supply = check_supply(results, config, tolerances.balance, options.supply_volume_scale)
+    if supply is not None:
+        checks.append(supply)
     report = Report(config.valve, config.mode, config.trajectory.t_f, checks)
     return Verification(report, results, log)
 

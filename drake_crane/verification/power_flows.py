@@ -101,12 +101,14 @@ class RecorderOptions:
     controller's). ``flip_transform``: a VCP where one side's transform is
     applied with the wrong sign of its angle or lever arm. ``wrong_side_joint``:
     a joint whose reaction is taken as the force on its parent instead of its
-    child.
+    child. ``supply_volume_scale``: the supply line's volume the supply check
+    assumes, over the configured one.
     """
 
     K_A: float | None = None
     flip_transform: str = ""
     wrong_side_joint: str = ""
+    supply_volume_scale: float = 1.0
 
     def validate(self):
         if self.flip_transform not in ("", *FLIPPABLE):
@@ -119,6 +121,9 @@ class RecorderOptions:
             )
         if self.K_A is not None and not (math.isfinite(self.K_A) and self.K_A > 0):
             raise ConfigError(f"K_A = {self.K_A!r}: must be a finite number > 0")
+        scale = self.supply_volume_scale
+        if not (math.isfinite(scale) and scale > 0):
+            raise ConfigError(f"supply_volume_scale = {scale!r}: must be a finite number > 0")
 
 
 NO_FAULTS = RecorderOptions()
@@ -302,6 +307,29 @@ def vcp_sides(s: Snapshot, geometry, options: RecorderOptions = NO_FAULTS):
     def along(V, n):
         return V[0] * n[0] + V[1] * n[1]
 
+    def joint_side(q, V, V_r, qd, qd_r, F, F_r):
+        """A joint's side in its parent-side frame: the child body's twist less the joint
+        rate, and the joint force, turned by ``q``."""
+        return (
+            _rotated(q, (V[0], V[1], V[2] - qd)),
+            _rotated(q, (V_r[0], V_r[1], V_r[2] - qd_r)),
+            _rotated(q, F),
+            _rotated(q, F_r),
+        )
+
+    def pin_force(f, n):
+        return (f * n[0], f * n[1], 0.0)
+
+    def cylinder_side(k, V, V_r, r, n, n_r, stroke):
+        """Cylinder ``k``'s axial side at an end whose pin moves with ``V`` at ``r``: that
+        pin's speed along the axis, plus ``stroke`` (+1 rod, -1 barrel) times ``xdot``."""
+        return axial(
+            along(_shift(V, r), n) + stroke * s.xdot[k],
+            along(_shift(V_r, r), n_r) + stroke * s.xdot_r[k],
+            s.f_c[k],
+            s.f_cr[k],
+        )
+
     F_T1r = (s.f_T1[0], s.f_T1[1], 0.0)
     F_T3r = (s.f_T3[0], s.f_T3[1], 0.0)
     F_B2 = (s.f_c[0] * s.n2_W[0], s.f_c[0] * s.n2_W[1], 0.0)
@@ -323,12 +351,7 @@ def vcp_sides(s: Snapshot, geometry, options: RecorderOptions = NO_FAULTS):
     a = sign("B1") * phi1
     sides["B1"] = (
         (zero, zero, _rotated(a, s.F_J1), _rotated(a, F_T1r)),
-        (
-            _rotated(s.q[0], (s.V1[0], s.V1[1], s.V1[2] - s.qd[0])),
-            _rotated(s.q[0], (s.V1r[0], s.V1r[1], s.V1r[2] - s.qdot_r[0])),
-            _rotated(s.q[0], s.F_J1),
-            _rotated(s.q[0], F_T1r),
-        ),
+        joint_side(s.q[0], s.V1, s.V1r, s.qd[0], s.qdot_r[0], s.F_J1, F_T1r),
     )
     # T1: lift joint (V_T1 = U^T V_B1 + z qdot_1 with V_B1 = 0) -> O1.
     a = sign("T1") * s.q[0]
@@ -339,35 +362,20 @@ def vcp_sides(s: Snapshot, geometry, options: RecorderOptions = NO_FAULTS):
     # B2: O0 (fixed) -> lift cylinder (barrel speed = rod speed - xdot along the axis).
     sides["B2"] = (
         (zero, zero, F_B2, F_B2r),
-        axial(
-            along(_shift(s.V1, r2), s.n2) - s.xdot[0],
-            along(_shift(s.V1r, r2), s.n2r) - s.xdot_r[0],
-            s.f_c[0],
-            s.f_cr[0],
-        ),
+        cylinder_side(0, s.V1, s.V1r, r2, s.n2, s.n2r, -1.0),
     )
     # T2: lift cylinder (rod speed = barrel speed 0 + xdot) -> O1 at the rod pin.
     r = tuple(sign("T2") * c for c in r2)
     sides["T2"] = (
         axial(s.xdot[0], s.xdot_r[0], s.f_c[0], s.f_cr[0]),
-        (
-            _shift(s.V1, r),
-            _shift(s.V1r, r),
-            (s.f_c[0] * s.n2[0], s.f_c[0] * s.n2[1], 0.0),
-            (s.f_cr[0] * s.n2r[0], s.f_cr[0] * s.n2r[1], 0.0),
-        ),
+        (_shift(s.V1, r), _shift(s.V1r, r), pin_force(s.f_c[0], s.n2), pin_force(s.f_cr[0], s.n2r)),
     )
     # B3: O1 at the tilt pivot -> tilt joint (parent-side frame, O2 turned by -q2),
     # whose twist is propagated back from O2: V_B3 = U (V_T3 - z qdot_2).
     a = sign("B3") * th2
     sides["B3"] = (
         (_shift(s.V1, p2), _shift(s.V1r, p2), _rotated(a, s.F_J3), _rotated(a, F_T3r)),
-        (
-            _rotated(s.q[1], (s.V2[0], s.V2[1], s.V2[2] - s.qd[1])),
-            _rotated(s.q[1], (s.V2r[0], s.V2r[1], s.V2r[2] - s.qdot_r[1])),
-            _rotated(s.q[1], s.F_J3),
-            _rotated(s.q[1], F_T3r),
-        ),
+        joint_side(s.q[1], s.V2, s.V2r, s.qd[1], s.qdot_r[1], s.F_J3, F_T3r),
     )
     # T3: tilt joint (V_T3 = U^T V_B3 + z qdot_2, from O1) -> O2.
     a = -sign("T3") * g.tilt_angle
@@ -387,30 +395,20 @@ def vcp_sides(s: Snapshot, geometry, options: RecorderOptions = NO_FAULTS):
         (
             _shift(s.V1, r),
             _shift(s.V1r, r),
-            (s.f_c[1] * s.n4_O1[0], s.f_c[1] * s.n4_O1[1], 0.0),
-            (s.f_cr[1] * s.n4r_O1[0], s.f_cr[1] * s.n4r_O1[1], 0.0),
+            pin_force(s.f_c[1], s.n4_O1),
+            pin_force(s.f_cr[1], s.n4r_O1),
         ),
-        axial(
-            along(_shift(s.V2, r4), s.n4) - s.xdot[1],
-            along(_shift(s.V2r, r4), s.n4r) - s.xdot_r[1],
-            s.f_c[1],
-            s.f_cr[1],
-        ),
+        cylinder_side(1, s.V2, s.V2r, r4, s.n4, s.n4r, -1.0),
     )
     # T4: tilt cylinder (rod speed = barrel speed on O1 + xdot) -> O2 at the rod pin.
     r = tuple(sign("T4") * c for c in b4)
     sides["T4"] = (
-        axial(
-            along(_shift(s.V1, r), s.n4_O1) + s.xdot[1],
-            along(_shift(s.V1r, r), s.n4r_O1) + s.xdot_r[1],
-            s.f_c[1],
-            s.f_cr[1],
-        ),
+        cylinder_side(1, s.V1, s.V1r, r, s.n4_O1, s.n4r_O1, 1.0),
         (
             _shift(s.V2, r4),
             _shift(s.V2r, r4),
-            (s.f_c[1] * s.n4[0], s.f_c[1] * s.n4[1], 0.0),
-            (s.f_cr[1] * s.n4r[0], s.f_cr[1] * s.n4r[1], 0.0),
+            pin_force(s.f_c[1], s.n4),
+            pin_force(s.f_cr[1], s.n4r),
         ),
     )
     # G: the free end carries no force (F = F_r = 0); the world sees it in its own frame.

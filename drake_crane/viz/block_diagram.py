@@ -1,15 +1,16 @@
 """``drake-crane diagram``: the closed loop's block diagram as SVG or Graphviz DOT.
 
 The diagram is the one ``build_diagram`` makes, plus the power-flow recorder
-(``drake_crane.verification.power_flows.recorder_extension``) when it is installed. The DOT
+(``drake_crane.verification.power_flows.recorder_extension``). The DOT
 text is Drake's ``Diagram.GetGraphvizString``; SVG goes through Graphviz
 ``dot``. Every system and every port of the closed loop's blocks carries its
 own name, and ``default_names`` finds any that Drake named by default in the
 graph. Inside the compiled cylinder and chamber blocks, Drake's multiplexers
-and symbolic systems keep their positional port names.
+and symbolic systems keep their positional port names. The loggers (one
+``VectorLogSink`` per logged signal) are left out of the drawing unless asked
+for (``hide_loggers``): they only record, and they would double its size.
 """
 
-import importlib
 import re
 import shutil
 import subprocess
@@ -19,28 +20,23 @@ from pydrake.systems.framework import PortDataType
 
 from drake_crane.config import ConfigError
 from drake_crane.loop.build import build_diagram
+from drake_crane.studies.outputs import write_atomic
+from drake_crane.verification.power_flows import recorder_extension
 
 INSTALL_HINT = "install Graphviz for SVG output: apt-get install graphviz"
 # Drake's default names: systems "drake/systems/<Class>@<address>" (left out of the
 # graph, see graph_names), ports "u", "y0", ...
 DEFAULT_SYSTEM_NAME = re.compile(r"^<unnamed |^drake/|@[0-9a-f]{8,}$")
 DEFAULT_PORT_NAME = re.compile(r"^[uy]\d*$")
-
-
-def recorder_extend(config):
-    """The power-flow recorder's ``extend`` hook for ``config``, or ``None`` without one."""
-    try:
-        module = importlib.import_module("drake_crane.verification.power_flows")
-    except ModuleNotFoundError as e:
-        if e.name != "drake_crane.verification.power_flows":
-            raise
-        return None
-    return module.recorder_extension(config)
+# One system's node in Drake's Graphviz text, and an edge into a node.
+NODE = re.compile(r"^(s\d+) \[shape=none, border=0, label=<\n.*?\n>\];\n", re.M | re.S)
+EDGE_INTO = re.compile(r"^\S+ -> (s\d+)\b[^\n]*\n", re.M)
+LOGGER_CLASS = "<B>VectorLogSink</B>"
 
 
 def build_full(config):
     """``build_diagram(config)`` with the verification recorder, when there is one."""
-    return build_diagram(config, extend=recorder_extend(config))
+    return build_diagram(config, extend=recorder_extension(config))
 
 
 def find_system(diagram, name):
@@ -103,6 +99,20 @@ def default_names(dot_text: str) -> list:
     return bad
 
 
+def hide_loggers(dot_text: str) -> str:
+    """``dot_text`` without its loggers' nodes and the edges into them."""
+    hidden = set()
+
+    def drop(match):
+        if LOGGER_CLASS not in match.group(0):
+            return match.group(0)
+        hidden.add(match.group(1))
+        return ""
+
+    text = NODE.sub(drop, dot_text)
+    return EDGE_INTO.sub(lambda m: "" if m.group(1) in hidden else m.group(0), text)
+
+
 def to_svg(dot_text: str) -> str:
     """Lay out ``dot_text`` with Graphviz ``dot``; ``FileNotFoundError`` without it."""
     dot = shutil.which("dot")
@@ -114,22 +124,22 @@ def to_svg(dot_text: str) -> str:
     return done.stdout
 
 
-def export(system, out: Path, max_depth=None) -> Path:
-    """Write ``system``'s graph to ``out`` (.svg or .dot); return the path written.
+def export(system, out: Path, max_depth=None, loggers=False) -> Path:
+    """Write ``system``'s graph to ``out`` (.svg or .dot) atomically; return the path written.
 
     Without Graphviz an .svg request writes the .dot beside it instead.
+    ``loggers`` keeps the loggers in the drawing.
     """
     out = Path(out)
     suffix = out.suffix.lower()
     if suffix not in (".svg", ".dot"):
         raise ConfigError(f"--out {out}: the diagram is written as .svg or .dot")
     text = system.GetGraphvizString() if max_depth is None else system.GetGraphvizString(max_depth)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    if not loggers:
+        text = hide_loggers(text)
     if suffix == ".svg":
         try:
-            out.write_text(to_svg(text))
-            return out
+            return write_atomic(out, to_svg(text))
         except FileNotFoundError:
             out = out.with_suffix(".dot")
-    out.write_text(text)
-    return out
+    return write_atomic(out, text)
