@@ -134,6 +134,7 @@ def test_max_depth_and_one_system(tmp_path):
     assert sorted(labels) == sorted(
         ["plant_state", "lift_pressures", "tilt_pressures", "desired_piston", "supply_pressure"]
         + ["control_log", "valve_command", "lift_valve_command", "tilt_valve_command"]
+        + ["supply_pressure_demand"]
     )
 
 
