@@ -104,7 +104,8 @@ def energy_balance(results: Results) -> dict:
 
     ``supply_in = return_out + orifice + friction + end_stops + work + storage + residual``
 
-    * ``supply_in``: ``integral p_S Q_S dt``, hydraulic energy taken from supply;
+    * ``supply_in``: ``integral p_S Q_S dt`` at the logged supply pressure ``p_S(t)``,
+      hydraulic energy taken from supply;
     * ``return_out``: ``integral p_R Q_out dt``, left in the return line;
     * ``orifice``: throttling in the valves, ``(p_S - p) Q_S + (p - p_R) Q_out >= 0``;
     * ``friction``: ``integral f_friction xdot dt >= 0``;
@@ -120,20 +121,23 @@ def energy_balance(results: Results) -> dict:
     h = c.hydraulics
     t = results.times
     logs = results.logs
+    p_s = logs["supply_pressure"][0]  # the supply line's pressure, whatever the supply
     out = {}
     for k, (name, cyl, _, _) in enumerate(c.cylinders()):
         q = logs[f"{name}_flows"]
         p = logs[f"{name}_pressures"]
         x, xdot = logs[f"{name}_piston"]
-        q_s = np.maximum(q[2:4], 0.0)
-        q_out = np.maximum(-q[0:2], 0.0)
+        # Signed: a chamber above a sagging supply flows back into it (Q_S < 0), and
+        # a chamber below return pressure draws from it through its valve (Q_R < 0).
+        q_s = q[2:4]
+        q_out = q_s - q[0:2]  # Q_R: out to the return line
         terms = {
-            "supply_in": pump_energy(t, h.supply_pressure, q_s.sum(axis=0)),
+            "supply_in": pump_energy(t, p_s, q_s.sum(axis=0)),
             "return_out": pump_energy(t, h.return_pressure, q_out.sum(axis=0)),
             "orifice": pump_energy(
                 t,
                 1.0,
-                ((h.supply_pressure - p) * q_s + (p - h.return_pressure) * q_out).sum(axis=0),
+                ((p_s - p) * q_s + (p - h.return_pressure) * q_out).sum(axis=0),
             ),
             "friction": pump_energy(t, logs["friction_force"][k], xdot),
             "end_stops": logs["end_stop_work"][k, 0] - logs["end_stop_work"][k, -1],
