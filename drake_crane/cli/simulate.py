@@ -5,7 +5,6 @@ import numpy as np
 from drake_crane.cli import options
 from drake_crane.loop.metrics import summary
 from drake_crane.loop.run import simulate
-from drake_crane.loop.supply_books import supply_summary
 from drake_crane.studies.outputs import placed, staged
 from drake_crane.viz.style import DPI
 
@@ -29,7 +28,6 @@ def run(args) -> int:
         with options.progress(config, args) as bar:
             results = simulate(config, progress=bar)
         report = summary(results)
-        report["supply"] = supply_summary(results)
         if args.out is not None:
             from drake_crane.viz.figures import run_figure  # noqa: PLC0415
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from drake_crane.config import CYLINDERS
 from drake_crane.loop.run import Results, SimulationError
+from drake_crane.loop.supply_books import supply_summary
 
 
 def tracking_error(results: Results, k: int) -> np.ndarray:
@@ -107,5 +108,6 @@ def summary(results: Results) -> dict:
         "pressure_clips_by_chamber": results.pressure_clips,
         "command_saturations": results.command_saturations,
         "cylinders": cylinders,
+        "supply": supply_summary(results),
         "health": health(results),
     }
