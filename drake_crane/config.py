@@ -338,6 +338,7 @@ class SimulationConfig:
         )
     )
     log_period: float = positive(1e-3)
+    ideal_log_period: float = positive(1e-2)
     settle_time: float = non_negative(0.0)
     stop_time: float = 0.0
 
@@ -540,6 +541,12 @@ class CraneConfig:
     def duration(self) -> float:
         """Simulated time [s]: the path's time plus the settle time, or ``stop_time``."""
         return self.simulation.duration(self.trajectory.path_duration())
+
+    def log_period(self) -> float:
+        """The loop's log period [s]: ``simulation.log_period``, or in ideal mode
+        ``simulation.ideal_log_period`` (the continuous loop's steps are not bounded by it)."""
+        s = self.simulation
+        return s.ideal_log_period if self.mode == "ideal" else s.log_period
 
 
 def run_config(valve="smimo", mode="realistic", t_f=5.0, stop_time=0.0) -> CraneConfig:

@@ -21,8 +21,8 @@ from drake_crane.viz.block_diagram import (
 )
 
 # The blocks the acceptance names: plant, both chamber pairs, controller,
-# trajectory source, and the recorders (one logger per signal).
-REQUIRED = ("crane_plant", "vdc_controller", "rectangle_trajectory", "supply", "log_plant_state")
+# trajectory source, and the recorder (one logger of every signal, gathered by name).
+REQUIRED = ("crane_plant", "vdc_controller", "rectangle_trajectory", "supply", "log_signals")
 CHAMBERS = {
     "smimo": ("lift_chamber_pair", "tilt_chamber_pair"),
     "four_way": ("lift_four_way_cylinder", "tilt_four_way_cylinder"),
@@ -50,13 +50,22 @@ def test_every_system_has_a_meaningful_name(config):
 @pytest.mark.parametrize("config", setups())
 def test_every_port_has_a_meaningful_name(config):
     """Every block of the closed loop names its ports; inside the compiled
-    hydraulics only Drake's own primitives keep their positional names."""
+    blocks only Drake's own primitives keep their positional names."""
     diagram = build_full(config).diagram
     assert default_names(diagram.GetGraphvizString(max_depth=1)) == []
     inner = {type(s).__name__ for s in diagram_export.walk(diagram)} - {
         type(s).__name__ for s in diagram.GetSystems()
     }
-    assert inner == {"Multiplexer", "Demultiplexer", "SymbolicVectorSystem", "ConstantVectorSource"}
+    primitives = {
+        "CompiledKernel",  # a compiled block's Python kernel; its own ports are named
+        "Integrator",
+        "Multiplexer",
+        "Demultiplexer",
+        "MatrixGain",
+        "TrajectorySource",
+        "ConstantVectorSource",
+    }
+    assert "CompiledKernel" in inner and inner <= primitives
 
 
 def test_default_names_are_found():
@@ -83,7 +92,7 @@ def test_hiding_the_loggers_keeps_every_other_block_and_edge(depth):
     hidden = hide_loggers(dot)
     names, kept = graph_names(dot), graph_names(hidden)
     loggers = {n for n in names if n.startswith("log_")}
-    assert "log_plant_state" in loggers and "log_power_flows" in loggers
+    assert "log_signals" in loggers and "log_power_flows" in loggers
     assert set(kept) == set(names) - loggers
     # Every edge that ends at a kept block is still there; the others are gone.
     ids = dict(re.findall(r"^(s\d+) \[shape=none.*?name=([^<\n]+)", dot, re.M | re.S))
@@ -105,7 +114,7 @@ def test_cli_writes_an_svg_with_every_block_named(tmp_path, capsys):
     assert str(out) in capsys.readouterr().out
     assert main(["diagram", "--loggers", "--out", str(out)]) == 0
     svg = out.read_text()
-    assert "name=log_plant_state" in svg and "name=log_power_flows" in svg
+    assert "name=log_signals" in svg and "name=log_power_flows" in svg
 
 
 def test_cli_without_graphviz_writes_dot_and_says_how_to_install(tmp_path, monkeypatch, capsys):
@@ -115,7 +124,7 @@ def test_cli_without_graphviz_writes_dot_and_says_how_to_install(tmp_path, monke
     assert not out.exists()
     dot = (tmp_path / "crane.dot").read_text()
     assert dot.startswith("digraph") and "name=vdc_controller" in dot
-    assert "name=log_plant_state" not in dot
+    assert "name=log_signals" not in dot
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "apt-get install graphviz" in err[0]
 

@@ -135,6 +135,7 @@ def test_on_demand_demand_is_the_highest_meter_in_need_plus_the_margin():
 
     c = run_config("smimo", "ideal", 2.5, stop_time=0.5)
     c.supply.kind = "on_demand"
+    c.simulation.ideal_log_period = c.simulation.log_period  # the loop's log beside its own
 
     def extend(builder, handles):
         port = handles.controller.GetOutputPort("supply_pressure_demand")

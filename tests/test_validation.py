@@ -258,6 +258,7 @@ def test_the_ranges_beside_the_fields_say_what_validate_said():
         "faults.supply_drop_fraction": "in [0, 1)",
         "health.max_tracking_error_mm": "a finite number > 0",
         "health.max_saturated_fraction": "in [0, 1]",
+        "simulation.ideal_log_period": "a finite number > 0",  # ideal mode's log (issue 14)
         # the pump supplies, the CSV smoothing and the transducer fault (issue 12)
         "supply.line_volume": "a finite number > 0",
         "supply.pump.displacement": "a finite number > 0",

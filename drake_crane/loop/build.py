@@ -27,9 +27,15 @@ from drake_crane import config as config_module
 from drake_crane.config import CYLINDERS, ConfigError, CraneConfig
 from drake_crane.control import vdc
 from drake_crane.control.controller import IdealVdcController, SampledVdcController, VdcLaw
-from drake_crane.control.references import PATHS, PathSource, ToolPath, make_path
+from drake_crane.control.references import (
+    PATHS,
+    PathSource,
+    SampledPathSource,
+    ToolPath,
+    make_path,
+)
 from drake_crane.control.setups import ValveSetup, setup_for
-from drake_crane.model.cylinders import CylinderForceApplication
+from drake_crane.model.cylinders import CylinderForceApplication, CylinderMechanics
 from drake_crane.model.geometry import CraneGeometry, crane_geometry
 from drake_crane.model.plant import body_params, make_plant, set_payload
 from drake_crane.model.supplies import SUPPLY_INPUTS, make_supply
@@ -56,14 +62,14 @@ class Handles:
     geometry: CraneGeometry
     setup: ValveSetup
     path: ToolPath
-    trajectory: PathSource
+    trajectory: PathSource | SampledPathSource
     forces: CylinderForceApplication
     chambers: list
     supply: System
     controller: IdealVdcController | SampledVdcController
     plant_model: vdc.ControllerModel
     controller_model: vdc.ControllerModel
-    loggers: dict[str, VectorLogSink]
+    loggers: dict  # name -> LoggedRows (or a VectorLogSink an ``extend`` hook added)
     q0: tuple
 
 
@@ -115,17 +121,20 @@ def _law(config: CraneConfig, setup: ValveSetup, models: _Models, q0):
     return VdcLaw(config, models.controller_model, setup, laws), p_init
 
 
-def _add_cylinder_forces(builder, plant, geometry, config: CraneConfig):
-    forces = builder.AddSystem(CylinderForceApplication(geometry, config.hydraulics))
-    builder.Connect(plant.get_state_output_port(), forces.GetInputPort("plant_state"))
+def _add_cylinder_forces(builder, plant, geometry):
+    forces = builder.AddSystem(CylinderForceApplication(geometry))
     builder.Connect(
         forces.GetOutputPort("generalized_force"), plant.get_applied_generalized_force_input_port()
     )
     return forces
 
 
-def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, forces):
-    """One chamber-pair system per cylinder, between its piston and its force."""
+def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, plant, forces):
+    """One chamber-pair system per cylinder, with its cylinder's kinematics and force.
+
+    Each pair reads the plant state and sends its cylinder's force to the
+    force application, which applies both to the plant.
+    """
     per = setup.commands_per_cylinder
     limits = [math.inf] * setup.num_commands(len(CYLINDERS))
     if config.faults.stuck_valve != "":
@@ -133,6 +142,9 @@ def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, for
     spool = config.hydraulics.spool if config.mode == "realistic" else None
     chambers = []
     for k, (name, cyl, _, _) in enumerate(config.cylinders()):
+        mechanics = CylinderMechanics(
+            forces.geometry.cylinders[k], k, cyl.friction, config.hydraulics
+        )
         system = setup.chamber_pair(
             name,
             cyl,
@@ -140,14 +152,14 @@ def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, for
             p_init[k],
             spool=spool,
             opening_limits=limits[k * per : (k + 1) * per],
+            mechanics=mechanics,
+            # The ideal controller feeds the pressures through to its commands; the sampled
+            # one holds its commands, so its pairs compute every output in one call.
+            held_outputs=config.mode == "ideal",
         )
         system = builder.AddSystem(system)
-        builder.Connect(
-            forces.GetOutputPort(f"{name}_piston_state"), system.GetInputPort("piston_state")
-        )
-        builder.Connect(
-            system.GetOutputPort("pressure_force"), forces.GetInputPort(f"{name}_pressure_force")
-        )
+        builder.Connect(plant.get_state_output_port(), system.GetInputPort("plant_state"))
+        builder.Connect(system.GetOutputPort("cylinder"), forces.GetInputPort(f"{name}_cylinder"))
         chambers.append(system)
     return chambers
 
@@ -190,19 +202,43 @@ def _add_supply(builder, config: CraneConfig, chambers):
     return supply
 
 
+class CommandSplit(Diagram):
+    """Each cylinder's commands (``<cylinder>_valve_command``) from the ``control_log`` row.
+
+    The commands lead the row; a C++ demultiplexer cuts them out.
+    """
+
+    def __init__(self, per: int, size: int):
+        super().__init__()
+        builder = DiagramBuilder()
+        split = builder.AddSystem(Demultiplexer([per] * len(CYLINDERS) + [size - 2 * per]))
+        split.set_name("commands")
+        builder.ExportInput(split.get_input_port(), "control_log")
+        for k, name in enumerate(CYLINDERS):
+            builder.ExportOutput(split.get_output_port(k), f"{name}_valve_command")
+        builder.BuildInto(self)
+        self.set_name("valve_commands")
+
+
 def _add_controller(builder, config: CraneConfig, law, plant, chambers, supply):
     if config.mode == "ideal":
         controller = builder.AddSystem(IdealVdcController(law))
     else:
         controller = builder.AddSystem(SampledVdcController(law, config, config.duration()))
     builder.Connect(plant.get_state_output_port(), controller.GetInputPort("plant_state"))
-    for name, system in zip(CYLINDERS, chambers):
+    commands = [controller.GetOutputPort(f"{name}_valve_command") for name in CYLINDERS]
+    if config.mode == "ideal":
+        # The commands lead the log row; a C++ demultiplexer hands each cylinder its own,
+        # so that no Python runs between the controller and the pairs at a stage.
+        log = controller.GetOutputPort("control_log")
+        split = builder.AddSystem(CommandSplit(law.setup.commands_per_cylinder, log.size()))
+        builder.Connect(log, split.get_input_port())
+        commands = [split.GetOutputPort(f"{name}_valve_command") for name in CYLINDERS]
+    for name, system, command in zip(CYLINDERS, chambers, commands):
         builder.Connect(
             system.GetOutputPort("pressures"), controller.GetInputPort(f"{name}_pressures")
         )
-        builder.Connect(
-            controller.GetOutputPort(f"{name}_valve_command"), system.GetInputPort("valve_command")
-        )
+        builder.Connect(command, system.GetInputPort("valve_command"))
     reading = supply.GetOutputPort("supply_pressure")
     error = config.faults.supply_sensor_error
     if error != 0:  # a miscalibrated supply-pressure transducer
@@ -219,35 +255,88 @@ def _add_controller(builder, config: CraneConfig, law, plant, chambers, supply):
     return controller
 
 
-def _add_reference(builder, path: ToolPath, controller):
-    trajectory = builder.AddSystem(PathSource(path))
+def _add_reference(builder, config: CraneConfig, path: ToolPath, controller):
+    """The reference: exact at any time (ideal mode), or held between samples (realistic)."""
+    if config.mode == "ideal":
+        trajectory = builder.AddSystem(PathSource(path))
+    else:
+        period = config.controller.sample_period
+        trajectory = builder.AddSystem(SampledPathSource(path, period, config.duration()))
     builder.Connect(
         trajectory.GetOutputPort("desired_piston"), controller.GetInputPort("desired_piston")
     )
     return trajectory
 
 
+class LoggedRows:
+    """The rows of one signal in the loop's log; ``FindLog`` as a logger's.
+
+    ``FindLog(root_context)`` gives an object with ``sample_times()`` and
+    ``data()`` (those rows), as a ``VectorLogSink``'s log does.
+    """
+
+    def __init__(self, sink: VectorLogSink, start: int, stop: int):
+        self.sink, self.start, self.stop = sink, start, stop
+
+    def FindLog(self, context):
+        return _Rows(self.sink.FindLog(context), self.start, self.stop)
+
+
+class _Rows:
+    def __init__(self, log, start, stop):
+        self.log, self.start, self.stop = log, start, stop
+
+    def sample_times(self):
+        return self.log.sample_times()
+
+    def data(self):
+        return self.log.data()[self.start : self.stop]
+
+
+class LoggedSignals(Diagram):
+    """Every logged signal gathered into one vector: an input port per signal, by name.
+
+    ``rows`` gives each signal's rows of the ``signals`` output.
+    """
+
+    def __init__(self, sizes: dict):
+        super().__init__()
+        builder = DiagramBuilder()
+        gather = builder.AddSystem(Multiplexer(list(sizes.values())))
+        gather.set_name("signals")
+        self.rows, start = {}, 0
+        for i, (name, size) in enumerate(sizes.items()):
+            builder.ExportInput(gather.get_input_port(i), name)
+            self.rows[name] = (start, start + size)
+            start += size
+        builder.ExportOutput(gather.get_output_port(), "signals")
+        builder.BuildInto(self)
+        self.set_name("logged_signals")
+
+
 def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
-    """Every signal of interest, on ``simulation.log_period``, by name."""
-    period = config.simulation.log_period
-    loggers = {}
+    """Every signal of interest, on the mode's log period (``CraneConfig.log_period``).
+
+    One ``VectorLogSink`` (``log_signals``) records them all, gathered by
+    ``LoggedSignals``: one publish event per sample; each name maps to its rows.
+    """
+    ports = {}
 
     def log(name, port):
-        logger = LogVectorOutput(port, builder, period)
-        logger.set_name(f"log_{name}")
-        loggers[name] = logger
+        ports[name] = port
 
     plant, forces, controller = h.plant, h.forces, h.controller
     log("plant_state", plant.get_state_output_port())
     log("desired", h.trajectory.GetOutputPort("desired_piston"))
     log("tool_desired", h.trajectory.GetOutputPort("desired_tool"))
-    log("control", controller.GetOutputPort("control_log"))
+    held_state = config.mode == "realistic"  # the log row leads the state: read it from there
+    if held_state:
+        log("controller_state", controller.GetOutputPort("controller_state"))
+    else:
+        log("control", controller.GetOutputPort("control_log"))
     log("cylinder_force", forces.GetOutputPort("cylinder_force"))
-    if config.controller.adaptation.enabled:
-        if config.mode == "ideal":
-            log("adapted_parameters", controller.GetOutputPort("adapted_parameters"))
-        else:
-            log("controller_state", controller.GetOutputPort("controller_state"))
+    if config.controller.adaptation.enabled and config.mode == "ideal":
+        log("adapted_parameters", controller.GetOutputPort("adapted_parameters"))
     log("friction_force", forces.GetOutputPort("friction_force"))
     log("friction_work", forces.GetOutputPort("friction_work"))
     log("end_stop_work", forces.GetOutputPort("end_stop_work"))
@@ -265,7 +354,19 @@ def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
         port = h.supply.get_output_port(i)
         if port.get_name() != "supply_pressure":
             log(f"supply_{port.get_name()}", port)
-    return loggers
+    gather = builder.AddSystem(LoggedSignals({name: port.size() for name, port in ports.items()}))
+    for name, port in ports.items():
+        builder.Connect(port, gather.GetInputPort(name))
+    sink = LogVectorOutput(gather.GetOutputPort("signals"), builder, config.log_period())
+    sink.set_name("log_signals")
+    rows = {name: LoggedRows(sink, *span) for name, span in gather.rows.items()}
+    if held_state:
+        state = rows["controller_state"]
+        size = controller.GetOutputPort("control_log").size()
+        rows["control"] = LoggedRows(state.sink, state.start, state.start + size)
+        if not config.controller.adaptation.enabled:
+            del rows["controller_state"]
+    return rows
 
 
 def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
@@ -284,11 +385,11 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
     path = make_path(geometry, config.trajectory)
     q0 = geometry.joint_angles(path.start)  # at rest at the path's start, holding the load
     law, p_init = _law(config, setup, models, q0)
-    forces = _add_cylinder_forces(builder, plant, geometry, config)
-    chambers = _add_hydraulics(builder, config, setup, p_init, forces)
+    forces = _add_cylinder_forces(builder, plant, geometry)
+    chambers = _add_hydraulics(builder, config, setup, p_init, plant, forces)
     supply = _add_supply(builder, config, chambers)
     controller = _add_controller(builder, config, law, plant, chambers, supply)
-    trajectory = _add_reference(builder, path, controller)
+    trajectory = _add_reference(builder, config, path, controller)
     handles = Handles(
         diagram=None,
         plant=plant,

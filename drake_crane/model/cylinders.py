@@ -5,18 +5,19 @@ Each cylinder is a two-force member. Its output force ``f_c`` (eq. 5:
 pin-to-pin line, which is exactly the generalized force
 ``tau_k = J_x,k(q_k) f_c,k`` on its joint, because ``x_k`` depends on ``q_k``
 alone. The continuous plant ignores joint limits, so the stroke's ends are a
-stiff, damped contact here. The closed-form kinematics are evaluated once on
-symbolic joint variables and run as C++ ``SymbolicVectorSystem`` s.
+stiff, damped contact here. The closed-form kinematics and the forces are
+evaluated once on symbolic variables (``CylinderMechanics``) and compiled
+into each cylinder's chamber pair.
 """
 
+import numpy as np
 from pydrake import symbolic as sym
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Demultiplexer, Multiplexer, SymbolicVectorSystem
+from pydrake.systems.primitives import Demultiplexer, MatrixGain, Multiplexer
 
 from drake_crane.config import HydraulicsConfig
 from drake_crane.model import friction
 from drake_crane.model.geometry import CraneGeometry
-from drake_crane.model.hydraulics import add_named
 from drake_crane.model.scalar import maximum, minimum, where
 
 
@@ -27,86 +28,97 @@ def end_stop_force(x, xdot, stroke, h: HydraulicsConfig):
     return where(x < 0.0, below, where(x > stroke, above, 0.0))
 
 
-class CylinderForceApplication(Diagram):
-    """Maps the plant state to piston space, and the piston forces back to joints.
+# One cylinder's signals, as its chamber pair outputs them (``cylinder``) for the force
+# application: piston state, generalized force, cylinder, friction and end-stop forces [N],
+# friction and end-stop work [J].
+CYLINDER_SIGNALS = (
+    "x",
+    "xdot",
+    "generalized_force",
+    "cylinder_force",
+    "friction_force",
+    "end_stop_force",
+    "friction_work",
+    "end_stop_work",
+)
 
-    Inputs: ``plant_state`` [q1, q2, v1, v2], ``lift_pressure_force``,
-    ``tilt_pressure_force`` (eq. 6). Outputs: ``lift_piston_state`` and
-    ``tilt_piston_state`` [x, xdot], ``generalized_force`` (J_x^T f_c),
-    ``cylinder_force`` [f_c1, f_c2], ``friction_force`` [f_f1, f_f2],
-    ``end_stop_force``, ``friction_work`` (the seals' dissipation,
-    ``integral f_f xdot dt``) and ``end_stop_work`` (``integral f_e xdot dt``)
-    [J]. Two C++ systems: ``piston_kinematics`` (``x, xdot, J_x``; it
-    integrates the end-stop work) and ``cylinder_forces``, which takes the
-    kinematics as inputs, so that Drake's cache computes them once per stage
-    (it integrates the friction work). The integrals are states in kJ.
+
+class CylinderMechanics:
+    """One cylinder's kinematics and force on its joint, as symbolic expressions.
+
+    Two systems, as they would run alone: ``piston_kinematics`` (``x, xdot,
+    J_x`` from the joint state by the law of cosines; it integrates the
+    end-stop work) and ``cylinder_forces`` (eq. 5 from the piston state and
+    the pressure force; it integrates the seals' friction work), chained by
+    bindings (``codegen``). A chamber pair compiles them into its block, so
+    that one call per stage serves the cylinder's hydraulics and mechanics.
     """
 
-    def __init__(self, geometry: CraneGeometry, h: HydraulicsConfig):
+    def __init__(self, linkage, joint: int, friction_config, h: HydraulicsConfig):
+        self.linkage, self.joint, self.fc, self.h = linkage, joint, friction_config, h
+
+    def expressions(self, plant_state, pressure_force):
+        """``(piston, state, dynamics, signals, bindings)`` at the plant-state variables.
+
+        ``piston``: ``[x, xdot]``; ``state``: the end-stop and friction work
+        [kJ]; ``dynamics``: their rates; ``signals``: ``CYLINDER_SIGNALS``;
+        ``bindings``: the forces' inputs bound to the kinematics and to
+        ``pressure_force`` (eq. 6, an expression of the chamber pair).
+        """
+        k, h, cyl = self.joint, self.h, self.linkage
+        stop_work = sym.Variable(f"{cyl.name}_stop_work")
+        friction_work = sym.Variable(f"{cyl.name}_friction_work")
+        # Kinematics: joint state -> x, xdot, J_x.
+        x, J, _ = cyl.piston(sym.Expression(plant_state[k]))
+        xdot = J * plant_state[2 + k]
+        stop_power = end_stop_force(x, xdot, cyl.stroke, h) * xdot * 1e-3
+        # Forces: [x, xdot, J_x, f_p] -> J f_c, f_c, f_f, f_e.
+        c = sym.MakeVectorVariable(4, f"{cyl.name}_c")
+        f_f = friction.friction_force(sym.Expression(c[1]), self.fc)
+        f_e = end_stop_force(c[0], c[1], cyl.stroke, h)
+        f_c = c[3] - f_f + f_e  # eq. 5
+        dissipation = f_f * c[1] * 1e-3
+        signals = [c[0], c[1], c[2] * f_c, f_c, f_f, f_e, friction_work * 1e3, stop_work * 1e3]
+        bindings = [(c, [x, xdot, J, pressure_force])]
+        return [x, xdot], [stop_work, friction_work], [stop_power, dissipation], signals, bindings
+
+
+class CylinderForceApplication(Diagram):
+    """Gathers both cylinders' forces on their joints, and their signals, by name.
+
+    Each cylinder is computed in its chamber pair (``CylinderMechanics``);
+    this C++ block collects the pairs' ``cylinder`` outputs. Inputs:
+    ``lift_cylinder`` and ``tilt_cylinder`` (``CYLINDER_SIGNALS``). Outputs:
+    ``lift_piston_state`` and ``tilt_piston_state`` [x, xdot],
+    ``generalized_force`` (J_x^T f_c, to the plant), ``cylinder_force``
+    [f_c1, f_c2], ``friction_force`` [f_f1, f_f2], ``end_stop_force``,
+    ``friction_work`` (the seals' dissipation, ``integral f_f xdot dt``) and
+    ``end_stop_work`` (``integral f_e xdot dt``) [J].
+    """
+
+    def __init__(self, geometry: CraneGeometry):
         super().__init__()
-        self.geometry, self.h = geometry, h
-        frictions = (h.lift.friction, h.tilt.friction)
-        cylinders = list(zip(geometry.cylinders, frictions))
-
-        s = sym.MakeVectorVariable(4, "s")  # q1, q2, v1, v2
-        stop_work = sym.MakeVectorVariable(2, "stop_work")
-        pistons, jacobians, stop_power = [], [], []
-        for k, (cyl, _) in enumerate(cylinders):
-            x, J, _ = cyl.piston(sym.Expression(s[k]))
-            xdot = J * s[2 + k]
-            pistons += [x, xdot]
-            jacobians.append(J)
-            stop_power.append(end_stop_force(x, xdot, cyl.stroke, h) * xdot * 1e-3)
-        kinematics = SymbolicVectorSystem(
-            state=stop_work,
-            input=s,
-            dynamics=stop_power,
-            output=[*pistons, *jacobians, stop_work[0] * 1e3, stop_work[1] * 1e3],
-        )
-
-        # x1, xdot1, x2, xdot2, J1, J2, (end-stop work: unused here), f_p1, f_p2
-        c = sym.MakeVectorVariable(10, "c")
-        friction_work = sym.MakeVectorVariable(2, "friction_work")
-        rows, dissipation = ([], [], [], []), []
-        for k, (cyl, fc) in enumerate(cylinders):
-            x, xdot, J, f_p = c[2 * k], c[2 * k + 1], c[4 + k], c[8 + k]
-            f_f = friction.friction_force(sym.Expression(xdot), fc)
-            f_e = end_stop_force(x, xdot, cyl.stroke, h)
-            f_c = f_p - f_f + f_e  # eq. 5
-            dissipation.append(f_f * xdot * 1e-3)
-            for row, value in zip(rows, (J * f_c, f_c, f_f, f_e)):
-                row.append(value)
-        forces = SymbolicVectorSystem(
-            state=friction_work,
-            input=c,
-            dynamics=dissipation,
-            output=[*sum(rows, []), friction_work[0] * 1e3, friction_work[1] * 1e3],
-        )
-
+        self.geometry = geometry
+        names = [cyl.name for cyl in geometry.cylinders]
+        m, n = len(CYLINDER_SIGNALS), len(names)
+        # Outputs: each piston state, then each gathered signal over the cylinders.
+        rows = [[k * m, k * m + 1] for k in range(n)]
+        rows += [[k * m + i for k in range(n)] for i in range(2, m)]
+        order = [r for group in rows for r in group]
         builder = DiagramBuilder()
-        kinematics = add_named(builder, kinematics, "piston_kinematics")
-        forces = add_named(builder, forces, "cylinder_forces")
-        gather = add_named(builder, Multiplexer([8, 1, 1]), "force_inputs")
-        kinematics_out = add_named(builder, Demultiplexer([2, 2, 2, 2]), "kinematics_outputs")
-        outputs = add_named(builder, Demultiplexer([2, 2, 2, 2, 2]), "force_outputs")
-        builder.ExportInput(kinematics.get_input_port(), "plant_state")
-        builder.Connect(kinematics.get_output_port(), kinematics_out.get_input_port())
-        builder.Connect(kinematics.get_output_port(), gather.get_input_port(0))
-        for k, cyl in enumerate(geometry.cylinders):
-            builder.ExportInput(gather.get_input_port(1 + k), f"{cyl.name}_pressure_force")
-            builder.ExportOutput(kinematics_out.get_output_port(k), f"{cyl.name}_piston_state")
-        builder.ExportOutput(kinematics_out.get_output_port(3), "end_stop_work")
-        builder.Connect(gather.get_output_port(), forces.get_input_port())
-        builder.Connect(forces.get_output_port(), outputs.get_input_port())
-        for i, name in enumerate(
-            (
-                "generalized_force",
-                "cylinder_force",
-                "friction_force",
-                "end_stop_force",
-                "friction_work",
-            )
-        ):
-            builder.ExportOutput(outputs.get_output_port(i), name)
+        gather = builder.AddSystem(Multiplexer([m] * n))
+        gather.set_name("cylinders")
+        # A permutation (each output one input times 1, exactly), in one C++ system.
+        pick = builder.AddSystem(MatrixGain(np.eye(m * n)[order]))
+        pick.set_name("by_signal")
+        split = builder.AddSystem(Demultiplexer([len(group) for group in rows]))
+        split.set_name("signals")
+        builder.Connect(gather.get_output_port(), pick.get_input_port())
+        builder.Connect(pick.get_output_port(), split.get_input_port())
+        for k, name in enumerate(names):
+            builder.ExportInput(gather.get_input_port(k), f"{name}_cylinder")
+        labels = [f"{name}_piston_state" for name in names] + list(CYLINDER_SIGNALS[2:])
+        for i, label in enumerate(labels):
+            builder.ExportOutput(split.get_output_port(i), label)
         builder.BuildInto(self)
         self.set_name("cylinder_force_application")

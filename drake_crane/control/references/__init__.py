@@ -9,7 +9,7 @@ from drake_crane.control.references import (  # noqa: F401  (each registers its 
     rectangle,
     waypoints,
 )
-from drake_crane.control.references.base import PathSource, ToolPath
+from drake_crane.control.references.base import PathSource, SampledPathSource, ToolPath
 from drake_crane.control.references.registry import PATHS, make_path, register_path
 
-__all__ = ["PATHS", "PathSource", "ToolPath", "make_path", "register_path"]
+__all__ = ["PATHS", "PathSource", "SampledPathSource", "ToolPath", "make_path", "register_path"]

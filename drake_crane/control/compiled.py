@@ -1,0 +1,368 @@
+"""The controllers' per-step work, once, for numba and for Python alike.
+
+``sampled_update`` is one step of the sampled controller: its encoders (the
+joint angles from the quantized piston positions), filtered
+backward-difference velocities, the VDC chain (``vdc``), adaptation, the
+valve set-up's references, their filtered rates, the set-up's valve laws
+and saturation, on the discrete state of ``sampled_state_fields``.
+``ideal_output`` is the ideal controller's output: the model's forward
+dynamics, the complex step through the whole chain (the references' exact
+rates along the state) and the valve laws; ``ideal_adaptation_rate`` its
+adaptation law.
+
+The valve set-up enters through ``law_references``, ``law_command`` and
+``law_log``, which call its ``CylinderLaw``. A set-up whose law keeps its
+constants in a named tuple registered with ``register_compiled_law`` (with
+``register_jitable`` functions that its ``CylinderLaw`` methods call too)
+is compiled: ``CompiledLaw`` runs these functions through numba on the
+law's constants. Any other set-up runs the same functions as Python.
+"""
+
+from collections import namedtuple
+
+import numpy as np
+from numba.extending import overload, register_jitable
+
+from drake_crane.control import vdc
+from drake_crane.model import jit
+
+COMPLEX_STEP = 1e-30  # the imaginary step h of ``vdc.complex_step``
+COMMON_LOG = 3  # the log row's common fields per cylinder: xdot_r, f_cr, f_pr (the set-ups')
+
+LawParams = namedtuple(
+    "LawParams",
+    "lean laws commands references extra_log limit adapting rho theta_min theta_max period filter",
+)  # a ``VdcLaw``: the model, each cylinder's law (or its constants), the set-up's
+# sizes per cylinder, the command limit, adaptation, and the sample period and filter gain
+
+_COMPILED_LAWS = {}  # constants class -> (references, command, log_values)
+
+
+def register_compiled_law(constants_class, references, command, log_values):
+    """Compile a set-up's law: its constants' class and its ``register_jitable`` functions.
+
+    ``references(c, cyl, f_pr, xdot_r, ps)``, ``command(c, cyl, x, xdot, xdot_r,
+    p_a, p_b, refs, rates, ps)`` and ``log_values(c, refs, rates)`` return
+    tuples, as ``CylinderLaw``'s methods do (``c``: the constants).
+    """
+    _COMPILED_LAWS[constants_class] = (references, command, log_values)
+
+
+def compilable(laws) -> bool:
+    """Whether every law's constants are registered (``register_compiled_law``)."""
+    return all(type(getattr(law, "constants", None)) in _COMPILED_LAWS for law in laws)
+
+
+def law_references(law, cyl, f_pr, xdot_r, ps):
+    """The set-up's references for one cylinder (``CylinderLaw.references``)."""
+    impl = _COMPILED_LAWS.get(type(law))
+    if impl is None:
+        return law.references(cyl, f_pr, xdot_r, ps)
+    return impl[0](law, cyl, f_pr, xdot_r, ps)
+
+
+def law_command(law, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps):
+    """The set-up's valve commands for one cylinder (``CylinderLaw.command``)."""
+    impl = _COMPILED_LAWS.get(type(law))
+    if impl is None:
+        return law.command(cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps)
+    return impl[1](law, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps)
+
+
+def law_log(law, refs, rates):
+    """The set-up's extra log values for one cylinder (``CylinderLaw.log_values``)."""
+    impl = _COMPILED_LAWS.get(type(law))
+    if impl is None:
+        return law.log_values(refs, rates)
+    return impl[2](law, refs, rates)
+
+
+@overload(law_references)
+def _compiled_references(law, cyl, f_pr, xdot_r, ps):
+    impl = _COMPILED_LAWS[law.instance_class][0]
+    return lambda law, cyl, f_pr, xdot_r, ps: impl(law, cyl, f_pr, xdot_r, ps)
+
+
+@overload(law_command)
+def _compiled_command(law, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps):
+    impl = _COMPILED_LAWS[law.instance_class][1]
+
+    def command(law, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps):
+        return impl(law, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps)
+
+    return command
+
+
+@overload(law_log)
+def _compiled_log(law, refs, rates):
+    impl = _COMPILED_LAWS[law.instance_class][2]
+    return lambda law, refs, rates: impl(law, refs, rates)
+
+
+def law_params(law, period=1.0, filter_gain=1.0) -> LawParams:
+    """``law`` (a ``VdcLaw``) for these functions: its laws' constants where registered."""
+    a, setup = law.adaptation, law.setup
+    laws = tuple(w.constants for w in law.laws) if compilable(law.laws) else tuple(law.laws)
+    return LawParams(
+        lean=law.model.lean,
+        laws=laws,
+        commands=setup.commands_per_cylinder,
+        references=len(setup.reference_names),
+        extra_log=len(setup.extra_log_fields),
+        limit=float(law.limit),
+        adapting=bool(a.enabled),
+        rho=tuple(map(float, a.rho)),
+        theta_min=tuple(map(float, a.theta_min)),
+        theta_max=tuple(map(float, a.theta_max)),
+        period=float(period),
+        filter=float(filter_gain),
+    )
+
+
+@register_jitable
+def sizes(P):
+    """``(commands, references, log row)`` sizes for both cylinders."""
+    n = 2 * P.commands
+    return n, 2 * P.references, n + 2 * (COMMON_LOG + P.extra_log)
+
+
+@register_jitable
+def references(P, f_pr, xdot_r, ps, out):
+    """``out``: each cylinder's references (``law_references``), lift then tilt."""
+    m = P.references
+    for k in range(2):
+        refs = law_references(P.laws[k], P.lean.cylinders[k], f_pr[k], xdot_r[k], ps)
+        for i in range(m):
+            out[k * m + i] = refs[i]
+
+
+@register_jitable
+def commands(P, x, xdot, xdot_r, f_cr, f_pr, p, refs, rates, ps, out):
+    """``out``: the unsaturated valve commands, then the log row.
+
+    The row is ``xdot_r, f_cr, f_pr`` (the set-ups' ``COMMON_LOG_FIELDS``)
+    and the set-up's extra fields, per cylinder; ``refs``/``rates``: as
+    ``references`` writes them, and their rates; ``p``: ``[p_a1, p_b1, p_a2,
+    p_b2]``.
+    """
+    n, _, _ = sizes(P)
+    m, per, row = P.references, P.commands, COMMON_LOG + P.extra_log
+    for k in range(2):
+        law, cyl = P.laws[k], P.lean.cylinders[k]
+        r, dr = refs[k * m : (k + 1) * m], rates[k * m : (k + 1) * m]
+        u = law_command(law, cyl, x[k], xdot[k], xdot_r[k], p[2 * k], p[2 * k + 1], r, dr, ps)
+        for i in range(per):
+            out[k * per + i] = u[i]
+        at = n + k * row
+        out[at], out[at + 1], out[at + 2] = xdot_r[k], f_cr[k], f_pr[k]
+        extra = law_log(law, r, dr)
+        for i in range(P.extra_log):
+            out[at + 3 + i] = extra[i]
+
+
+@register_jitable
+def saturate(u, limit):
+    return -limit if u < -limit else limit if u > limit else u
+
+
+@register_jitable
+def encoder(link, q, resolution):
+    """The measured piston position (quantized) and the joint angle that gives it.
+
+    ``ok`` is false where that position is out of the pins' reach, which the
+    caller reports (``CylinderLinkage.joint_angle`` raises for it).
+    """
+    x = link.piston(q)[0]
+    if resolution > 0:
+        x = round(x / resolution) * resolution
+    c = link.joint_cosine(x)
+    ok = -1.0 <= c <= 1.0
+    return x, link.angle_of_cosine(c) if ok else 0.0, ok
+
+
+@register_jitable
+def sampled_update(
+    P, z, s, lift_p, tilt_p, ps, ps_plan, d, t, noise, resolution, new, lift_u, tilt_u, raw
+):
+    """One step of the sampled controller at time ``t``: ``new`` from the state ``z``.
+
+    Sensors: the plant state ``s`` through the encoders (``resolution``),
+    each cylinder's pressures ``[p_a, p_b]`` plus the row of the ``noise``
+    table for ``t``, the supply pressure ``ps`` (``ps_plan``: what the
+    references may plan for, ``Supply.available_pressure``); ``d``: the
+    desired piston motion. ``lift_u``/``tilt_u`` get each cylinder's held
+    commands, ``raw`` the commands before saturation; the supply demand is
+    left at 0. False (nothing written) if an encoder reads a position out of
+    reach.
+    """
+    lean, T, a = P.lean, P.period, P.filter
+    n, n_ref, n_log = sizes(P)
+    X, XD = n_log, n_log + 2
+    PREV = XD + 2
+    RATE = PREV + n_ref
+    S = RATE + n_ref
+    TH = S + 3  # after started, saturations and the supply demand
+    c1, c2 = lean.cylinders
+    x0, q0, ok0 = encoder(c1.link, s[0], resolution)
+    x1, q1, ok1 = encoder(c2.link, s[1], resolution)
+    if not (ok0 and ok1):
+        return False
+    started = z[S] > 0
+    xp0, xp1 = (z[X], z[X + 1]) if started else (x0, x1)
+    v1, v2 = z[XD], z[XD + 1]
+    xdot0 = v1 + a * ((x0 - xp0) / T - v1)
+    xdot1 = v2 + a * ((x1 - xp1) / T - v2)
+    kin = (c1.link.piston(q0), c2.link.piston(q1))
+    qd = (xdot0 / kin[0][1], xdot1 / kin[1][1])
+    row_n = noise[min(round(t / T), len(noise) - 1)]
+    p = (
+        lift_p[0] + row_n[0],
+        lift_p[1] + row_n[1],
+        tilt_p[0] + row_n[2],
+        tilt_p[1] + row_n[3],
+    )
+    theta = (z[TH], z[TH + 1], z[TH + 2], z[TH + 3])
+    desired = (d[0], d[1], d[2], d[3], d[4], d[5])
+    fields = vdc.required_tuple(
+        lean, kin, (q0, q1), qd, desired, True, theta if P.adapting else lean.theta2
+    )
+    x_m, xdot_m, xdot_r, _, chain, f_pr = fields
+    if P.adapting:
+        dtheta = vdc.adaptation_rate_of(
+            chain[0][1], chain[1][1], chain[3], theta, P.rho, P.theta_min, P.theta_max
+        )
+        theta = (
+            theta[0] + T * dtheta[0],
+            theta[1] + T * dtheta[1],
+            theta[2] + T * dtheta[2],
+            theta[3] + T * dtheta[3],
+        )
+    flat = np.empty(n_ref)
+    references(P, f_pr, xdot_r, ps_plan, flat)
+    rate = np.empty(n_ref)
+    for i in range(n_ref):
+        prev = z[PREV + i] if started else flat[i]
+        f = z[RATE + i]
+        rate[i] = f + a * ((flat[i] - prev) / T - f)
+    row = np.empty(n_log)
+    commands(P, x_m, xdot_m, xdot_r, chain[4], f_pr, p, flat, rate, ps, row)
+    saturations = z[S + 1]
+    for i in range(n):
+        u = saturate(row[i], P.limit)
+        saturations += u != row[i]
+        new[i] = u
+        raw[i] = row[i]
+    new[n:n_log] = row[n:]
+    new[X], new[X + 1] = x0, x1
+    new[XD], new[XD + 1] = xdot0, xdot1
+    new[PREV:RATE] = flat
+    new[RATE:S] = rate
+    new[S], new[S + 1], new[S + 2] = 1.0, saturations, 0.0
+    for i in range(4):
+        new[TH + i] = theta[i]
+    per = P.commands
+    for i in range(per):
+        lift_u[i] = new[i]
+        tilt_u[i] = new[per + i]
+    return True
+
+
+@register_jitable
+def ideal_adaptation_rate(P, s, d, theta, out):
+    """``out``: O2's parameter rates (``vdc.adaptation_rate``) at the plant state ``s``."""
+    lean = P.lean
+    c1, c2 = lean.cylinders
+    q = (s[0], s[1])
+    kin = (c1.link.piston(q[0]), c2.link.piston(q[1]))
+    th = (theta[0], theta[1], theta[2], theta[3])
+    chain = vdc.required_tuple(
+        lean, kin, q, (s[2], s[3]), (d[0], d[1], d[2], d[3], d[4], d[5]), False, th
+    )[4]
+    rates = vdc.adaptation_rate_of(
+        chain[0][1], chain[1][1], chain[3], th, P.rho, P.theta_min, P.theta_max
+    )
+    for i in range(4):
+        out[i] = rates[i]
+
+
+@register_jitable
+def ideal_output(P, s, lift_p, tilt_p, ps, ps_plan, d, theta, dtheta, out):
+    """``out``: the ideal controller's saturated commands, then its log row.
+
+    ``s``: the plant state; ``lift_p``/``tilt_p``: each cylinder's ``[p_a,
+    p_b]``; ``ps``: the supply pressure (``ps_plan``: what the references may
+    plan for); ``theta``/``dtheta``: O2's adapted parameters and their rates
+    (read only when adapting).
+    """
+    lean = P.lean
+    n, m, n_log = sizes(P)
+    c1, c2 = lean.cylinders
+    q, qd = (s[0], s[1]), (s[2], s[3])
+    p = (lift_p[0], lift_p[1], tilt_p[0], tilt_p[1])
+    xdot = (c1.link.piston(q[0])[1] * qd[0], c2.link.piston(q[1])[1] * qd[1])
+    f_c = vdc.model_cylinder_forces_of(lean, p[0], p[1], p[2], p[3], xdot)
+    qdd = vdc.forward_dynamics_of(lean, q, qd, f_c)
+    if P.adapting:
+        th = (theta[0], theta[1], theta[2], theta[3])
+        dth = (dtheta[0], dtheta[1], dtheta[2], dtheta[3])
+    else:
+        th, dth = lean.theta2, (0.0, 0.0, 0.0, 0.0)
+    h = COMPLEX_STEP
+    fields = vdc.required_along_tuple(lean, complex(0.0, h), q, qd, qdd, d, th, dth)
+    x, xdot_a, xdot_r, _, chain, f_pr = fields
+    z = np.empty(m + 10, dtype=np.complex128)
+    references(P, f_pr, xdot_r, ps_plan, z)
+    for k in range(2):
+        z[m + k] = x[k]
+        z[m + 2 + k] = xdot_a[k]
+        z[m + 4 + k] = xdot_r[k]
+        z[m + 6 + k] = chain[4][k]
+        z[m + 8 + k] = f_pr[k]
+    value, rate = z.real.copy(), z.imag / h
+    row = np.empty(n_log)
+    commands(
+        P,
+        value[m : m + 2],
+        value[m + 2 : m + 4],
+        value[m + 4 : m + 6],
+        value[m + 6 : m + 8],
+        value[m + 8 : m + 10],
+        p,
+        value[:m],
+        rate[:m],
+        ps,
+        row,
+    )
+    for i in range(n):
+        out[i] = saturate(row[i], P.limit)
+    out[n:n_log] = row[n:]
+
+
+class CompiledLaw:
+    """The per-step functions on one law's constants: compiled where the set-up allows.
+
+    Each takes arrays (and floats) only, so that a compiled call costs no
+    more than numba's dispatch; ``compiled`` says whether numba runs them.
+    """
+
+    def __init__(self, params: LawParams):
+        self.params = params
+        self.sizes = sizes(params)
+        functions = (sampled_update, ideal_output, ideal_adaptation_rate)
+        self.compiled = all(type(c) in _COMPILED_LAWS for c in params.laws)
+        if self.compiled:
+            module = jit.compile_entry_points(params, functions)
+            constants = jit.flatten(params)
+            bound = [getattr(module, f.__name__) for f in functions]
+        else:
+            constants, bound = params, functions
+        self.sampled_update, self.ideal_output, self.ideal_adaptation_rate = (
+            _bind(f, constants) for f in bound
+        )
+
+
+def _bind(function, constants):
+    def call(*args):
+        return function(constants, *args)
+
+    return call

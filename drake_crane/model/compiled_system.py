@@ -1,0 +1,163 @@
+"""A system of symbolic dynamics and outputs, compiled: ``SymbolicVectorSystem``'s role.
+
+The models are evaluated once on Drake symbolic variables (``scalar``); a
+``CompiledSystem`` turns the expressions into numba code (``codegen``, with
+common subexpressions) and runs them as a small Diagram: ``kernel``, a
+Python system that calls the compiled code once per integrator stage, and
+``state``, a C++ ``Integrator`` holding the continuous state, so that no
+other Python runs at a stage. Its named input and output ports are the
+block's. The kernel has two output ports, split by C++ demultiplexers:
+``evaluation`` (the state derivatives and the outputs that read an input)
+and ``state_signals`` (the outputs of the state alone). The latter have no
+direct feedthrough, so they may feed back into the inputs without an
+algebraic loop, as a ``SymbolicVectorSystem``'s state-only outputs may.
+"""
+
+import numpy as np
+from pydrake import symbolic as sym
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Demultiplexer, Integrator, Multiplexer
+
+from drake_crane.model import codegen
+
+
+def _variables(expressions, bindings):
+    """The ids of the free variables of ``expressions``, through the bindings."""
+    bound = {v.get_id(): e for variables, exprs in bindings for v, e in zip(variables, exprs)}
+    found, expanded, todo = set(), set(), list(expressions)
+    while todo:
+        e = todo.pop()
+        if isinstance(e, sym.Variable):
+            e = sym.Expression(e)
+        if not isinstance(e, sym.Expression):
+            continue
+        for v in e.GetVariables():
+            key = v.get_id()
+            if key in bound:
+                todo.append(bound.pop(key))
+                expanded.add(key)
+            elif key not in expanded:
+                found.add(key)
+    return found
+
+
+class CompiledKernel(LeafSystem):
+    """Calls the compiled code; two output ports, each from one input port.
+
+    Inputs (each gathered by a C++ multiplexer, so that a call reads one
+    port): ``arguments``, the state and then the block's inputs, and, if any
+    output is ``state_only``, ``held_arguments``, the state and then the
+    ``held_inputs``. Outputs ``evaluation``: the derivatives, then the other
+    outputs in order; ``state_signals``: the ``state_only`` outputs in
+    order, which read the held arguments alone.
+    """
+
+    def __init__(self, label, state, inputs, dynamics, outputs, state_only, held_inputs, bindings):
+        super().__init__()
+        self.set_name("kernel")
+        signals = [e for name, exprs in outputs if name not in state_only for e in exprs]
+        held = [e for name, exprs in outputs if name in state_only for e in exprs]
+        reads = [*state, *(v for name, vs in inputs if name in held_inputs for v in vs)]
+        if not _variables(held, bindings) <= {v.get_id() for v in reads}:
+            raise ValueError(
+                f"{label}: outputs {sorted(state_only)} must read the state and "
+                f"{sorted(held_inputs)} alone"
+            )
+        arguments = [*state, *(v for _, variables in inputs for v in variables)]
+        evaluate = codegen.compile_kernel(label, [arguments], [*dynamics, *signals], bindings)
+        port = self.DeclareVectorInputPort("arguments", len(arguments))
+        self.DeclareVectorOutputPort(
+            "evaluation",
+            len(dynamics) + len(signals),
+            lambda context, out: evaluate(port.Eval(context), out.get_mutable_value()),
+        )
+        if held:
+            state_only = codegen.compile_kernel(f"{label} (state signals)", [reads], held, bindings)
+            held_port = self.DeclareVectorInputPort("held_arguments", len(reads))
+            self.DeclareVectorOutputPort(
+                "state_signals",
+                len(held),
+                lambda context, out: state_only(held_port.Eval(context), out.get_mutable_value()),
+                prerequisites_of_calc={held_port.ticket()},
+            )
+
+
+class CompiledSystem(Diagram):
+    """``dx/dt = dynamics(x, inputs)`` with named outputs, compiled; state starts at 0.
+
+    ``state``: the state variables; ``inputs``: ``(port name, variables)``;
+    ``dynamics``: one expression per state; ``outputs``: ``(port name,
+    expressions)``, those named in ``state_only`` reading the state and the
+    inputs named in ``held_inputs`` alone (inputs that must not depend on
+    the block's other outputs); ``bindings``: ``(variables, expressions)``
+    that chain subsystems (see ``codegen.kernel_source``).
+    """
+
+    def __init__(
+        self,
+        name,
+        state,
+        inputs,
+        dynamics,
+        outputs,
+        state_only=(),
+        bindings=(),
+        held_inputs=(),
+    ):
+        super().__init__()
+        state_only, held_inputs = set(state_only), list(held_inputs)
+        builder = DiagramBuilder()
+        kernel = builder.AddSystem(
+            CompiledKernel(
+                name,
+                list(state),
+                inputs,
+                list(dynamics),
+                outputs,
+                state_only,
+                held_inputs,
+                bindings,
+            )
+        )
+        integrator = builder.AddSystem(Integrator(len(state)))
+        integrator.set_name("state")
+        signals = [(n, e) for n, e in outputs if n not in state_only]
+        held = [(n, e) for n, e in outputs if n in state_only]
+        split = builder.AddSystem(Demultiplexer([len(dynamics)] + [len(e) for _, e in signals]))
+        split.set_name("evaluation")
+        builder.Connect(kernel.GetOutputPort("evaluation"), split.get_input_port())
+        builder.Connect(split.get_output_port(0), integrator.get_input_port())
+        gather = builder.AddSystem(Multiplexer([len(state)] + [len(v) for _, v in inputs]))
+        gather.set_name("arguments")
+        builder.Connect(integrator.get_output_port(), gather.get_input_port(0))
+        builder.Connect(gather.get_output_port(), kernel.GetInputPort("arguments"))
+        for i, (port, _) in enumerate(inputs):
+            builder.ExportInput(gather.get_input_port(1 + i), port)
+        for i, (port, _) in enumerate(signals):
+            builder.ExportOutput(split.get_output_port(1 + i), port)
+        if held:
+            sizes = {port: len(v) for port, v in inputs}
+            held_gather = builder.AddSystem(
+                Multiplexer([len(state)] + [sizes[port] for port in held_inputs])
+            )
+            held_gather.set_name("held_arguments")
+            builder.Connect(integrator.get_output_port(), held_gather.get_input_port(0))
+            builder.Connect(held_gather.get_output_port(), kernel.GetInputPort("held_arguments"))
+            for i, port in enumerate(held_inputs):
+                builder.ConnectInput(port, held_gather.get_input_port(1 + i))
+            split_state = builder.AddSystem(Demultiplexer([len(e) for _, e in held]))
+            split_state.set_name("state_signals")
+            builder.Connect(kernel.GetOutputPort("state_signals"), split_state.get_input_port())
+            for i, (port, _) in enumerate(held):
+                builder.ExportOutput(split_state.get_output_port(i), port)
+        builder.BuildInto(self)
+        self.set_name(name)
+
+    def set_state(self, root_context, value):
+        """Set this block's state in the root context of the diagram it is in."""
+        integrator = self.GetSubsystemByName("state")
+        integrator.set_integral_value(integrator.GetMyMutableContextFromRoot(root_context), value)
+
+    def derivatives(self, root_context) -> np.ndarray:
+        """This block's state derivatives, in the root context of the diagram it is in."""
+        return self.EvalTimeDerivatives(self.GetMyContextFromRoot(root_context)).CopyToVector()

@@ -1,0 +1,205 @@
+"""numba support for the model functions, so that compiled code calls the same source.
+
+The model functions stay plain Python over any scalar type (``scalar``).
+Here they are registered with numba: the elementary functions of ``scalar``
+pick ``math`` or ``cmath`` by the argument's numba type (floats for the
+controllers, complex numbers for the ideal controller's complex step), and
+the model functions that the controller's law calls (friction, orifice root,
+chamber volumes, the pin-to-pin law of cosines) compile from their own
+source. ``LinkageParams`` stands in for ``CylinderLinkage`` in compiled code:
+a named tuple with its fields and its kinematics methods.
+
+``compile_entry_points`` makes compiled entry points that take a model's
+constants as one float array (see there).
+"""
+
+import cmath
+import collections
+import hashlib
+import inspect
+import math
+from pathlib import Path
+
+import numba
+import numpy as np
+from numba import types
+from numba.extending import overload, overload_method, register_jitable
+
+from drake_crane.model import codegen, friction, geometry, hydraulics, scalar
+from drake_crane.model.geometry import CylinderLinkage
+
+
+def _elementary(real, cplx):
+    def typer(z):
+        if isinstance(z, types.Complex):
+            return lambda z: cplx(z)
+        return lambda z: real(z)
+
+    return typer
+
+
+for _f, _real, _cplx in (
+    (scalar.cos, math.cos, cmath.cos),
+    (scalar.sin, math.sin, cmath.sin),
+    (scalar.sqrt, math.sqrt, cmath.sqrt),
+    (scalar.tanh, math.tanh, cmath.tanh),
+    (scalar.exp, math.exp, cmath.exp),
+):
+    overload(_f)(_elementary(_real, _cplx))
+
+
+@overload(scalar.where)
+def _where(condition, if_true, if_false):
+    return lambda condition, if_true, if_false: if_true if condition else if_false
+
+
+@overload(scalar.minimum)
+def _minimum(a, b):
+    return lambda a, b: min(a, b)
+
+
+@overload(scalar.maximum)
+def _maximum(a, b):
+    return lambda a, b: max(a, b)
+
+
+for _f in (
+    scalar.clamp,
+    friction.friction_force,
+    hydraulics.orifice_root,
+    hydraulics.chamber_volumes,
+    geometry.wrap_angle,
+):
+    register_jitable(_f)
+
+
+class LinkageParams(
+    collections.namedtuple("LinkageParams", "barrel_length rod_length offset dead_length branch")
+):
+    """``CylinderLinkage``'s fields that its kinematics reads, with the same methods."""
+
+    __slots__ = ()
+    length_derivatives = CylinderLinkage.length_derivatives
+    piston = CylinderLinkage.piston
+    joint_cosine = CylinderLinkage.joint_cosine
+    angle_of_cosine = CylinderLinkage.angle_of_cosine
+
+    @classmethod
+    def of(cls, linkage: CylinderLinkage):
+        return cls(*(getattr(linkage, f) for f in cls._fields))
+
+
+def _linkage(self):
+    return self.instance_class is LinkageParams
+
+
+@overload_method(types.BaseNamedTuple, "length_derivatives")
+def _length_derivatives(self, q):
+    return CylinderLinkage.length_derivatives if _linkage(self) else None
+
+
+@overload_method(types.BaseNamedTuple, "piston")
+def _piston(self, q):
+    return CylinderLinkage.piston if _linkage(self) else None
+
+
+@overload_method(types.BaseNamedTuple, "joint_cosine")
+def _joint_cosine(self, x):
+    return CylinderLinkage.joint_cosine if _linkage(self) else None
+
+
+@overload_method(types.BaseNamedTuple, "angle_of_cosine")
+def _angle_of_cosine(self, c):
+    return CylinderLinkage.angle_of_cosine if _linkage(self) else None
+
+
+def _source_digest():
+    """The hash of the package's model and control sources: what compiled laws depend on."""
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256(numba.__version__.encode())
+    for path in sorted([*root.glob("model/*.py"), *root.glob("control/*.py")]):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def flatten(tree):
+    """The leaves of nested (named) tuples of numbers and flags, as one float array."""
+    leaves = []
+
+    def walk(node):
+        if isinstance(node, tuple):
+            for child in node:
+                walk(child)
+        else:
+            leaves.append(float(node))
+
+    walk(tree)
+    return np.array(leaves)
+
+
+def _rebuild(node, index, imports):
+    """Source that rebuilds ``node``'s structure from ``a[index:]``; and the next index."""
+    if isinstance(node, tuple):
+        parts = []
+        for child in node:
+            text, index = _rebuild(child, index, imports)
+            parts.append(text)
+        if hasattr(node, "_fields"):
+            cls = type(node)
+            alias = imports.setdefault((cls.__module__, cls.__qualname__), f"T{len(imports)}")
+            return f"{alias}({', '.join(parts)})", index
+        return f"({', '.join(parts)},)", index
+    if isinstance(node, bool):
+        return f"a[{index}] != 0.0", index + 1
+    if isinstance(node, int):
+        return f"int(a[{index}])", index + 1
+    return f"a[{index}]", index + 1
+
+
+def compile_entry_points(template, functions):
+    """Compiled entry points ``f(constants, *args)`` for functions ``f(tree, *args)``.
+
+    numba types a nested tuple argument anew at every call (microseconds for a
+    model's constants), so the constants travel as one float array
+    (``flatten``) and a generated function rebuilds the tree, with
+    ``template``'s structure, inside compiled code. ``functions`` must be
+    ``register_jitable``. The generated module carries the hash of the model
+    and control sources, so that numba's cache of it never outlives them.
+    """
+    imports = {}
+    rebuilt, _ = _rebuild(template, 0, imports)
+    header = [
+        f"from {module} import {name} as {alias}" for (module, name), alias in imports.items()
+    ]
+    entries = []
+    for i, function in enumerate(functions):
+        header.append(f"from {function.__module__} import {function.__name__} as f{i}")
+        args = ", ".join(list(inspect.signature(function).parameters)[1:])
+        entries += [
+            "",
+            "",
+            _JIT,
+            f"def {function.__name__}(constants, {args}):",
+            f"    return f{i}(unpack(constants), {args})",
+        ]
+    text = "\n".join(
+        [
+            f'"""Generated by drake_crane.model.jit (sources {_source_digest()}); do not edit."""',
+            "",
+            "import numba",
+            "",
+            *header,
+            "",
+            "",
+            _JIT,
+            "def unpack(a):",
+            f"    return {rebuilt}",
+            *entries,
+            "",
+        ]
+    )
+    return codegen.load_module(text, "entry")
+
+
+_JIT = '@numba.njit(cache=True, error_model="numpy")'

@@ -1,0 +1,256 @@
+"""The compiled kernels equal the float models at random states (to 1e-12).
+
+* The generated code of the model's expressions (valves, chambers,
+  kinematics, friction, end stops) against Drake's symbolic evaluator, bit
+  for bit; ``test_compiled_models`` checks the compiled blocks against the
+  float models, with faults, limits and holds engaged.
+* The controllers' compiled steps (``control.compiled`` through numba) and
+  the same functions run as Python, against the steps written with ``vdc``'s
+  public functions, for both set-ups and both split policies, with
+  adaptation, saturation and a measured supply pressure below the split's
+  bound.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake import symbolic as sym
+
+from drake_crane.config import CraneConfig, run_config
+from drake_crane.control import compiled, vdc
+from drake_crane.loop.build import build_diagram
+from drake_crane.model import codegen, friction, jit
+from drake_crane.model.cylinders import end_stop_force
+from drake_crane.model.hydraulics import (
+    chamber_rates,
+    four_way_flows,
+    smimo_flows,
+    throttling_power,
+)
+from drake_crane.model.scalar import clamp
+
+H = CraneConfig().hydraulics
+RNG = np.random.default_rng(11)
+
+
+def test_codegen_shares_subexpressions():
+    """A repeated subexpression is one assignment; the source reads back every constant."""
+    x = sym.MakeVectorVariable(2, "x")
+    shared = sym.sqrt(x[0] * x[0] + 0.1)
+    source = codegen.kernel_source("t", [x], [shared * x[1], shared + 1.0 / 3.0])
+    assert source.source.count("math.sqrt") == 1
+    assert repr(1.0 / 3.0) in source.source
+    kernel = codegen.load_kernel(source)
+    out = np.zeros(2)
+    kernel(np.array([2.0, 3.0]), out)
+    root = math.sqrt(2.0 * 2.0 + 0.1)
+    assert out[0] == root * 3.0
+    assert out[1] == root + 1.0 / 3.0
+
+
+@pytest.mark.parametrize("valve", ["smimo", "four_way"])
+def test_generated_code_is_drakes_evaluator_bit_for_bit(geometry, valve):
+    """The valve flows, chamber rates, friction, end stops and kinematics, as expressions:
+    the generated code gives exactly what ``Expression.Evaluate`` gives, so the compiled
+    blocks reproduce the ``SymbolicVectorSystem`` s they replace to the last bit."""
+    u = sym.MakeVectorVariable(2, "u")
+    s = sym.MakeVectorVariable(6, "s")  # p_a, p_b, ps, q, v, spare
+    cyl, link = H.tilt, geometry.tilt
+    p_a, p_b, ps = (clamp(e, H.return_pressure, H.supply_pressure) for e in s[:3])
+    if valve == "smimo":
+        flows = smimo_flows(u[0], u[1], p_a, p_b, cyl, H, ps)
+    else:
+        flows = four_way_flows(u[0], p_a, p_b, cyl, H, ps)
+    x, J, _ = link.piston(sym.Expression(s[3]))
+    xdot = J * s[4]
+    rates = chamber_rates(p_a, p_b, flows[0], flows[1], x, xdot, cyl, H.bulk_modulus)
+    f_f = friction.friction_force(xdot, cyl.friction)
+    outputs = [
+        *flows,
+        *rates,
+        *throttling_power(p_a, p_b, flows, ps, H.return_pressure),
+        f_f,
+        end_stop_force(x, xdot, cyl.stroke, H),
+        J * (cyl.area_a * p_a - cyl.area_b * p_b - f_f),
+    ]
+    kernel = codegen.compile_kernel("test", [u, s], outputs)
+    out = np.zeros(len(outputs))
+    for _ in range(200):
+        uv = RNG.uniform(-10.0, 10.0, 2)
+        q = link.joint_angle(RNG.uniform(-0.01, cyl.stroke + 0.01))
+        sv = np.array([*RNG.uniform(0.5e6, 20e6, 3), q, RNG.uniform(-0.3, 0.3), 0.0])
+        kernel(uv, sv, out)
+        env = dict(zip([*u, *s], [*uv, *sv]))
+        assert out.tolist() == [e.Evaluate(env) for e in outputs]
+
+
+def _config(valve, mode, policy, adapting):
+    c = run_config(valve, mode, 10.0)
+    c.controller.split_policy = policy
+    c.controller.adaptation.enabled = adapting
+    return c
+
+
+def _random_inputs(h, config):
+    """A plant state near the path, pressures across the range, a supply below nominal."""
+    t = RNG.uniform(0.0, 40.0)
+    d = np.array(h.path.flat_piston(t)) * RNG.uniform(0.9, 1.1, 8)
+    q = [cyl.joint_angle(x) for cyl, x in zip(h.geometry.cylinders, d[:2])]
+    s = np.array([q[0] + RNG.normal(0, 0.01), q[1] + RNG.normal(0, 0.01), *RNG.normal(0, 0.2, 2)])
+    p = RNG.uniform(1.0e6, 19e6, 4)
+    ps = config.hydraulics.supply_pressure * RNG.choice([1.0, 0.75])
+    return s, p, ps, d
+
+
+def _commands(law, x, xdot, xdot_r, f_cr, f_pr, p, refs, rates, ps):
+    """The valve laws and the log row, from the set-up's ``CylinderLaw`` methods."""
+    u, log = [], []
+    for k, (cyl_law, cyl) in enumerate(zip(law.laws, law.model.lean.cylinders)):
+        u += cyl_law.command(cyl, x[k], xdot[k], xdot_r[k], *p[k], refs[k], rates[k], ps)
+        log += (xdot_r[k], f_cr[k], f_pr[k], *cyl_law.log_values(refs[k], rates[k]))
+    lim = law.limit
+    return [min(max(v, -lim), lim) for v in u], [v != min(max(v, -lim), lim) for v in u], log
+
+
+def _sampled_reference(law, z, x, q, p, noise, ps, d):
+    """One sampled step written with ``vdc``'s public functions (the float model)."""
+    T, a = law.period, law.filter
+    n_ref = len(law.setup.reference_names)
+    n_log = law.num_commands + 2 * len(law.setup.log_fields())
+    X, XD, PREV = n_log, n_log + 2, n_log + 4
+    RATE, S = PREV + 2 * n_ref, PREV + 4 * n_ref
+    model = law.model
+    started = z[S] > 0
+    x_prev = z[X : X + 2] if started else x
+    xdot = [z[XD + k] + a * ((x[k] - x_prev[k]) / T - z[XD + k]) for k in range(2)]
+    kin = [cyl.piston(qk) for cyl, qk in zip(model.geometry.cylinders, q)]
+    qd = (xdot[0] / kin[0][1], xdot[1] / kin[1][1])
+    noisy = [(p[0] + noise[0], p[1] + noise[1]), (p[2] + noise[2], p[3] + noise[3])]
+    theta = list(z[S + 3 :])
+    adapting = law.adaptation.enabled
+    req = vdc.required(
+        model, q, qd, d[0:2], d[2:4], d[4:6], True, tuple(theta) if adapting else None
+    )
+    if adapting:
+        dtheta = vdc.adaptation_rate(req.chain, theta, law.adaptation)
+        theta = [t + T * v for t, v in zip(theta, dtheta)]
+    refs = law.references(req.f_pr, req.xdot_r, ps)
+    flat = [r for ref in refs for r in ref]
+    prev = z[PREV:RATE] if started else flat
+    rate = [f + a * ((v - w) / T - f) for f, v, w in zip(z[RATE:S], flat, prev)]
+    rates = [rate[k * n_ref : (k + 1) * n_ref] for k in range(2)]
+    us, clipped, log = _commands(
+        law, req.x, req.xdot, req.xdot_r, req.chain.f_c, req.f_pr, noisy, refs, rates, ps
+    )
+    demand = 0.0  # left for the controller, for a supply that takes a setpoint
+    new = [*us, *log, *x, *xdot, *flat, *rate, 1.0, z[S + 1] + sum(clipped), demand, *theta]
+    return np.array(new)
+
+
+def _ideal_reference(law, s, p, ps, d, theta, dtheta):
+    """The ideal controller's output written with ``vdc``'s public functions."""
+    model = law.model
+    q, qd = tuple(s[:2]), tuple(s[2:])
+    pressures = [tuple(p[:2]), tuple(p[2:])]
+    xdot = [cyl.piston(qk)[1] * w for cyl, qk, w in zip(model.geometry.cylinders, q, qd)]
+    qdd = vdc.forward_dynamics(model, q, qd, vdc.model_cylinder_forces(model, pressures, xdot))
+    if not law.adaptation.enabled:
+        theta = dtheta = None
+
+    def along(eps):
+        r = vdc.required_along(model, eps, q, qd, qdd, d, theta, dtheta)
+        refs = law.references(r.f_pr, r.xdot_r, ps)
+        return (*(v for ref in refs for v in ref), *r.x, *r.xdot, *r.xdot_r, *r.chain.f_c, *r.f_pr)
+
+    value, rate = vdc.complex_step(along)
+    m = 2 * len(law.setup.reference_names)
+    refs = [value[: m // 2], value[m // 2 : m]]
+    rates = [rate[: m // 2], rate[m // 2 : m]]
+    kin = [value[m + 2 * i : m + 2 * i + 2] for i in range(5)]
+    us, _, log = _commands(law, *kin, pressures, refs, rates, ps)
+    return np.array([*us, *log])
+
+
+CASES = [
+    (valve, policy, adapting)
+    for valve in ("smimo", "four_way")
+    for policy in ("min_pressure", "eq32")
+    for adapting in (False, True)
+]
+
+
+def _python_steps(law):
+    """The same per-step functions run as Python through the laws' methods."""
+    params = compiled.law_params(law, law.period, law.filter)._replace(laws=tuple(law.laws))
+    steps = compiled.CompiledLaw(params)
+    assert law.steps.compiled and not steps.compiled
+    return steps
+
+
+@pytest.mark.parametrize("valve,policy,adapting", CASES)
+def test_compiled_sampled_step_is_the_float_model(valve, policy, adapting):
+    config = _config(valve, "realistic", policy, adapting)
+    h = build_diagram(config)
+    law = h.controller.law
+    python = _python_steps(law)
+    n, n_ref, n_log = law.steps.sizes
+    size = n_log + 4 + 2 * n_ref + 3 + 4
+    saturated = 0
+    for _ in range(25):
+        s, p, ps, d = _random_inputs(h, config)
+        z = RNG.normal(0.0, 1.0, size) * 1e3
+        z[n_log : n_log + 2] = [
+            cyl.piston(q)[0] + RNG.normal(0, 1e-4) for cyl, q in zip(h.geometry.cylinders, s)
+        ]
+        z[size - 7] = RNG.choice([0.0, 1.0])  # started, or the first sample
+        z[-4:] = np.array(law.theta0) * RNG.uniform(0.5, 1.5, 4)
+        r = config.sensors.encoder_resolution
+        x = np.array([round(c.piston(q)[0] / r) * r for c, q in zip(h.geometry.cylinders, s)])
+        q = np.array([c.joint_angle(xk) for c, xk in zip(h.geometry.cylinders, x)])
+        table = RNG.normal(0.0, config.sensors.pressure_noise_std, (50, 4))
+        k = int(RNG.integers(0, 60))  # past the table's end, its last row
+        noise = table[min(k, 49)]
+        expected = _sampled_reference(law, z, x, q, p, noise, ps, d)
+        for steps in (law.steps, python):
+            new, u, raw = np.empty(size), [np.empty(n // 2), np.empty(n // 2)], np.empty(n)
+            plan = law.available(ps)
+            args = (z, s, p[:2], p[2:], ps, plan, d, k * law.period, table, r, new, *u, raw)
+            assert steps.sampled_update(*args)
+            np.testing.assert_allclose(new, expected, rtol=1e-12, atol=1e-9)
+            np.testing.assert_array_equal(np.concatenate(u), new[:n])
+            np.testing.assert_array_equal(np.clip(raw, -law.limit, law.limit), new[:n])
+        saturated += np.any(np.abs(new[:n]) == law.limit)
+    assert saturated >= 1
+
+
+@pytest.mark.parametrize("valve,policy,adapting", CASES)
+def test_compiled_ideal_output_is_the_float_model(valve, policy, adapting):
+    config = _config(valve, "ideal", policy, adapting)
+    h = build_diagram(config)
+    law = h.controller.law
+    python = _python_steps(law)
+    n, _, n_log = law.steps.sizes
+    for _ in range(25):
+        s, p, ps, d = _random_inputs(h, config)
+        theta = np.array(law.theta0) * RNG.uniform(0.5, 1.5, 4)
+        req = vdc.required(h.controller_model, s[:2], s[2:], d[0:2], d[2:4], d[4:6], theta2=theta)
+        dtheta = np.array(vdc.adaptation_rate(req.chain, theta, law.adaptation))
+        expected = _ideal_reference(law, s, p, ps, d, theta, dtheta)
+        for steps in (law.steps, python):
+            rate = np.empty(4)
+            steps.ideal_adaptation_rate(s, d, theta, rate)
+            np.testing.assert_allclose(rate, dtheta, rtol=1e-12, atol=1e-12)
+            out = np.empty(n_log)
+            steps.ideal_output(s, p[:2], p[2:], ps, law.available(ps), d, theta, dtheta, out)
+            np.testing.assert_allclose(out, expected, rtol=1e-12, atol=1e-9)
+
+
+def test_law_constants_round_trip():
+    """The constants' flat array rebuilds the same named tuples inside compiled code."""
+    law = build_diagram(_config("smimo", "realistic", "eq32", True)).controller.law
+    params = compiled.law_params(law, law.period, law.filter)
+    module = jit.compile_entry_points(params, ())
+    rebuilt = module.unpack(jit.flatten(params))
+    assert jit.flatten(rebuilt).tolist() == jit.flatten(params).tolist()
+    assert rebuilt.laws[0].split.eq32 and type(rebuilt.laws[0]) is type(params.laws[0])
