@@ -10,6 +10,7 @@ topology is one module with a subclass and ``@register_setup``
 """
 
 from drake_crane.config import ConfigError, CraneConfig, CylinderConfig, CylinderGains
+from drake_crane.control import compiled
 
 # Logged for every cylinder, whatever the set-up: the required piston velocity
 # (section 3), the required cylinder force (eq. 22) and pressure force (eq. 23).
@@ -42,6 +43,25 @@ class CylinderLaw:
         ``Q = c u v(ps - p)`` (eqs. 7-9), so the drop is ``(u v(ps - p) / u_plan)^2``.
         """
         raise NotImplementedError
+
+
+class RegisteredLaw(CylinderLaw):
+    """A law whose three steps are the functions registered for its ``constants``' class
+    (``control.compiled.register_compiled_law``): numba compiles those same functions."""
+
+    constants = None
+
+    def references(self, cyl, f_pr, xdot_r, ps):
+        references, _, _ = compiled.law_functions(type(self.constants))
+        return references(self.constants, cyl, f_pr, xdot_r, ps)
+
+    def command(self, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps):
+        _, command, _ = compiled.law_functions(type(self.constants))
+        return command(self.constants, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps)
+
+    def log_values(self, refs, rates):
+        _, _, log_values = compiled.law_functions(type(self.constants))
+        return log_values(self.constants, refs, rates)
 
 
 class ValveSetup:

@@ -13,7 +13,7 @@ from numba.extending import register_jitable
 
 from drake_crane.config import CraneConfig
 from drake_crane.control import compiled, vdc
-from drake_crane.control.setups.base import CylinderLaw, ValveSetup
+from drake_crane.control.setups.base import RegisteredLaw, ValveSetup
 from drake_crane.control.setups.registry import register_setup
 from drake_crane.model.hydraulics import FourWayCylinder, held_pressures
 
@@ -41,22 +41,13 @@ compiled.register_compiled_law(
 )
 
 
-class FourWayLaw(CylinderLaw):
+class FourWayLaw(RegisteredLaw):
     """The load-pressure law for one cylinder: reference ``f_pr``, command ``u``.
 
     Compiled (``control.compiled``): its methods are the registered functions.
     """
 
     constants = FourWayConstants(0.0)
-
-    def references(self, cyl, f_pr, xdot_r, ps):
-        return four_way_references(self.constants, cyl, f_pr, xdot_r, ps)
-
-    def command(self, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps):
-        return four_way_command(self.constants, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps)
-
-    def log_values(self, refs, rates):
-        return four_way_log(self.constants, refs, rates)
 
     def meter_in_pressure(self, cyl, p_a, p_b, refs, u, ps, u_plan):
         # u >= 0 feeds a (P->A): p_a must carry f_pr against the measured p_b (eq. 6)

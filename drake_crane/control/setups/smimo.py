@@ -11,7 +11,7 @@ from numba.extending import register_jitable
 
 from drake_crane.config import CraneConfig
 from drake_crane.control import compiled, vdc
-from drake_crane.control.setups.base import CylinderLaw, ValveSetup
+from drake_crane.control.setups.base import RegisteredLaw, ValveSetup
 from drake_crane.control.setups.registry import register_setup
 from drake_crane.model.hydraulics import SmimoChamberPair
 
@@ -41,7 +41,7 @@ def smimo_log(c, refs, rates):
 compiled.register_compiled_law(SmimoConstants, smimo_references, smimo_command, smimo_log)
 
 
-class SmimoLaw(CylinderLaw):
+class SmimoLaw(RegisteredLaw):
     """Eqs. 17-21 for one cylinder: ``(p_ar, p_br)`` from the split, then ``u_a, u_b``.
 
     Compiled (``control.compiled``): its methods are the registered functions.
@@ -50,15 +50,6 @@ class SmimoLaw(CylinderLaw):
     def __init__(self, split):
         self.split = split
         self.constants = SmimoConstants(split.params)
-
-    def references(self, cyl, f_pr, xdot_r, ps):
-        return smimo_references(self.constants, cyl, f_pr, xdot_r, ps)
-
-    def command(self, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps):
-        return smimo_command(self.constants, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps)
-
-    def log_values(self, refs, rates):
-        return smimo_log(self.constants, refs, rates)
 
     def meter_in_pressure(self, cyl, p_a, p_b, refs, u, ps, u_plan):
         # a chamber meters in while its 3-way valve opens to supply (u >= 0, eqs. 7-8)
