@@ -279,6 +279,12 @@ def _row(cells, widths):
     )
 
 
+def _head(title, last, widths):
+    """A table's title and its column heads: ``t_f``, each cylinder of each set-up, ``last``."""
+    cells = [f"{setup_for(v).label} cyl {k + 1}" for v in VALVES for k in range(2)]
+    return [title, _row(("t_f [s]", *cells, last), widths)]
+
+
 def _paper(table, valve, t_f):
     return table.get(valve, {}).get(t_f)
 
@@ -286,13 +292,9 @@ def _paper(table, valve, t_f):
 def format_table_ii(rep: Reproduction) -> str:
     """Table II: ``|dx_max| / |v_max|`` per cylinder, ours / the paper's, and SMIMO/4-way."""
     widths = (7, 15, 15, 15, 15, 13)
-    lines = [
-        "Table II: tracking indicator |dx_max|/|v_max| [s], ours / paper",
-        _row(
-            ("t_f [s]", "4-way cyl 1", "4-way cyl 2", "SMIMO cyl 1", "SMIMO cyl 2", "SMIMO/4-way"),
-            widths,
-        ),
-    ]
+    lines = _head(
+        "Table II: tracking indicator |dx_max|/|v_max| [s], ours / paper", "SMIMO/4-way", widths
+    )
     for t in rep.t_fs:
         cells, ours = [f"{t:g}"], {}
         for valve in VALVES:
@@ -330,14 +332,12 @@ def overall_savings(rep: Reproduction, policy=None):
 def format_table_iii(rep: Reproduction) -> str:
     """Table III: eq. 33 energy per cylinder in kJ, ours / the paper's, and SMIMO's saving."""
     widths = (7, 13, 13, 13, 13, 22)
-    lines = [
+    lines = _head(
         "Table III: energy by eq. 33 [kJ], ours / paper; SMIMO saving cyl 1, cyl 2, total [%]",
-        _row(
-            ("t_f [s]", "4-way cyl 1", "4-way cyl 2", "SMIMO cyl 1", "SMIMO cyl 2", "saving ours"),
-            widths,
-        )
-        + "  saving paper",
-    ]
+        "saving ours",
+        widths,
+    )
+    lines[-1] += "  saving paper"
     for t in rep.t_fs:
         cells = [f"{t:g}"]
         for valve in VALVES:
