@@ -61,6 +61,18 @@ def stop_workers():
         child.terminate()
 
 
+def _ignore_cancelled_futures(args, default=threading.excepthook):
+    """``threading.excepthook`` that drops the ``InvalidStateError`` of a stopped pool.
+
+    CPython 3.11's pool manager thread, finding its workers gone, sets an
+    exception on futures that were already cancelled and dies with
+    ``InvalidStateError``; the futures are cancelled on purpose here, so that
+    traceback says nothing.
+    """
+    if not isinstance(args.exc_value, cf.InvalidStateError):
+        default(args)
+
+
 @contextlib.contextmanager
 def local_pool(jobs=None):
     """``process_pool(jobs)`` for the block; an exception in the block stops the workers at once."""
@@ -68,6 +80,7 @@ def local_pool(jobs=None):
     try:
         yield pool
     except BaseException:
+        threading.excepthook = _ignore_cancelled_futures
         pool.shutdown(wait=False, cancel_futures=True)
         stop_workers()
         raise
