@@ -117,6 +117,20 @@ class _Writer:
         self.tree_nodes[name] = nodes
         return name
 
+    def _known(self, e):
+        """``(temporary, tree nodes)`` already bound to an expression or formula equal to
+        ``e`` (common subexpressions), or ``None``."""
+        for other, name in self.names.get(e.to_string(), ()):
+            if other.EqualTo(e):
+                return name, self.tree_nodes[name]
+        return None
+
+    def _operands(self, e):
+        """``e``'s arguments, their operands and ``e``'s tree size."""
+        _, args = e.Unapply()
+        parts = [self.operand(a) for a in args]
+        return args, [p for p, _ in parts], 1 + sum(n for _, n in parts)
+
     def operand(self, e):
         """A Python operand for ``e``: a literal, an argument or a temporary."""
         if isinstance(e, (float, int)):
@@ -130,13 +144,10 @@ class _Writer:
             return _number(e.Evaluate()), 1
         if kind == _E.Var:
             return self.variable(e.Unapply()[1][0]), 1
-        for other, name in self.names.get(e.to_string(), ()):
-            if other.EqualTo(e):
-                return name, self.tree_nodes[name]
-        _, args = e.Unapply()
-        parts = [self.operand(a) for a in args]
-        nodes = 1 + sum(n for _, n in parts)
-        ops = [p for p, _ in parts]
+        known = self._known(e)
+        if known is not None:
+            return known
+        args, ops, nodes = self._operands(e)
         if kind == _E.Add:  # constant + term * coefficient + ..., left to right, as Drake does
             terms = [ops[0]] if float(args[0]) != 0.0 else []
             terms += [self.term(a) for a in args[1:]]
@@ -180,13 +191,10 @@ class _Writer:
             return "True", 1
         if kind == _F.False_:
             return "False", 1
-        for other, name in self.names.get(f.to_string(), ()):
-            if other.EqualTo(f):
-                return name, self.tree_nodes[name]
-        _, args = f.Unapply()
-        parts = [self.operand(a) for a in args]
-        nodes = 1 + sum(n for _, n in parts)
-        ops = [p for p, _ in parts]
+        known = self._known(f)
+        if known is not None:
+            return known
+        _, ops, nodes = self._operands(f)
         if kind in _RELATIONS:
             text = f"{ops[0]} {_RELATIONS[kind]} {ops[1]}"
         elif kind == _F.And:
