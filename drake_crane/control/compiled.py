@@ -48,11 +48,6 @@ def register_compiled_law(constants_class, references, command, log_values):
     _COMPILED_LAWS[constants_class] = (references, command, log_values)
 
 
-def law_functions(constants_class) -> tuple:
-    """``(references, command, log_values)`` registered for ``constants_class``."""
-    return _COMPILED_LAWS[constants_class]
-
-
 def compilable(laws) -> bool:
     """Whether every law's constants are registered (``register_compiled_law``)."""
     return all(type(getattr(law, "constants", None)) in _COMPILED_LAWS for law in laws)

@@ -52,16 +52,13 @@ class RegisteredLaw(CylinderLaw):
     constants = None
 
     def references(self, cyl, f_pr, xdot_r, ps):
-        references, _, _ = compiled.law_functions(type(self.constants))
-        return references(self.constants, cyl, f_pr, xdot_r, ps)
+        return compiled.law_references(self.constants, cyl, f_pr, xdot_r, ps)
 
     def command(self, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps):
-        _, command, _ = compiled.law_functions(type(self.constants))
-        return command(self.constants, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps)
+        return compiled.law_command(self.constants, cyl, x, xdot, xdot_r, p_a, p_b, refs, rates, ps)
 
     def log_values(self, refs, rates):
-        _, _, log_values = compiled.law_functions(type(self.constants))
-        return log_values(self.constants, refs, rates)
+        return compiled.law_log(self.constants, refs, rates)
 
 
 class ValveSetup:
