@@ -124,6 +124,15 @@ def pressure_figure(rep, t_f) -> Figure:
     return fig
 
 
+def _bar_axes(ax, t_fs, ylabel, title, headroom):
+    """Ticks per ``t_f``, labels and room above the bars for the legend."""
+    ax.set_xticks(np.arange(len(t_fs)), [f"t_f = {t:g} s" for t in t_fs])
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(axis="y", alpha=0.3)
+    ax.set_ylim(top=headroom * ax.get_ylim()[1])
+
+
 def energy_figure(rep) -> Figure:
     """Eq. 33 energy per cylinder [kJ], 4-way vs SMIMO (the paper's as black ticks); supply side."""
     t_fs = rep.t_fs
@@ -148,11 +157,7 @@ def energy_figure(rep) -> Figure:
         )
         paper = [paper_data.ENERGY_KJ[valve].get(t, (np.nan, np.nan))[k] for t in t_fs]
         ax.plot(x + offset, paper, "k_", ms=14, mew=2, label="paper" if i == 0 else None)
-    ax.set_xticks(x, [f"t_f = {t:g} s" for t in t_fs])
-    ax.set_ylabel("energy by eq. 33 [kJ]")
-    ax.set_title("Hydraulic energy per cylinder (Table III)")
-    ax.grid(axis="y", alpha=0.3)
-    ax.set_ylim(top=1.2 * ax.get_ylim()[1])
+    _bar_axes(ax, t_fs, "energy by eq. 33 [kJ]", "Hydraulic energy per cylinder (Table III)", 1.2)
     ax.legend(fontsize=7, ncols=3, loc="upper left")
     kinds = ("eq. 33", "constant pressure", "load sensing")
     for j, valve in enumerate(VALVES):
@@ -175,11 +180,7 @@ def energy_figure(rep) -> Figure:
                 hatch=(None, "..", "xx")[m],
                 label=f"{setup_for(valve).label}, {kind}",
             )
-    ax_s.set_xticks(x, [f"t_f = {t:g} s" for t in t_fs])
-    ax_s.set_ylabel("energy, both cylinders [kJ]")
-    ax_s.set_title("Supply side")
-    ax_s.grid(axis="y", alpha=0.3)
-    ax_s.set_ylim(top=1.35 * ax_s.get_ylim()[1])
+    _bar_axes(ax_s, t_fs, "energy, both cylinders [kJ]", "Supply side", 1.35)
     ax_s.legend(fontsize=6, ncols=2, loc="upper left")
     fig.suptitle(f"Energy, {rep.mode} mode, payload {rep.payload_kg:g} kg")
     return fig
