@@ -89,28 +89,18 @@ class LinkageParams(
         return cls(*(getattr(linkage, f) for f in cls._fields))
 
 
-def _linkage(self):
-    return self.instance_class is LinkageParams
+def _linkage_method(method):
+    """The numba typer of ``LinkageParams.<method>``: ``CylinderLinkage``'s own source."""
+
+    def typer(self, *args):
+        return method if self.instance_class is LinkageParams else None
+
+    typer.__signature__ = inspect.signature(method)  # numba checks it against the method's
+    return typer
 
 
-@overload_method(types.BaseNamedTuple, "length_derivatives")
-def _length_derivatives(self, q):
-    return CylinderLinkage.length_derivatives if _linkage(self) else None
-
-
-@overload_method(types.BaseNamedTuple, "piston")
-def _piston(self, q):
-    return CylinderLinkage.piston if _linkage(self) else None
-
-
-@overload_method(types.BaseNamedTuple, "joint_cosine")
-def _joint_cosine(self, x):
-    return CylinderLinkage.joint_cosine if _linkage(self) else None
-
-
-@overload_method(types.BaseNamedTuple, "angle_of_cosine")
-def _angle_of_cosine(self, c):
-    return CylinderLinkage.angle_of_cosine if _linkage(self) else None
+for _name in ("length_derivatives", "piston", "joint_cosine", "angle_of_cosine"):
+    overload_method(types.BaseNamedTuple, _name)(_linkage_method(getattr(CylinderLinkage, _name)))
 
 
 def _source_digest():
