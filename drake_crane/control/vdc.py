@@ -723,12 +723,29 @@ def split_pressures(s, f_pr, xdot_r, area_a, area_b, p_supply):
     return _min_pressure_split(s, f_pr, xdot_r, area_a, area_b, p_supply)
 
 
-def _supply(p_supply):
-    return math.inf if p_supply is None else p_supply
+# The ``SplitParams`` fields a policy leaves unused (outflows 1.0: never a division by zero).
+_UNUSED_SPLIT_PARAMS = dict(
+    floor=0.0, return_pressure=0.0, outflow_a=1.0, outflow_b=1.0, alpha=0.0, f_pr0=0.0, p_a0=0.0
+)
+
+
+class _SplitPolicy:
+    """What both policies share: their ``SplitParams`` and the split through them."""
+
+    def _params(self, eq32, **own):
+        """``SplitParams`` from ``bounds`` and the policy's ``own`` constants."""
+        b = self.bounds
+        fields = {**_UNUSED_SPLIT_PARAMS, **own}
+        return SplitParams(eq32=eq32, low=b.low, high=b.high, margin=b.margin, **fields)
+
+    def split(self, f_pr, xdot_r, cyl, p_supply=None):
+        """``(p_ar, p_br)`` for ``f_pr`` (``p_supply``: the measured supply, ``None``: none)."""
+        ps = math.inf if p_supply is None else p_supply
+        return split_pressures(self.params, f_pr, xdot_r, cyl.area_a, cyl.area_b, ps)
 
 
 @dc.dataclass(frozen=True)
-class MinPressureSplit:
+class MinPressureSplit(_SplitPolicy):
     """The lowest chamber pressures that meet ``f_pr`` and let the meter-out flow pass.
 
     Each chamber has a floor: ``p_floor``, raised while that chamber meters
@@ -750,19 +767,12 @@ class MinPressureSplit:
 
     @property
     def params(self):
-        b = self.bounds
-        return SplitParams(
+        return self._params(
             False,
-            b.low,
-            b.high,
-            b.margin,
-            self.floor,
-            self.return_pressure,
-            self.outflow_a,
-            self.outflow_b,
-            0.0,
-            0.0,
-            0.0,
+            floor=self.floor,
+            return_pressure=self.return_pressure,
+            outflow_a=self.outflow_a,
+            outflow_b=self.outflow_b,
         )
 
     def floors(self, xdot_r, cyl):
@@ -776,14 +786,9 @@ class MinPressureSplit:
             xdot_r,
         )
 
-    def split(self, f_pr, xdot_r, cyl, p_supply=None):
-        return _min_pressure_split(
-            self.params, f_pr, xdot_r, cyl.area_a, cyl.area_b, _supply(p_supply)
-        )
-
 
 @dc.dataclass(frozen=True)
-class Eq32Split:
+class Eq32Split(_SplitPolicy):
     """The paper's eq. 32 as reconstructed from its text (Sec. VI).
 
     ``p_ar = p_ad0 + alpha (f_pr - f_pr0)`` and ``p_br = (A_a p_ar - f_pr) / A_b``,
@@ -799,13 +804,7 @@ class Eq32Split:
 
     @property
     def params(self):
-        b = self.bounds
-        return SplitParams(
-            True, b.low, b.high, b.margin, 0.0, 0.0, 1.0, 1.0, self.alpha, self.f_pr0, self.p_a0
-        )
-
-    def split(self, f_pr, xdot_r, cyl, p_supply=None):
-        return _eq32_split(self.params, f_pr, cyl.area_a, cyl.area_b, _supply(p_supply))
+        return self._params(True, alpha=self.alpha, f_pr0=self.f_pr0, p_a0=self.p_a0)
 
 
 OUTFLOW_HEADROOM = 0.7  # meter-out valves plan for 70 % of full opening
