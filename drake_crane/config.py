@@ -157,6 +157,17 @@ class SpoolConfig:
 
 @dc.dataclass
 class HydraulicsConfig:
+    """The circuit both cylinders share (Pa, V, N/m, N s/m).
+
+    ``bulk_modulus`` is eqs. 10-11's beta; ``supply_pressure`` and
+    ``return_pressure`` are the orifice laws' ``p_s`` and ``p_r`` (eqs. 7-8),
+    and the chambers are held between them (relief and make-up valves), above
+    ``cavitation_pressure``. Below ``laminar_pressure`` eq. 9's square root
+    blends into a laminar cubic; valve commands stay within
+    +-``command_limit``; the end stops are a spring-damper at both ends of the
+    stroke.
+    """
+
     bulk_modulus: float = positive(8.0e8)
     supply_pressure: float = positive(19.0e6)
     return_pressure: float = 1.0e6
