@@ -281,6 +281,16 @@ class Snapshot:
     n4r: tuple
 
 
+def cylinder_axes(geometry, q):
+    """The cylinders' unit axes (barrel to rod) at ``q``, keyed as ``Snapshot`` names them:
+    ``n2_W`` in the world, ``n2`` and ``n4_O1`` in O1's frame, ``n4`` in O2's."""
+    pins = geometry.pins_world(*q)
+    phi1, phi2 = geometry.body_angles(*q)
+    n2_W = _unit(_sub(pins["lift_rod"], pins["lift_barrel"]))
+    n4_W = _unit(_sub(pins["tilt_rod"], pins["tilt_barrel"]))
+    return {"n2": rot(-phi1, n2_W), "n4_O1": rot(-phi1, n4_W), "n4": rot(-phi2, n4_W), "n2_W": n2_W}
+
+
 def vcp_sides(s: Snapshot, geometry, options: RecorderOptions = NO_FAULTS):
     """``{vcp: (driving side, driven side)}``, each side ``(V, V_r, F, F_r)`` in its own frame.
 
@@ -595,13 +605,10 @@ class PowerFlowRecorder(LeafSystem):
         )
         reactions = self._reaction.Eval(context)
         f_c = tuple(float(f) for f in self._fc.Eval(context))
-        pins = g.pins_world(*q)
-        n2_W = _unit(_sub(pins["lift_rod"], pins["lift_barrel"]))
-        n4_W = _unit(_sub(pins["tilt_rod"], pins["tilt_barrel"]))
-        n2, n4_O1, n4 = rot(-phis[0], n2_W), rot(-phis[0], n4_W), rot(-phis[1], n4_W)
+        axes = cylinder_axes(g, q)
         F_J = []
         for k, (f, n, r) in enumerate(
-            ((f_c[0], n2, g.lift.rod_pin_child), (f_c[1], n4, g.tilt.rod_pin_child))
+            ((f_c[0], axes["n2"], g.lift.rod_pin_child), (f_c[1], axes["n4"], g.tilt.rod_pin_child))
         ):
             F = physical_joint_force(_planar_wrench(reactions[self.joints[k]]), f, n, r)
             if self.options.wrong_side_joint == JOINTS[k]:
@@ -618,10 +625,7 @@ class PowerFlowRecorder(LeafSystem):
             F_J3=F_J[1],
             f_c=f_c,
             xdot=xdot,
-            n2=n2,
-            n4_O1=n4_O1,
-            n4=n4,
-            n2_W=n2_W,
+            **axes,
             V1r=ch.V_r[0],
             V2r=ch.V_r[1],
             qdot_r=tuple(req.qdot_r),
