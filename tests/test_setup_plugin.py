@@ -46,7 +46,6 @@ class SingleActingLaw(CylinderLaw):
 class SingleActing(ValveSetup):
     name = "single_acting"
     label = "single-acting"
-    title = "single-acting VDC"
     command_names = ("u_a",)
     reference_names = ("p_ar",)
     pressure_references = ("p_ar",)
@@ -54,9 +53,6 @@ class SingleActing(ValveSetup):
 
     def chamber_pair(self, name, cyl, config, p0, **valve):
         return SingleActingPair(self.system_name(name), cyl, config.hydraulics, p0, **valve)
-
-    def system_name(self, cylinder):
-        return f"{cylinder}_single_acting_cylinder"
 
     def laws(self, config, f_pr0):
         return [SingleActingLaw(config.hydraulics.return_pressure) for _ in f_pr0]

@@ -65,7 +65,8 @@ class ValveSetup:
     """A valve topology: its plant systems, its law and its bookkeeping.
 
     Class attributes: ``name`` (the config's ``valve`` value), ``label`` (for
-    tables), ``title`` (for figures), ``command_names`` (per cylinder),
+    tables), ``title`` (for figures; ``"<label> VDC"`` unless a set-up sets
+    its own), ``command_names`` (per cylinder),
     ``reference_names`` (the references its law tracks, per cylinder; those
     that are chamber pressures also in ``pressure_references``) and
     ``extra_log_fields`` (logged per cylinder after ``COMMON_LOG_FIELDS``).
@@ -73,11 +74,14 @@ class ValveSetup:
 
     name = ""
     label = ""
-    title = ""
     command_names: tuple = ()
     reference_names: tuple = ()
     pressure_references: tuple = ()  # those of reference_names that are chamber pressures
     extra_log_fields: tuple = ()
+
+    @property
+    def title(self) -> str:
+        return f"{self.label} VDC"
 
     @property
     def commands_per_cylinder(self) -> int:
@@ -100,7 +104,8 @@ class ValveSetup:
         raise NotImplementedError
 
     def system_name(self, cylinder: str) -> str:
-        raise NotImplementedError
+        """The name of ``cylinder``'s plant system: ``<cylinder>_<name>_cylinder``."""
+        return f"{cylinder}_{self.name}_cylinder"
 
     def laws(self, config: CraneConfig, f_pr0) -> list:
         """One ``CylinderLaw`` per cylinder, anchored at the model's standstill ``f_pr0``."""

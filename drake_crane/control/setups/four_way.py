@@ -74,9 +74,6 @@ class FourWay(ValveSetup):
     def chamber_pair(self, name, cyl, config: CraneConfig, p0, **valve):
         return FourWayCylinder(self.system_name(name), cyl, config.hydraulics, p0, **valve)
 
-    def system_name(self, cylinder):
-        return f"{cylinder}_four_way_cylinder"
-
     def laws(self, config, f_pr0):
         return [FourWayLaw() for _ in f_pr0]
 

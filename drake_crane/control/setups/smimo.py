@@ -65,7 +65,6 @@ class SmimoLaw(RegisteredLaw):
 class Smimo(ValveSetup):
     name = "smimo"
     label = "SMIMO"
-    title = "SMIMO VDC"
     command_names = ("u_a", "u_b")
     reference_names = ("p_ar", "p_br")
     pressure_references = ("p_ar", "p_br")
