@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from pydrake import symbolic as sym
 
-from drake_crane.config import CraneConfig, run_config
+from drake_crane.config import run_config
 from drake_crane.control import compiled, vdc
 from drake_crane.loop.build import build_diagram
 from drake_crane.model import codegen, friction, jit
@@ -30,7 +30,6 @@ from drake_crane.model.hydraulics import (
 )
 from drake_crane.model.scalar import clamp
 
-H = CraneConfig().hydraulics
 RNG = np.random.default_rng(11)
 
 
@@ -50,28 +49,29 @@ def test_codegen_shares_subexpressions():
 
 
 @pytest.mark.parametrize("valve", ["smimo", "four_way"])
-def test_generated_code_is_drakes_evaluator_bit_for_bit(geometry, valve):
+def test_generated_code_is_drakes_evaluator_bit_for_bit(config, geometry, valve):
     """The valve flows, chamber rates, friction, end stops and kinematics, as expressions:
     the generated code gives exactly what ``Expression.Evaluate`` gives, so the compiled
     blocks reproduce the ``SymbolicVectorSystem`` s they replace to the last bit."""
     u = sym.MakeVectorVariable(2, "u")
     s = sym.MakeVectorVariable(6, "s")  # p_a, p_b, ps, q, v, spare
-    cyl, link = H.tilt, geometry.tilt
-    p_a, p_b, ps = (clamp(e, H.return_pressure, H.supply_pressure) for e in s[:3])
+    h = config.hydraulics
+    cyl, link = h.tilt, geometry.tilt
+    p_a, p_b, ps = (clamp(e, h.return_pressure, h.supply_pressure) for e in s[:3])
     if valve == "smimo":
-        flows = smimo_flows(u[0], u[1], p_a, p_b, cyl, H, ps)
+        flows = smimo_flows(u[0], u[1], p_a, p_b, cyl, h, ps)
     else:
-        flows = four_way_flows(u[0], p_a, p_b, cyl, H, ps)
+        flows = four_way_flows(u[0], p_a, p_b, cyl, h, ps)
     x, J, _ = link.piston(sym.Expression(s[3]))
     xdot = J * s[4]
-    rates = chamber_rates(p_a, p_b, flows[0], flows[1], x, xdot, cyl, H.bulk_modulus)
+    rates = chamber_rates(p_a, p_b, flows[0], flows[1], x, xdot, cyl, h.bulk_modulus)
     f_f = friction.friction_force(xdot, cyl.friction)
     outputs = [
         *flows,
         *rates,
-        *throttling_power(p_a, p_b, flows, ps, H.return_pressure),
+        *throttling_power(p_a, p_b, flows, ps, h.return_pressure),
         f_f,
-        end_stop_force(x, xdot, cyl.stroke, H),
+        end_stop_force(x, xdot, cyl.stroke, h),
         J * (cyl.area_a * p_a - cyl.area_b * p_b - f_f),
     ]
     kernel = codegen.compile_kernel("test", [u, s], outputs)
@@ -180,20 +180,21 @@ CASES = [
 ]
 
 
-def _python_steps(law):
-    """The same per-step functions run as Python through the laws' methods."""
+def _loop(valve, mode, policy, adapting):
+    """The configured loop, its law, and the law's per-step functions run as Python
+    (through the laws' methods) beside its compiled ones."""
+    config = _config(valve, mode, policy, adapting)
+    h = build_diagram(config)
+    law = h.controller.law
     params = compiled.law_params(law, law.period, law.filter)._replace(laws=tuple(law.laws))
-    steps = compiled.CompiledLaw(params)
-    assert law.steps.compiled and not steps.compiled
-    return steps
+    python = compiled.CompiledLaw(params)
+    assert law.steps.compiled and not python.compiled
+    return config, h, law, python
 
 
 @pytest.mark.parametrize("valve,policy,adapting", CASES)
 def test_compiled_sampled_step_is_the_float_model(valve, policy, adapting):
-    config = _config(valve, "realistic", policy, adapting)
-    h = build_diagram(config)
-    law = h.controller.law
-    python = _python_steps(law)
+    config, h, law, python = _loop(valve, "realistic", policy, adapting)
     n, n_ref, n_log = law.steps.sizes
     size = n_log + 4 + 2 * n_ref + 3 + 4
     saturated = 0
@@ -226,10 +227,7 @@ def test_compiled_sampled_step_is_the_float_model(valve, policy, adapting):
 
 @pytest.mark.parametrize("valve,policy,adapting", CASES)
 def test_compiled_ideal_output_is_the_float_model(valve, policy, adapting):
-    config = _config(valve, "ideal", policy, adapting)
-    h = build_diagram(config)
-    law = h.controller.law
-    python = _python_steps(law)
+    config, h, law, python = _loop(valve, "ideal", policy, adapting)
     n, _, n_log = law.steps.sizes
     for _ in range(25):
         s, p, ps, d = _random_inputs(h, config)
