@@ -12,6 +12,7 @@ is built.
 import dataclasses as dc
 import math
 
+import numpy as np
 from pydrake.geometry import SceneGraph
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
@@ -35,7 +36,11 @@ from drake_crane.control.references import (
     make_path,
 )
 from drake_crane.control.setups import ValveSetup, setup_for
-from drake_crane.model.cylinders import CylinderForceApplication, CylinderMechanics
+from drake_crane.model.cylinders import (
+    CYLINDER_SIGNALS,
+    CylinderForceApplication,
+    CylinderMechanics,
+)
 from drake_crane.model.geometry import CraneGeometry, crane_geometry
 from drake_crane.model.plant import body_params, make_plant, set_payload
 from drake_crane.model.supplies import SUPPLY_INPUTS, make_supply
@@ -272,31 +277,32 @@ class LoggedRows:
     """The rows of one signal in the loop's log; ``FindLog`` as a logger's.
 
     ``FindLog(root_context)`` gives an object with ``sample_times()`` and
-    ``data()`` (those rows), as a ``VectorLogSink``'s log does.
+    ``data()`` (those rows), as a ``VectorLogSink``'s log does. ``rows`` is a
+    slice or an index array of the log's rows.
     """
 
-    def __init__(self, sink: VectorLogSink, start: int, stop: int):
-        self.sink, self.start, self.stop = sink, start, stop
+    def __init__(self, sink: VectorLogSink, rows):
+        self.sink, self.rows = sink, rows
 
     def FindLog(self, context):
-        return _Rows(self.sink.FindLog(context), self.start, self.stop)
+        return _Rows(self.sink.FindLog(context), self.rows)
 
 
 class _Rows:
-    def __init__(self, log, start, stop):
-        self.log, self.start, self.stop = log, start, stop
+    def __init__(self, log, rows):
+        self.log, self.rows = log, rows
 
     def sample_times(self):
         return self.log.sample_times()
 
     def data(self):
-        return self.log.data()[self.start : self.stop]
+        return self.log.data()[self.rows]
 
 
 class LoggedSignals(Diagram):
-    """Every logged signal gathered into one vector: an input port per signal, by name.
+    """Every logged port gathered into one vector: an input port per logged port, by name.
 
-    ``rows`` gives each signal's rows of the ``signals`` output.
+    ``rows`` gives each input's rows of the ``signals`` output.
     """
 
     def __init__(self, sizes: dict):
@@ -314,58 +320,93 @@ class LoggedSignals(Diagram):
         self.set_name("logged_signals")
 
 
+class _LogPlan:
+    """The ports to log, and each signal's rows in them: ``(port key, start, stop)`` parts.
+
+    A chamber pair is logged through its kernel's one or two vectors
+    (``CompiledSystem.output_rows``), not port by port: each logged port costs
+    a lookup at every sample, and the pairs' vectors hold every output.
+    """
+
+    def __init__(self):
+        self.ports, self.signals = {}, {}
+
+    def port(self, name, port):
+        self.ports[name] = port
+        self.signals[name] = [(name, 0, port.size())]
+
+    def parts(self, name, parts):
+        self.signals[name] = parts
+
+    def pair_output(self, system, key, output, rows=None):
+        """``(port key, start, stop)`` of ``output`` of chamber pair ``system``
+        (``rows``: a sub-range of it), registering the kernel port under ``key``."""
+        port, start, stop = system.output_rows(output)
+        self.ports.setdefault(f"{key}_{port}", system.GetOutputPort(port))
+        if rows is not None:
+            start, stop = start + rows[0], start + rows[1]
+        return (f"{key}_{port}", start, stop)
+
+    def rows(self, spans: dict, name):
+        """The log rows of signal ``name``: a slice where they are contiguous."""
+        index = [spans[key][0] + i for key, a, b in self.signals[name] for i in range(a, b)]
+        if index == list(range(index[0], index[-1] + 1)):
+            return slice(index[0], index[-1] + 1)
+        return np.array(index)
+
+
 def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
     """Every signal of interest, on the mode's log period (``CraneConfig.log_period``).
 
     One ``VectorLogSink`` (``log_signals``) records them all, gathered by
     ``LoggedSignals``: one publish event per sample; each name maps to its rows.
     """
-    ports = {}
-
-    def log(name, port):
-        ports[name] = port
-
-    plant, forces, controller = h.plant, h.forces, h.controller
-    log("plant_state", plant.get_state_output_port())
-    log("desired", h.trajectory.GetOutputPort("desired_piston"))
-    log("tool_desired", h.trajectory.GetOutputPort("desired_tool"))
+    plan = _LogPlan()
+    plant, controller = h.plant, h.controller
+    plan.port("plant_state", plant.get_state_output_port())
+    plan.port("desired", h.trajectory.GetOutputPort("desired_piston"))
+    plan.port("tool_desired", h.trajectory.GetOutputPort("desired_tool"))
     held_state = config.mode == "realistic"  # the log row leads the state: read it from there
     if held_state:
-        log("controller_state", controller.GetOutputPort("controller_state"))
+        plan.port("controller_state", controller.GetOutputPort("controller_state"))
     else:
-        log("control", controller.GetOutputPort("control_log"))
-    log("cylinder_force", forces.GetOutputPort("cylinder_force"))
+        plan.port("control", controller.GetOutputPort("control_log"))
     if config.controller.adaptation.enabled and config.mode == "ideal":
-        log("adapted_parameters", controller.GetOutputPort("adapted_parameters"))
-    log("friction_force", forces.GetOutputPort("friction_force"))
-    log("friction_work", forces.GetOutputPort("friction_work"))
-    log("end_stop_work", forces.GetOutputPort("end_stop_work"))
+        plan.port("adapted_parameters", controller.GetOutputPort("adapted_parameters"))
+    # The force application's signals, from each pair's ``cylinder`` rows (CYLINDER_SIGNALS).
+    signal = {name: i for i, name in enumerate(CYLINDER_SIGNALS)}
+    for name in ("cylinder_force", "friction_force", "friction_work", "end_stop_work"):
+        i = signal[name]
+        plan.parts(
+            name,
+            [plan.pair_output(s, c, "cylinder", (i, i + 1)) for c, s in zip(CYLINDERS, h.chambers)],
+        )
+    outputs = ("pressures", "flows", "energy", "held_time", "throttling_loss", "return_volume")
     for name, system in zip(CYLINDERS, h.chambers):
-        log(f"{name}_piston", forces.GetOutputPort(f"{name}_piston_state"))
-        log(f"{name}_pressures", system.GetOutputPort("pressures"))
-        log(f"{name}_flows", system.GetOutputPort("flows"))
-        log(f"{name}_energy", system.GetOutputPort("energy"))
-        log(f"{name}_valve", system.GetOutputPort("valve_opening"))
-        log(f"{name}_held", system.GetOutputPort("held_time"))
-        log(f"{name}_throttling", system.GetOutputPort("throttling_loss"))
-        log(f"{name}_return_volume", system.GetOutputPort("return_volume"))
-    log("supply_pressure", h.supply.GetOutputPort("supply_pressure"))
+        plan.parts(f"{name}_piston", [plan.pair_output(system, name, "cylinder", (0, 2))])
+        for output in outputs:
+            log_name = {"held_time": "held", "throttling_loss": "throttling"}.get(output, output)
+            plan.parts(f"{name}_{log_name}", [plan.pair_output(system, name, output)])
+        plan.parts(f"{name}_valve", [plan.pair_output(system, name, "valve_opening")])
+    plan.port("supply_pressure", h.supply.GetOutputPort("supply_pressure"))
     for i in range(h.supply.num_output_ports()):
         port = h.supply.get_output_port(i)
         if port.get_name() != "supply_pressure":
-            log(f"supply_{port.get_name()}", port)
-    gather = builder.AddSystem(LoggedSignals({name: port.size() for name, port in ports.items()}))
-    for name, port in ports.items():
+            plan.port(f"supply_{port.get_name()}", port)
+    gather = builder.AddSystem(
+        LoggedSignals({name: port.size() for name, port in plan.ports.items()})
+    )
+    for name, port in plan.ports.items():
         builder.Connect(port, gather.GetInputPort(name))
     sink = LogVectorOutput(gather.GetOutputPort("signals"), builder, config.log_period())
     sink.set_name("log_signals")
-    rows = {name: LoggedRows(sink, *span) for name, span in gather.rows.items()}
+    rows = {name: LoggedRows(sink, plan.rows(gather.rows, name)) for name in plan.signals}
     if held_state:
-        state = rows["controller_state"]
+        state = rows.pop("controller_state")
         size = controller.GetOutputPort("control_log").size()
-        rows["control"] = LoggedRows(state.sink, state.start, state.start + size)
-        if not config.controller.adaptation.enabled:
-            del rows["controller_state"]
+        rows["control"] = LoggedRows(sink, slice(state.rows.start, state.rows.start + size))
+        if config.controller.adaptation.enabled:
+            rows["controller_state"] = state
     return rows
 
 

@@ -11,6 +11,9 @@ block's. The kernel has two output ports, split by C++ demultiplexers:
 and ``state_signals`` (the outputs of the state alone). The latter have no
 direct feedthrough, so they may feed back into the inputs without an
 algebraic loop, as a ``SymbolicVectorSystem``'s state-only outputs may.
+Both kernel vectors are exported as well, under the same names, so that a
+logger can record every output through one or two ports (``output_rows``
+says where each output lies in them).
 """
 
 import numpy as np
@@ -126,6 +129,11 @@ class CompiledSystem(Diagram):
         split = builder.AddSystem(Demultiplexer([len(dynamics)] + [len(e) for _, e in signals]))
         split.set_name("evaluation")
         builder.Connect(kernel.GetOutputPort("evaluation"), split.get_input_port())
+        builder.ExportOutput(kernel.GetOutputPort("evaluation"), "evaluation")
+        self._rows, start = {}, len(dynamics)
+        for port, exprs in signals:
+            self._rows[port] = ("evaluation", start, start + len(exprs))
+            start += len(exprs)
         builder.Connect(split.get_output_port(0), integrator.get_input_port())
         gather = builder.AddSystem(Multiplexer([len(state)] + [len(v) for _, v in inputs]))
         gather.set_name("arguments")
@@ -148,10 +156,20 @@ class CompiledSystem(Diagram):
             split_state = builder.AddSystem(Demultiplexer([len(e) for _, e in held]))
             split_state.set_name("state_signals")
             builder.Connect(kernel.GetOutputPort("state_signals"), split_state.get_input_port())
+            builder.ExportOutput(kernel.GetOutputPort("state_signals"), "state_signals")
+            start = 0
+            for port, exprs in held:
+                self._rows[port] = ("state_signals", start, start + len(exprs))
+                start += len(exprs)
             for i, (port, _) in enumerate(held):
                 builder.ExportOutput(split_state.get_output_port(i), port)
         builder.BuildInto(self)
         self.set_name(name)
+
+    def output_rows(self, name):
+        """``(kernel port, start, stop)``: the rows of output ``name`` in the exported
+        ``evaluation`` or ``state_signals`` vector, which carry the same values."""
+        return self._rows[name]
 
     def set_state(self, root_context, value):
         """Set this block's state in the root context of the diagram it is in."""
