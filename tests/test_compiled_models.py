@@ -16,6 +16,7 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_crane.config import CraneConfig
 from drake_crane.model import friction
 from drake_crane.model.cylinders import (
+    CYLINDER_SIGNALS,
     CylinderForceApplication,
     CylinderMechanics,
     end_stop_force,
@@ -102,8 +103,8 @@ def _pairs_with_forces(geometry):
     for k, (cyl, link) in enumerate(zip((H.lift, H.tilt), geometry.cylinders)):
         mechanics = CylinderMechanics(link, k, cyl.friction, H)
         pair = builder.AddSystem(SmimoChamberPair(link.name, cyl, H, P0, mechanics=mechanics))
-        cylinder = forces.GetInputPort(f"{link.name}_cylinder")
-        builder.Connect(pair.GetOutputPort("cylinder"), cylinder)
+        joint = forces.GetInputPort(f"{link.name}_generalized_force")
+        builder.Connect(pair.GetOutputPort("generalized_force"), joint)
         for port in ("valve_command", "plant_state", "supply_pressure"):
             builder.ExportInput(pair.GetInputPort(port), f"{link.name}_{port}")
         pairs.append(pair)
@@ -146,23 +147,22 @@ def test_cylinder_forces_are_the_float_model(geometry):
         for k, (cyl, c) in enumerate(zip(geometry.cylinders, (H.lift, H.tilt))):
             x, J, _ = cyl.piston(q[k])
             xdot = J * v[k]
-            np.testing.assert_allclose(
-                forces.GetOutputPort(f"{cyl.name}_piston_state").Eval(fc_context),
-                [x, xdot],
-                rtol=1e-14,
+            signals = dict(
+                zip(
+                    CYLINDER_SIGNALS,
+                    pairs[k].GetOutputPort("cylinder").Eval(pairs[k].GetMyContextFromRoot(context)),
+                )
             )
+            np.testing.assert_allclose([signals["x"], signals["xdot"]], [x, xdot], rtol=1e-14)
             f_f = friction.friction_force(xdot, frictions[k])
             f_e = end_stop_force(x, xdot, cyl.stroke, H)
             stops += f_e != 0.0
             f_p = c.area_a * p[2 * k] - c.area_b * p[2 * k + 1]  # eq. 6
             f_c = f_p - f_f + f_e  # eq. 5
             assert tau[k] == pytest.approx(J * f_c, rel=1e-12)
-            assert forces.GetOutputPort("cylinder_force").Eval(fc_context)[k] == pytest.approx(
-                f_c, rel=1e-12
-            )
-            assert forces.GetOutputPort("friction_force").Eval(fc_context)[k] == pytest.approx(
-                f_f, rel=1e-13, abs=1e-9
-            )
+            assert signals["generalized_force"] == tau[k]
+            assert signals["cylinder_force"] == pytest.approx(f_c, rel=1e-12)
+            assert signals["friction_force"] == pytest.approx(f_f, rel=1e-13, abs=1e-9)
             works = pairs[k].derivatives(context)[-2:]
             assert works[0] == pytest.approx(f_e * xdot * 1e-3, rel=1e-12, abs=1e-15)
             assert works[1] == pytest.approx(f_f * xdot * 1e-3, rel=1e-12, abs=1e-15)

@@ -164,7 +164,10 @@ def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, pla
         )
         system = builder.AddSystem(system)
         builder.Connect(plant.get_state_output_port(), system.GetInputPort("plant_state"))
-        builder.Connect(system.GetOutputPort("cylinder"), forces.GetInputPort(f"{name}_cylinder"))
+        builder.Connect(
+            system.GetOutputPort("generalized_force"),
+            forces.GetInputPort(f"{name}_generalized_force"),
+        )
         chambers.append(system)
     return chambers
 

@@ -10,10 +10,9 @@ evaluated once on symbolic variables (``CylinderMechanics``) and compiled
 into each cylinder's chamber pair.
 """
 
-import numpy as np
 from pydrake import symbolic as sym
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Demultiplexer, MatrixGain, Multiplexer
+from pydrake.systems.primitives import Multiplexer
 
 from drake_crane.config import HydraulicsConfig
 from drake_crane.model import friction
@@ -84,41 +83,25 @@ class CylinderMechanics:
 
 
 class CylinderForceApplication(Diagram):
-    """Gathers both cylinders' forces on their joints, and their signals, by name.
+    """Gathers both cylinders' generalized forces ``J_x,k f_c,k`` into the plant's input.
 
     Each cylinder is computed in its chamber pair (``CylinderMechanics``);
-    this C++ block collects the pairs' ``cylinder`` outputs. Inputs:
-    ``lift_cylinder`` and ``tilt_cylinder`` (``CYLINDER_SIGNALS``). Outputs:
-    ``lift_piston_state`` and ``tilt_piston_state`` [x, xdot],
-    ``generalized_force`` (J_x^T f_c, to the plant), ``cylinder_force``
-    [f_c1, f_c2], ``friction_force`` [f_f1, f_f2], ``end_stop_force``,
-    ``friction_work`` (the seals' dissipation, ``integral f_f xdot dt``) and
-    ``end_stop_work`` (``integral f_e xdot dt``) [J].
+    this C++ block stacks the pairs' ``generalized_force`` outputs, one per
+    joint, in joint order. Inputs: ``lift_generalized_force`` and
+    ``tilt_generalized_force``; output ``generalized_force`` (to the plant).
+    The other cylinder signals (``CYLINDER_SIGNALS``) are each pair's
+    ``cylinder`` output. One multiplexer is all a stage passes through.
     """
 
     def __init__(self, geometry: CraneGeometry):
         super().__init__()
         self.geometry = geometry
         names = [cyl.name for cyl in geometry.cylinders]
-        m, n = len(CYLINDER_SIGNALS), len(names)
-        # Outputs: each piston state, then each gathered signal over the cylinders.
-        rows = [[k * m, k * m + 1] for k in range(n)]
-        rows += [[k * m + i for k in range(n)] for i in range(2, m)]
-        order = [r for group in rows for r in group]
         builder = DiagramBuilder()
-        gather = builder.AddSystem(Multiplexer([m] * n))
-        gather.set_name("cylinders")
-        # A permutation (each output one input times 1, exactly), in one C++ system.
-        pick = builder.AddSystem(MatrixGain(np.eye(m * n)[order]))
-        pick.set_name("by_signal")
-        split = builder.AddSystem(Demultiplexer([len(group) for group in rows]))
-        split.set_name("signals")
-        builder.Connect(gather.get_output_port(), pick.get_input_port())
-        builder.Connect(pick.get_output_port(), split.get_input_port())
+        gather = builder.AddSystem(Multiplexer([1] * len(names)))
+        gather.set_name("joints")
         for k, name in enumerate(names):
-            builder.ExportInput(gather.get_input_port(k), f"{name}_cylinder")
-        labels = [f"{name}_piston_state" for name in names] + list(CYLINDER_SIGNALS[2:])
-        for i, label in enumerate(labels):
-            builder.ExportOutput(split.get_output_port(i), label)
+            builder.ExportInput(gather.get_input_port(k), f"{name}_generalized_force")
+        builder.ExportOutput(gather.get_output_port(), "generalized_force")
         builder.BuildInto(self)
         self.set_name("cylinder_force_application")

@@ -119,9 +119,10 @@ class ChamberPair(CompiledSystem):
     ``supply_pressure`` [Pa] (from the supply system, ``drake_crane.model.supplies``).
     With ``mechanics`` (a ``cylinders.CylinderMechanics``) the block also
     computes its cylinder's kinematics and force on the joint: it reads
-    ``plant_state`` instead of ``piston_state``, outputs ``piston_state`` and
-    ``cylinder`` (``cylinders.CYLINDER_SIGNALS``, for the force
-    application), and integrates the end-stop and friction work.
+    ``plant_state`` instead of ``piston_state``, outputs ``piston_state``,
+    ``cylinder`` (``cylinders.CYLINDER_SIGNALS``) and ``generalized_force``
+    (``J_x f_c``, for the force application), and integrates the end-stop
+    and friction work.
     Outputs: ``pressures`` [Pa], ``pressure_force``
     (eq. 6) [N], ``energy`` ``[E (eq. 33) J, supply volume m^3]``,
     ``held_time`` (seconds at ``[a return, a supply, b return, b supply]``),
@@ -211,7 +212,12 @@ class ChamberPair(CompiledSystem):
             inputs = [("plant_state", plant_state)]
             piston, works, work_rates, signals, bindings = mechanics.expressions(plant_state, force)
             state, dynamics = [*state, *works], [*dynamics, *work_rates]
-            extra = [("piston_state", piston), ("cylinder", signals)]
+            # the joint's generalized force also on its own (the same expression, once)
+            extra = [
+                ("piston_state", piston),
+                ("cylinder", signals),
+                ("generalized_force", [signals[2]]),
+            ]
         bindings += [
             (v, [*command, p_a, p_b, supply[0]]),
             (w, [*(valve_outputs[:4]), piston[0], piston[1], supply[0]]),

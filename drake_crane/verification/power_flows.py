@@ -61,6 +61,7 @@ from pydrake.systems.primitives import LogVectorOutput
 from drake_crane.config import CYLINDERS, ConfigError, CraneConfig
 from drake_crane.control import vdc
 from drake_crane.control.setups import ValveSetup
+from drake_crane.model.cylinders import CYLINDER_SIGNALS
 from drake_crane.model.geometry import cross, perp, rot
 
 VCPS = ("BCC1", "B1", "T1", "B2", "T2", "B3", "T3", "B4", "T4", "G")
@@ -481,8 +482,9 @@ def cylinder_terms(setup: ValveSetup, c: CylinderState, cyl, gains, beta):
 class PowerFlowRecorder(LeafSystem):
     """Computes every VPF, accompanying function and dissipation term of the crane.
 
-    Inputs: ``plant_state``, ``reaction_forces`` (the plant's), ``cylinder_force``
-    (what the plant got), ``lift_pressures``, ``tilt_pressures``,
+    Inputs: ``plant_state``, ``reaction_forces`` (the plant's), ``lift_cylinder``
+    and ``tilt_cylinder`` (each pair's ``CYLINDER_SIGNALS``: the force the plant
+    got), ``lift_pressures``, ``tilt_pressures``,
     ``desired_piston``, ``supply_pressure`` (what the controller measures), and
     in realistic mode ``controller_state``. Output:
     ``power_flows``, laid out by ``Layout``; a logger samples it.
@@ -511,7 +513,9 @@ class PowerFlowRecorder(LeafSystem):
         self._reaction = self.DeclareAbstractInputPort(
             "reaction_forces", AbstractValue.Make([SpatialForce()])
         )
-        self._fc = self.DeclareVectorInputPort("cylinder_force", 2)
+        self._cylinders = [
+            self.DeclareVectorInputPort(f"{n}_cylinder", len(CYLINDER_SIGNALS)) for n in CYLINDERS
+        ]
         self._pressures = [self.DeclareVectorInputPort(f"{n}_pressures", 2) for n in CYLINDERS]
         self._desired = self.DeclareVectorInputPort("desired_piston", 8)
         self._supply = self.DeclareVectorInputPort("supply_pressure", 1)
@@ -535,10 +539,8 @@ class PowerFlowRecorder(LeafSystem):
         builder.Connect(
             plant.get_reaction_forces_output_port(), self.GetInputPort("reaction_forces")
         )
-        builder.Connect(
-            handles.forces.GetOutputPort("cylinder_force"), self.GetInputPort("cylinder_force")
-        )
         for name, system in zip(CYLINDERS, handles.chambers):
+            builder.Connect(system.GetOutputPort("cylinder"), self.GetInputPort(f"{name}_cylinder"))
             builder.Connect(
                 system.GetOutputPort("pressures"), self.GetInputPort(f"{name}_pressures")
             )
@@ -604,7 +606,8 @@ class PowerFlowRecorder(LeafSystem):
             for b, phi in zip(self.bodies, phis)
         )
         reactions = self._reaction.Eval(context)
-        f_c = tuple(float(f) for f in self._fc.Eval(context))
+        at = CYLINDER_SIGNALS.index("cylinder_force")
+        f_c = tuple(float(port.Eval(context)[at]) for port in self._cylinders)
         axes = cylinder_axes(g, q)
         F_J = []
         for k, (f, n, r) in enumerate(
