@@ -352,6 +352,9 @@ class SimulationConfig:
     ideal_log_period: float = positive(1e-2)
     settle_time: float = non_negative(0.0)
     stop_time: float = 0.0
+    # One compiled block for all chamber pairs (``model.compiled_system.FusedSystem``): one
+    # Python call per integrator stage instead of one per pair, the same results to the bit.
+    fuse_pairs: bool = False
 
     def duration(self, path_duration: float) -> float:
         """Simulated time: ``stop_time`` if set (a short horizon), else the path's time plus

@@ -185,6 +185,8 @@ simulation:
   ideal_log_period: 1.0e-2    # [D] ideal mode logs every 10 ms: a 1 ms log would bound its steps
                               #     (40071 instead of about 5400 per 40 s); verify records at 1 ms
   settle_time: 0.0
+  fuse_pairs: false           # [D] true: one compiled block for both pairs, one Python call per
+                              #     stage instead of two, identical results (the studies' choice)
 
 health:                       # [D] the verdict of a run that completes (README "Exit codes")
   max_tracking_error_mm: 50.0 # [D] largest piston error: the paper's runs stay below 1 mm, the

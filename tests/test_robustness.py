@@ -1,5 +1,6 @@
 """Robustness scenarios: what each one changes, a short run of two, and the full table."""
 
+import dataclasses as dc
 import json
 
 import pytest
@@ -8,6 +9,7 @@ from pydrake.common.yaml import yaml_dump_typed
 from drake_crane.cli.main import main
 from drake_crane.config import load_config
 from drake_crane.loop.build import build_diagram
+from drake_crane.studies.case import FUSED
 from drake_crane.studies.robustness import NAMES, SCENARIOS, adaptation_gain, run_scenarios
 from drake_crane.studies.sweep import configure
 
@@ -29,7 +31,9 @@ def test_every_scenario_is_a_valid_configuration(base):
     """Each scenario loads, and each but nominal changes the configuration it is given."""
     assert NAMES[0] == "nominal" and len(set(NAMES)) == len(NAMES)
     nominal = yaml_dump_typed(_scenario_config(base, "nominal"))
-    assert nominal == yaml_dump_typed(base)
+    # a study's case differs from its base only in running its pairs fused (``case.FUSED``)
+    studied = dc.replace(base, simulation=dc.replace(base.simulation, fuse_pairs=FUSED))
+    assert nominal == yaml_dump_typed(studied)
     for name in NAMES[1:]:
         assert yaml_dump_typed(_scenario_config(base, name)) != nominal, name
 

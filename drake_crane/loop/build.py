@@ -36,6 +36,7 @@ from drake_crane.control.references import (
     make_path,
 )
 from drake_crane.control.setups import ValveSetup, setup_for
+from drake_crane.model.compiled_system import FusedSystem
 from drake_crane.model.cylinders import (
     CYLINDER_SIGNALS,
     CylinderForceApplication,
@@ -138,19 +139,22 @@ def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, pla
     """One chamber-pair system per cylinder, with its cylinder's kinematics and force.
 
     Each pair reads the plant state and sends its cylinder's force to the
-    force application, which applies both to the plant.
+    force application, which applies both to the plant. With
+    ``simulation.fuse_pairs`` the pairs run as one compiled block
+    (``FusedSystem``, named ``hydraulics``); the returned members stand in for
+    the pairs when wiring.
     """
     per = setup.commands_per_cylinder
     limits = [math.inf] * setup.num_commands(len(CYLINDERS))
     if config.faults.stuck_valve != "":
         limits[int(config.faults.stuck_valve)] = config.faults.stuck_valve_limit
     spool = config.hydraulics.spool if config.mode == "realistic" else None
-    chambers = []
+    pairs = {}
     for k, (name, cyl, _, _) in enumerate(config.cylinders()):
         mechanics = CylinderMechanics(
             forces.geometry.cylinders[k], k, cyl.friction, config.hydraulics
         )
-        system = setup.chamber_pair(
+        pairs[name] = setup.chamber_pair(
             name,
             cyl,
             config,
@@ -162,14 +166,26 @@ def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, pla
             # one holds its commands, so its pairs compute every output in one call.
             held_outputs=config.mode == "ideal",
         )
-        system = builder.AddSystem(system)
-        builder.Connect(plant.get_state_output_port(), system.GetInputPort("plant_state"))
+    if config.simulation.fuse_pairs:
+        fused = builder.AddSystem(FusedSystem("hydraulics", pairs, SHARED_PAIR_INPUTS))
+        fused.compile()
+        builder.Connect(plant.get_state_output_port(), fused.GetInputPort("plant_state"))
+        chambers = list(fused.members.values())
+    else:
+        chambers = [builder.AddSystem(system) for system in pairs.values()]
+        for system in chambers:
+            system.compile()
+            builder.Connect(plant.get_state_output_port(), system.GetInputPort("plant_state"))
+    for name, system in zip(CYLINDERS, chambers):
         builder.Connect(
             system.GetOutputPort("generalized_force"),
             forces.GetInputPort(f"{name}_generalized_force"),
         )
-        chambers.append(system)
     return chambers
+
+
+# The inputs every chamber pair reads from the same source: one port when fused.
+SHARED_PAIR_INPUTS = ("plant_state", "supply_pressure")
 
 
 def _gather(builder, name, ports, selected=None):
@@ -203,10 +219,12 @@ def _add_supply(builder, config: CraneConfig, chambers):
             builder, "chamber_pressures", [c.GetOutputPort("pressures") for c in chambers]
         )
         builder.Connect(pressures, supply.GetInputPort("chamber_pressures"))
+    inputs = {}  # fused pairs share one supply-pressure input
     for chamber in chambers:
-        builder.Connect(
-            supply.GetOutputPort("supply_pressure"), chamber.GetInputPort("supply_pressure")
-        )
+        port = chamber.GetInputPort("supply_pressure")
+        inputs[(port.get_system().get_name(), int(port.get_index()))] = port
+    for port in inputs.values():
+        builder.Connect(supply.GetOutputPort("supply_pressure"), port)
     return supply
 
 
@@ -341,14 +359,15 @@ class _LogPlan:
     def parts(self, name, parts):
         self.signals[name] = parts
 
-    def pair_output(self, system, key, output, rows=None):
+    def pair_output(self, system, output, rows=None):
         """``(port key, start, stop)`` of ``output`` of chamber pair ``system``
-        (``rows``: a sub-range of it), registering the kernel port under ``key``."""
+        (``rows``: a sub-range of it), registering its kernel port."""
         port, start, stop = system.output_rows(output)
-        self.ports.setdefault(f"{key}_{port}", system.GetOutputPort(port))
+        key = f"{system.get_name()}_{port}"  # fused pairs share their kernel's vectors
+        self.ports.setdefault(key, system.GetOutputPort(port))
         if rows is not None:
             start, stop = start + rows[0], start + rows[1]
-        return (f"{key}_{port}", start, stop)
+        return (key, start, stop)
 
     def rows(self, spans: dict, name):
         """The log rows of signal ``name``: a slice where they are contiguous."""
@@ -382,15 +401,15 @@ def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
         i = signal[name]
         plan.parts(
             name,
-            [plan.pair_output(s, c, "cylinder", (i, i + 1)) for c, s in zip(CYLINDERS, h.chambers)],
+            [plan.pair_output(s, "cylinder", (i, i + 1)) for s in h.chambers],
         )
     outputs = ("pressures", "flows", "energy", "held_time", "throttling_loss", "return_volume")
     for name, system in zip(CYLINDERS, h.chambers):
-        plan.parts(f"{name}_piston", [plan.pair_output(system, name, "cylinder", (0, 2))])
+        plan.parts(f"{name}_piston", [plan.pair_output(system, "cylinder", (0, 2))])
         for output in outputs:
             log_name = {"held_time": "held", "throttling_loss": "throttling"}.get(output, output)
-            plan.parts(f"{name}_{log_name}", [plan.pair_output(system, name, output)])
-        plan.parts(f"{name}_valve", [plan.pair_output(system, name, "valve_opening")])
+            plan.parts(f"{name}_{log_name}", [plan.pair_output(system, output)])
+        plan.parts(f"{name}_valve", [plan.pair_output(system, "valve_opening")])
     plan.port("supply_pressure", h.supply.GetOutputPort("supply_pressure"))
     for i in range(h.supply.num_output_ports()):
         port = h.supply.get_output_port(i)

@@ -16,6 +16,8 @@ logger can record every output through one or two ports (``output_rows``
 says where each output lies in them).
 """
 
+import dataclasses as dc
+
 import numpy as np
 from pydrake import symbolic as sym
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
@@ -44,6 +46,19 @@ def _variables(expressions, bindings):
     return found
 
 
+@dc.dataclass(frozen=True)
+class Definition:
+    """What a ``CompiledSystem`` was built from (its constructor's arguments, by name)."""
+
+    state: list
+    inputs: list
+    dynamics: list
+    outputs: list
+    state_only: list
+    bindings: list
+    held_inputs: list
+
+
 class CompiledKernel(LeafSystem):
     """Calls the compiled code; two output ports, each from one input port.
 
@@ -67,22 +82,46 @@ class CompiledKernel(LeafSystem):
                 f"{sorted(held_inputs)} alone"
             )
         arguments = [*state, *(v for _, variables in inputs for v in variables)]
-        evaluate = codegen.compile_kernel(label, [arguments], [*dynamics, *signals], bindings)
+        # Compiled on first use (or ``compile``): a block that is fused into a larger one
+        # (``FusedSystem``) never generates code of its own.
+        self._sources = {
+            "evaluation": (label, [arguments], [*dynamics, *signals], bindings),
+            "state_signals": (f"{label} (state signals)", [reads], held, bindings),
+        }
+        self._kernels = {}
         port = self.DeclareVectorInputPort("arguments", len(arguments))
         self.DeclareVectorOutputPort(
-            "evaluation",
-            len(dynamics) + len(signals),
-            lambda context, out: evaluate(port.Eval(context), out.get_mutable_value()),
+            "evaluation", len(dynamics) + len(signals), self._calc("evaluation", port)
         )
         if held:
-            state_only = codegen.compile_kernel(f"{label} (state signals)", [reads], held, bindings)
             held_port = self.DeclareVectorInputPort("held_arguments", len(reads))
             self.DeclareVectorOutputPort(
                 "state_signals",
                 len(held),
-                lambda context, out: state_only(held_port.Eval(context), out.get_mutable_value()),
+                self._calc("state_signals", held_port),
                 prerequisites_of_calc={held_port.ticket()},
             )
+
+    def _calc(self, which, port):
+        kernels = self._kernels
+
+        def calc(context, out):
+            kernel = kernels.get(which)
+            if kernel is None:
+                kernel = self._compile(which)
+            kernel(port.Eval(context), out.get_mutable_value())
+
+        return calc
+
+    def _compile(self, which):
+        self._kernels[which] = codegen.compile_kernel(*self._sources[which])
+        return self._kernels[which]
+
+    def compile(self):
+        """Generate (or load from the cache) the compiled code now, not at the first call."""
+        for which in ("evaluation", "state_signals"):
+            if which not in self._kernels and self.HasOutputPort(which):
+                self._compile(which)
 
 
 class CompiledSystem(Diagram):
@@ -108,6 +147,15 @@ class CompiledSystem(Diagram):
         held_inputs=(),
     ):
         super().__init__()
+        self.definition = Definition(
+            list(state),
+            list(inputs),
+            list(dynamics),
+            list(outputs),
+            list(state_only),
+            list(bindings),
+            list(held_inputs),
+        )
         state_only, held_inputs = set(state_only), list(held_inputs)
         builder = DiagramBuilder()
         kernel = builder.AddSystem(
@@ -166,6 +214,10 @@ class CompiledSystem(Diagram):
         builder.BuildInto(self)
         self.set_name(name)
 
+    def compile(self):
+        """Generate (or load) this block's compiled code now (else at its first call)."""
+        self.GetSubsystemByName("kernel").compile()
+
     def output_rows(self, name):
         """``(kernel port, start, stop)``: the rows of output ``name`` in the exported
         ``evaluation`` or ``state_signals`` vector, which carry the same values."""
@@ -179,3 +231,73 @@ class CompiledSystem(Diagram):
     def derivatives(self, root_context) -> np.ndarray:
         """This block's state derivatives, in the root context of the diagram it is in."""
         return self.EvalTimeDerivatives(self.GetMyContextFromRoot(root_context)).CopyToVector()
+
+
+class FusedSystem(CompiledSystem):
+    """Several compiled blocks as one: a single kernel call per integrator stage for all.
+
+    ``members`` maps a prefix to a ``CompiledSystem`` (not added to any
+    diagram); their definitions are concatenated, each port renamed
+    ``<prefix>_<port>`` except the ``shared`` inputs, which every member reads
+    from one port (bound by ``bindings``, so that each member's expressions
+    are unchanged). The code is generated from the members' own expressions,
+    so that every output is computed as the member computes it.
+    ``members[prefix]`` then stands in for that member when wiring
+    (``FusedMember``).
+    """
+
+    def __init__(self, name, members: dict, shared=()):
+        state, inputs, dynamics, outputs, state_only, bindings, held = [], [], [], [], [], [], []
+        first = {}
+        for prefix, member in members.items():
+            d = member.definition
+            state += d.state
+            dynamics += d.dynamics
+            bindings += d.bindings
+            for port, variables in d.inputs:
+                if port not in shared:
+                    inputs.append((f"{prefix}_{port}", variables))
+                elif port in first:
+                    bindings.append((variables, [sym.Expression(v) for v in first[port]]))
+                else:
+                    first[port] = variables
+                    inputs.append((port, variables))
+            outputs += [(f"{prefix}_{port}", exprs) for port, exprs in d.outputs]
+            state_only += [f"{prefix}_{port}" for port in d.state_only]
+            for port in d.held_inputs:
+                port = port if port in shared else f"{prefix}_{port}"
+                if port not in held:
+                    held.append(port)
+        super().__init__(name, state, inputs, dynamics, outputs, state_only, bindings, held)
+        self.shared = tuple(shared)
+        self.members = {prefix: FusedMember(self, prefix) for prefix in members}
+
+
+class FusedMember:
+    """One member of a ``FusedSystem``, by its own port names (for wiring and logging)."""
+
+    KERNEL_PORTS = ("evaluation", "state_signals")
+
+    def __init__(self, fused: FusedSystem, prefix: str):
+        self.fused, self.prefix = fused, prefix
+
+    def _port(self, name, shared):
+        return name if name in shared else f"{self.prefix}_{name}"
+
+    def GetInputPort(self, name):
+        return self.fused.GetInputPort(self._port(name, self.fused.shared))
+
+    def HasInputPort(self, name):
+        return self.fused.HasInputPort(self._port(name, self.fused.shared))
+
+    def GetOutputPort(self, name):
+        return self.fused.GetOutputPort(self._port(name, self.KERNEL_PORTS))
+
+    def output_rows(self, name):
+        return self.fused.output_rows(self._port(name, ()))
+
+    def GetMyContextFromRoot(self, root_context):
+        return self.fused.GetMyContextFromRoot(root_context)
+
+    def get_name(self):
+        return self.fused.get_name()

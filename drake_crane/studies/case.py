@@ -20,6 +20,9 @@ RUN_METRICS = (
     "sim_time_s",
     "wall_time_s",
 )
+# Studies run many cases and draw no block diagram: their chamber pairs run as one compiled
+# block (``simulation.fuse_pairs``), which gives the same results to the bit, faster.
+FUSED = True
 STATUSES = ("ok", "config_error", "simulation_error", "error")
 METRIC_COLUMNS = (
     tuple(f"{name}_{m}" for name in ("lift", "tilt") for m in CYLINDER_METRICS) + RUN_METRICS
@@ -31,9 +34,11 @@ def configure(base_text: str, overrides: dict) -> CraneConfig:
 
     The overrides are merged into the YAML tree and loaded by ``load_config``,
     so they get the same type, key and range checks as a configuration file.
+    Study cases run with their chamber pairs fused (``FUSED``).
     """
     load_config(text=base_text)
     raw = yaml.safe_load(base_text) or {}
+    raw.setdefault("simulation", {})["fuse_pairs"] = FUSED  # an override may still turn it off
     for path, value in overrides.items():
         *parents, leaf = path.split(".")
         node = raw

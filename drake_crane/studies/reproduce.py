@@ -32,6 +32,7 @@ from drake_crane.loop.metrics import energy_kJ, indicator, tracking_error
 from drake_crane.loop.run import Results, simulate
 from drake_crane.loop.supply_books import supply_summary
 from drake_crane.studies import paper_data
+from drake_crane.studies.case import FUSED
 from drake_crane.studies.pool import local_pool, resolve_jobs
 
 # The paper's comparison: the conventional 4-way valve against SMIMO.
@@ -96,7 +97,8 @@ def run_case(config_yaml: str, keep_traces=True) -> dict:
 
 
 def case_config(base: CraneConfig, valve, t_f, policy=None) -> CraneConfig:
-    """``base`` with the valve, ``t_f`` and (optionally) the split policy replaced."""
+    """``base`` with the valve, ``t_f`` and (optionally) the split policy replaced, its
+    chamber pairs fused as every study's (``case.FUSED``)."""
     controller = base.controller
     if policy is not None:
         controller = dc.replace(controller, split_policy=policy)
@@ -105,6 +107,7 @@ def case_config(base: CraneConfig, valve, t_f, policy=None) -> CraneConfig:
         valve=valve,
         controller=controller,
         trajectory=dc.replace(base.trajectory, t_f=t_f),
+        simulation=dc.replace(base.simulation, fuse_pairs=FUSED),
     )
     validate(config)
     return config

@@ -37,7 +37,11 @@ class ToolPath:
 
     def flat_piston(self, t):
         """``piston(t)`` as one list ``[x_d, xdot_d, xddot_d, xdddot_d]`` of 8 values."""
-        p, dp, ddp, dddp = self.tool(t)
+        return self.piston_of_tool(self.tool(t))
+
+    def piston_of_tool(self, tool):
+        """``flat_piston`` from ``tool(t)``'s value (the inverse kinematics and its rates)."""
+        p, dp, ddp, dddp = tool
         g = self.geometry
         q = g.joint_angles(p)
         dq, ddq, dddq = g.tool_derivatives_to_joint(q, dp, ddp, dddp)
@@ -104,8 +108,9 @@ class PathSource(LeafSystem):
 
 def _desired(path, t):
     """``desired_piston`` then ``desired_tool`` at time ``t`` (12 values)."""
-    (x, z), (xdot, zdot) = path.tool(t)[:2]
-    return [*path.flat_piston(t), x, z, xdot, zdot]
+    tool = path.tool(t)
+    (x, z), (xdot, zdot) = tool[:2]
+    return [*path.piston_of_tool(tool), x, z, xdot, zdot]
 
 
 class SampledPathSource(Diagram):
