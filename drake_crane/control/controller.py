@@ -320,9 +320,9 @@ class SampledVdcController(LeafSystem):
         s = inputs.state.Eval(context)
         lift_p, tilt_p = inputs.pressures[0].Eval(context), inputs.pressures[1].Eval(context)
         ps = inputs.supply.Eval(context)[0]
-        new = discrete_state.get_mutable_vector(0).get_mutable_value()
+        new = discrete_state.get_mutable_value(0)  # one binding call per group, not two
         done = law.steps.sampled_update(
-            context.get_discrete_state(0).value(),
+            context.get_discrete_state().value(0),
             s,
             lift_p,
             tilt_p,
@@ -333,8 +333,8 @@ class SampledVdcController(LeafSystem):
             self.noise,
             self.resolution,
             new,
-            discrete_state.get_mutable_vector(1).get_mutable_value(),
-            discrete_state.get_mutable_vector(2).get_mutable_value(),
+            discrete_state.get_mutable_value(1),
+            discrete_state.get_mutable_value(2),
             self.raw_commands,
         )
         if not done:  # an encoder reads a position out of reach: the geometry says which
