@@ -28,9 +28,15 @@ from drake_crane.model.supplies.constant import ConstantPressureSource
 from drake_crane.studies.reproduce import reproduce
 
 
-def closed_loop(valve, mode, t_f, stop_time, repeats):
-    """Median wall time of a run, and its real-time factor and integrator counts."""
-    runs = [simulate(_config(valve, mode, t_f, stop_time)) for _ in range(repeats)]
+def closed_loop(valve, mode, t_f, stop_time, repeats, fused=False):
+    """Median wall time of a run, and its real-time factor and integrator counts.
+
+    ``fused``: the chamber pairs as one compiled block (``simulation.fuse_pairs``).
+    """
+    configs = [_config(valve, mode, t_f, stop_time) for _ in range(repeats)]
+    for config in configs:
+        config.simulation.fuse_pairs = fused
+    runs = [simulate(config) for config in configs]
     wall = statistics.median(r.wall_time_s for r in runs)
     r = runs[0]
     return {
@@ -166,6 +172,7 @@ def main(argv=None):
     for valve in ("smimo", "four_way"):
         for mode in ("realistic", "ideal"):
             out[f"{valve}_{mode}"] = closed_loop(valve, mode, 10.0, horizon, repeats)
+            out[f"{valve}_{mode}_fused"] = closed_loop(valve, mode, 10.0, horizon, repeats, True)
     out["first_run_s"] = first_run_s()
     out["controller_step_us"] = controller_step_us(20 if smoke else 2000)
     out["chamber_eval_us"] = chamber_eval_us(20 if smoke else 5000)
@@ -183,11 +190,12 @@ def main(argv=None):
     if args.json:
         print(json.dumps(out))
         return 0
-    print(f"{'case':<22}{'RTF':>8}{'wall [s]':>10}{'sim [s]':>9}{'steps':>9}{'derivs':>9}")
-    for key in ("smimo_realistic", "four_way_realistic", "smimo_ideal", "four_way_ideal"):
+    print(f"{'case':<28}{'RTF':>8}{'wall [s]':>10}{'sim [s]':>9}{'steps':>9}{'derivs':>9}")
+    cases = [f"{v}_{m}" for m in ("realistic", "ideal") for v in ("smimo", "four_way")]
+    for key in [k for case in cases for k in (case, f"{case}_fused")]:
         r = out[key]
         print(
-            f"{key:<22}{r['realtime_factor']:>8.2f}{r['wall_s']:>10.2f}{r['sim_s']:>9.1f}"
+            f"{key:<28}{r['realtime_factor']:>8.2f}{r['wall_s']:>10.2f}{r['sim_s']:>9.1f}"
             f"{r['steps']:>9}{r['derivative_evaluations']:>9}"
         )
     first = out["first_run_s"]
