@@ -242,7 +242,7 @@ class FusedSystem(CompiledSystem):
     from one port (bound by ``bindings``, so that each member's expressions
     are unchanged). The code is generated from the members' own expressions,
     so that every output is computed as the member computes it.
-    ``members[prefix]`` then stands in for that member when wiring
+    ``self.members[prefix]`` then stands in for that member when wiring
     (``FusedMember``).
     """
 
@@ -286,9 +286,6 @@ class FusedMember:
 
     def GetInputPort(self, name):
         return self.fused.GetInputPort(self._port(name, self.fused.shared))
-
-    def HasInputPort(self, name):
-        return self.fused.HasInputPort(self._port(name, self.fused.shared))
 
     def GetOutputPort(self, name):
         return self.fused.GetOutputPort(self._port(name, self.KERNEL_PORTS))
