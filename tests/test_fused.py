@@ -3,10 +3,14 @@
 import numpy as np
 import pytest
 
-from drake_crane.config import run_config
-from drake_crane.loop.build import build_diagram
+from drake_crane.config import CraneConfig, run_config
+from drake_crane.loop.build import SHARED_PAIR_INPUTS, build_diagram
 from drake_crane.loop.run import simulate
 from drake_crane.model.compiled_system import FusedSystem
+from drake_crane.model.cylinders import CylinderMechanics
+from drake_crane.model.geometry import crane_geometry
+from drake_crane.model.hydraulics import FourWayCylinder, SmimoChamberPair
+from drake_crane.model.plant import make_plant
 
 
 def _kernels(diagram):
@@ -74,3 +78,52 @@ def test_fused_pairs_feed_a_pump_bit_identically(kind):
     assert a.steps == b.steps
     for name in a.logs:
         np.testing.assert_array_equal(a.logs[name], b.logs[name], err_msg=name)
+
+
+@pytest.mark.parametrize("kind", [SmimoChamberPair, FourWayCylinder], ids=["smimo", "four_way"])
+@pytest.mark.parametrize("held", [False, True], ids=["one_call", "held_outputs"])
+def test_fused_block_equals_its_members_at_random_states(kind, held):
+    """Derivatives and every output of the fused block, against each member alone, bit for
+    bit, at random states, commands, plant states and supply pressures."""
+    h = CraneConfig().hydraulics
+    geometry = crane_geometry(make_plant()[0], h)
+    rng = np.random.default_rng(11)
+    n = kind.NUM_COMMANDS
+
+    def pair(k, cyl, p0):
+        mechanics = CylinderMechanics(geometry.cylinders[k], k, cyl.friction, h)
+        return kind(f"pair{k}", cyl, h, p0, h.spool, (3.0,) * n, mechanics, held)
+
+    members = {"lift": pair(0, h.lift, (8e6, 5e6)), "tilt": pair(1, h.tilt, (6e6, 7e6))}
+    alone = {name: (s, s.CreateDefaultContext()) for name, s in members.items()}
+    fused = FusedSystem("both", dict(members), SHARED_PAIR_INPUTS)
+    context = fused.CreateDefaultContext()
+    sizes = [s.num_continuous_states() for s in members.values()]
+    for _ in range(10):
+        q = [cyl.joint_angle(rng.uniform(0.05, cyl.stroke - 0.05)) for cyl in geometry.cylinders]
+        plant_state = [*q, *rng.uniform(-0.3, 0.3, 2)]
+        ps = rng.uniform(12e6, 19e6)
+        states = [rng.uniform(-3.0, 3.0, size) for size in sizes]
+        fused.GetInputPort("plant_state").FixValue(context, plant_state)
+        fused.GetInputPort("supply_pressure").FixValue(context, [ps])
+        fused.set_state(context, np.concatenate(states))
+        for (name, (system, own)), z in zip(alone.items(), states):
+            u = rng.uniform(-8.0, 8.0, n)
+            fused.GetInputPort(f"{name}_valve_command").FixValue(context, u)
+            system.GetInputPort("valve_command").FixValue(own, u)
+            system.GetInputPort("plant_state").FixValue(own, plant_state)
+            system.GetInputPort("supply_pressure").FixValue(own, [ps])
+            system.set_state(own, z)
+        derivatives = fused.derivatives(context)
+        start = 0
+        for (name, (system, own)), size in zip(alone.items(), sizes):
+            np.testing.assert_array_equal(
+                derivatives[start : start + size], system.derivatives(own)
+            )
+            start += size
+            for port, _ in system.definition.outputs:
+                np.testing.assert_array_equal(
+                    fused.GetOutputPort(f"{name}_{port}").Eval(context),
+                    system.GetOutputPort(port).Eval(own),
+                    err_msg=f"{name} {port}",
+                )
