@@ -8,6 +8,7 @@ import pytest
 
 from drake_crane.config import ConfigError, load_config, read_cycle
 from drake_crane.control.references import make_path
+from drake_crane.control.references.base import PathSource, sampled_desired
 from drake_crane.control.references.rectangle import RectanglePath
 
 ISSUE_CYCLE = (
@@ -211,3 +212,38 @@ def test_duty_cycles_run_in_both_modes(cycle, mode):
 @pytest.mark.parametrize("cycle", list(CYCLES))
 def test_whole_duty_cycles_run_in_both_modes(cycle, mode):
     assert _tracks(CYCLES[cycle], mode) < 2e-3
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "trajectory: {t_f: 2.5}",
+        ISSUE_CYCLE,
+        "trajectory: {kind: csv, file: loading_cycle.csv}",
+    ],
+    ids=["rectangle", "waypoints", "csv"],
+)
+def test_compiled_reference_samples_are_the_python_path(geometry, text):
+    """The compiled inverse kinematics of the sampled reference (``sampled_desired``) gives the
+    same floats as ``flat_piston`` and ``tool`` in Python, and ``PathSource`` serves them."""
+    path = _path(geometry, text)
+    times = np.random.default_rng(3).uniform(-0.5, path.duration + 0.5, 300).tolist()
+    compiled = sampled_desired(path, times)
+    python = np.array([[*path.flat_piston(t), *np.ravel(path.tool(t)[:2])] for t in times]).T
+    np.testing.assert_array_equal(compiled, python)
+    source = PathSource(path)
+    context = source.CreateDefaultContext()
+    for k, t in enumerate(times[:20]):
+        context.SetTime(t)
+        np.testing.assert_array_equal(
+            source.GetOutputPort("desired_piston").Eval(context), python[:8, k]
+        )
+
+
+def test_an_unreachable_reference_sample_names_the_point(geometry):
+    """A tool point out of reach stops the compiled sampling with the geometry's error."""
+    path = _path(geometry, "trajectory: {t_f: 2.5}")
+    far = type(path)(geometry, load_config(text="trajectory: {t_f: 2.5}").trajectory)
+    far.tool = lambda t: [(9.0, 9.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0)]
+    with pytest.raises(ValueError, match=r"tool point \(9.0, 9.0\) is out of reach"):
+        sampled_desired(far, [0.0, 0.1])

@@ -17,6 +17,7 @@ systems compile them to C++.
 """
 
 import dataclasses as dc
+import functools
 import math
 
 from drake_crane.config import ConfigError
@@ -125,8 +126,7 @@ class CraneGeometry:
 
     def body_angles(self, q1, q2):
         """World orientation of the lift boom and of the tilt boom."""
-        phi1 = self.lift_angle + q1
-        return phi1, phi1 + self.tilt_angle + q2
+        return body_angles(self, q1, q2)
 
     def tool_position(self, q1, q2):
         """Forward kinematics of the tool point in world (x, z)."""
@@ -150,53 +150,86 @@ class CraneGeometry:
             "tilt_rod": _add(o2, rot(phi2, self.tilt.rod_pin_child)),
         }
 
+    @functools.cached_property
+    def arms(self):
+        """``|p|, |t|``: the lengths of the tilt pivot's and the tool point's arms."""
+        return math.hypot(*self.tilt_pivot), math.hypot(*self.tool_point)
+
     def joint_angles(self, point):
         """Closed-form inverse kinematics of the tool point (elbow branch of the crane)."""
-        d = _sub(point, self.lift_pivot)
-        d = rot(-self.lift_angle, d)
-        p, t = self.tilt_pivot, self.tool_point
-        lp, lt = math.hypot(*p), math.hypot(*t)
-        c = (d[0] ** 2 + d[1] ** 2 - lp**2 - lt**2) / (2 * lp * lt)
-        if not -1.0 <= c <= 1.0:
+        q = tool_joint_angles(self, point)
+        if math.isnan(q[0]):
             raise ValueError(f"tool point {point} is out of reach")
-        # |p + R(alpha2 + q2) t|: the angle between p and R(...) t is
-        # alpha2 + q2 + psi_t - psi_p; the crane folds its tilt boom down.
-        rel = -math.acos(c)
-        q2 = rel - self.tilt_angle - math.atan2(t[1], t[0]) + math.atan2(p[1], p[0])
-        v = _add(p, rot(self.tilt_angle + q2, t))
-        q1 = math.atan2(d[1], d[0]) - math.atan2(v[1], v[0])
-        return wrap_angle(q1), wrap_angle(q2)
+        return q
 
     def tool_derivatives_to_joint(self, q, dp, ddp, dddp):
-        """Joint rates from tool-point rates (1st to 3rd derivative), exactly.
+        """Joint rates from tool-point rates (1st to 3rd derivative), exactly
+        (``tool_rates_to_joint``)."""
+        return tool_rates_to_joint(self, q, dp, ddp, dddp)
 
-        With ``A = R(phi1) p`` and ``B = R(phi2) t`` the tool point is
-        ``o + A + B``; differentiating three times gives linear equations in
-        the highest joint derivative with the matrix ``[J A, J B]``.
-        """
-        phi1, phi2 = self.body_angles(*q)
-        A = rot(phi1, self.tilt_pivot)
-        B = rot(phi2, self.tool_point)
-        JA, JB = perp(A), perp(B)
-        det = JA[0] * JB[1] - JB[0] * JA[1]
 
-        def solve(r):
-            w1 = (r[0] * JB[1] - JB[0] * r[1]) / det
-            w12 = (JA[0] * r[1] - r[0] * JA[1]) / det
-            return w1, w12
+# The crane's kinematics as functions of a geometry ``g``: a ``CraneGeometry`` in Python, its
+# stand-in ``jit.GeometryParams`` in compiled code (the reference's samples), one source.
+# Powers are written as products: numba multiplies where Python calls ``pow``, which can
+# differ in the last bit; with products both give the same floats.
 
-        w1, w12 = solve(dp)
-        r2 = (
-            ddp[0] + A[0] * w1**2 + B[0] * w12**2,
-            ddp[1] + A[1] * w1**2 + B[1] * w12**2,
-        )
-        a1, a12 = solve(r2)
-        r3 = tuple(
-            dddp[i] + 3 * (A[i] * w1 * a1 + B[i] * w12 * a12) + (JA[i] * w1**3 + JB[i] * w12**3)
-            for i in range(2)
-        )
-        j1, j12 = solve(r3)
-        return (w1, w12 - w1), (a1, a12 - a1), (j1, j12 - j1)
+
+def body_angles(g, q1, q2):
+    """World orientation of the lift boom and of the tilt boom."""
+    phi1 = g.lift_angle + q1
+    return phi1, phi1 + g.tilt_angle + q2
+
+
+def tool_joint_angles(g, point):
+    """``CraneGeometry.joint_angles``, with NaNs for a point out of reach."""
+    d = _sub(point, g.lift_pivot)
+    d = rot(-g.lift_angle, d)
+    p, t = g.tilt_pivot, g.tool_point
+    lp, lt = g.arms
+    c = (d[0] * d[0] + d[1] * d[1] - lp * lp - lt * lt) / (2 * lp * lt)
+    if not -1.0 <= c <= 1.0:
+        return math.nan, math.nan
+    # |p + R(alpha2 + q2) t|: the angle between p and R(...) t is
+    # alpha2 + q2 + psi_t - psi_p; the crane folds its tilt boom down.
+    rel = -math.acos(c)
+    q2 = rel - g.tilt_angle - math.atan2(t[1], t[0]) + math.atan2(p[1], p[0])
+    v = _add(p, rot(g.tilt_angle + q2, t))
+    q1 = math.atan2(d[1], d[0]) - math.atan2(v[1], v[0])
+    return wrap_angle(q1), wrap_angle(q2)
+
+
+def _solve(JA, JB, det, r):
+    """``[J A, J B] w = r`` for ``w = (w1, w12)``."""
+    w1 = (r[0] * JB[1] - JB[0] * r[1]) / det
+    w12 = (JA[0] * r[1] - r[0] * JA[1]) / det
+    return w1, w12
+
+
+def tool_rates_to_joint(g, q, dp, ddp, dddp):
+    """Joint rates from tool-point rates (1st to 3rd derivative), exactly.
+
+    With ``A = R(phi1) p`` and ``B = R(phi2) t`` the tool point is
+    ``o + A + B``; differentiating three times gives linear equations in
+    the highest joint derivative with the matrix ``[J A, J B]``.
+    """
+    phi1, phi2 = body_angles(g, q[0], q[1])
+    A = rot(phi1, g.tilt_pivot)
+    B = rot(phi2, g.tool_point)
+    JA, JB = perp(A), perp(B)
+    det = JA[0] * JB[1] - JB[0] * JA[1]
+    w1, w12 = _solve(JA, JB, det, dp)
+    r2 = (
+        ddp[0] + A[0] * (w1 * w1) + B[0] * (w12 * w12),
+        ddp[1] + A[1] * (w1 * w1) + B[1] * (w12 * w12),
+    )
+    a1, a12 = _solve(JA, JB, det, r2)
+    c1, c12 = w1 * w1 * w1, w12 * w12 * w12
+    r3 = (
+        dddp[0] + 3 * (A[0] * w1 * a1 + B[0] * w12 * a12) + (JA[0] * c1 + JB[0] * c12),
+        dddp[1] + 3 * (A[1] * w1 * a1 + B[1] * w12 * a12) + (JA[1] * c1 + JB[1] * c12),
+    )
+    j1, j12 = _solve(JA, JB, det, r3)
+    return (w1, w12 - w1), (a1, a12 - a1), (j1, j12 - j1)
 
 
 def _add(a, b):

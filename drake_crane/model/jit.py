@@ -69,6 +69,14 @@ for _f in (
     hydraulics.orifice_root,
     hydraulics.chamber_volumes,
     geometry.wrap_angle,
+    geometry.rot,
+    geometry.perp,
+    geometry._add,
+    geometry._sub,
+    geometry.body_angles,
+    geometry.tool_joint_angles,
+    geometry._solve,
+    geometry.tool_rates_to_joint,
 ):
     register_jitable(_f)
 
@@ -103,11 +111,44 @@ for _name in ("length_derivatives", "piston", "joint_cosine", "angle_of_cosine")
     overload_method(types.BaseNamedTuple, _name)(_linkage_method(getattr(CylinderLinkage, _name)))
 
 
+class GeometryParams(
+    collections.namedtuple(
+        "GeometryParams", "lift_pivot lift_angle tilt_pivot tilt_angle tool_point lift tilt arms"
+    )
+):
+    """``CraneGeometry``'s fields that the tool-point kinematics reads, for compiled code."""
+
+    __slots__ = ()
+
+    @classmethod
+    def of(cls, g: geometry.CraneGeometry):
+        return cls(
+            *(getattr(g, f) for f in cls._fields[:5]),
+            LinkageParams.of(g.lift),
+            LinkageParams.of(g.tilt),
+            g.arms,
+        )
+
+
+_GEOMETRY_ENTRIES = {}
+
+
+def geometry_entry(g: geometry.CraneGeometry, function):
+    """``function(g, *args)`` (``register_jitable``) compiled, as ``call(*args)`` on ``g``."""
+    params = GeometryParams.of(g)
+    key = (function.__module__, function.__name__, params)
+    if key not in _GEOMETRY_ENTRIES:
+        entry = getattr(compile_entry_points(params, (function,)), function.__name__)
+        constants = flatten(params)
+        _GEOMETRY_ENTRIES[key] = lambda *args: entry(constants, *args)
+    return _GEOMETRY_ENTRIES[key]
+
+
 def _source_digest():
     """The hash of the package's model and control sources: what compiled laws depend on."""
     root = Path(__file__).resolve().parent.parent
     h = hashlib.sha256(numba.__version__.encode())
-    for path in sorted([*root.glob("model/*.py"), *root.glob("control/*.py")]):
+    for path in sorted([*root.glob("model/*.py"), *root.glob("control/**/*.py")]):
         h.update(path.name.encode())
         h.update(path.read_bytes())
     return h.hexdigest()[:16]

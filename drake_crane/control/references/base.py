@@ -9,13 +9,16 @@ time (the ideal controller reads it at every integrator stage);
 C++.
 """
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_crane.config import ConfigError
-from drake_crane.model.geometry import CraneGeometry
+from drake_crane.model import jit
+from drake_crane.model.geometry import CraneGeometry, tool_joint_angles, tool_rates_to_joint
 
 
 class ToolPath:
@@ -42,17 +45,10 @@ class ToolPath:
     def piston_of_tool(self, tool):
         """``flat_piston`` from ``tool(t)``'s value (the inverse kinematics and its rates)."""
         p, dp, ddp, dddp = tool
-        g = self.geometry
-        q = g.joint_angles(p)
-        dq, ddq, dddq = g.tool_derivatives_to_joint(q, dp, ddp, dddp)
         out = [0.0] * 8
-        for k, cyl in enumerate(g.cylinders):
-            ell, l1, l2, l3 = cyl.length_derivatives(q[k])
-            w, a, j = dq[k], ddq[k], dddq[k]
-            out[k] = ell - cyl.dead_length
-            out[2 + k] = l1 * w
-            out[4 + k] = l2 * w * w + l1 * a
-            out[6 + k] = l3 * w**3 + 3 * l2 * w * a + l1 * j
+        piston_of_tool(self.geometry, p, dp, ddp, dddp, out)
+        if math.isnan(out[0]):
+            self.geometry.joint_angles(p)  # raises the error that names the point
         return out
 
     def piston(self, t):
@@ -81,6 +77,46 @@ class ToolPath:
                 )
 
 
+def piston_of_tool(g, p, dp, ddp, dddp, out):
+    """The pistons' ``[x_d, xdot_d, xddot_d, xdddot_d]`` into ``out`` from the tool point and
+    its rates, for geometry ``g`` (NaNs out of reach); Python and compiled code (``sample``)."""
+    q = tool_joint_angles(g, p)
+    dq, ddq, dddq = tool_rates_to_joint(g, q, dp, ddp, dddp)
+    for k, cyl in enumerate((g.lift, g.tilt)):
+        ell, l1, l2, l3 = cyl.length_derivatives(q[k])
+        w, a, j = dq[k], ddq[k], dddq[k]
+        out[k] = ell - cyl.dead_length
+        out[2 + k] = l1 * w
+        out[4 + k] = l2 * w * w + l1 * a
+        out[6 + k] = l3 * (w * w * w) + 3 * l2 * w * a + l1 * j
+
+
+def sample_pistons(g, tools, out):
+    """``piston_of_tool`` of each row ``[p, dp, ddp, dddp]`` (8 values) of ``tools``."""
+    for i in range(tools.shape[0]):
+        r = tools[i]
+        piston_of_tool(g, (r[0], r[1]), (r[2], r[3]), (r[4], r[5]), (r[6], r[7]), out[i])
+
+
+jit.register_jitable(piston_of_tool)
+jit.register_jitable(sample_pistons)
+
+
+def sampled_desired(path: "ToolPath", times) -> np.ndarray:
+    """``desired_piston`` then ``desired_tool`` at each of ``times``, ``12 x len(times)``.
+
+    ``tool(t)`` runs as Python (a path is any plug-in); the inverse kinematics
+    of all samples is one compiled call of the same source (``piston_of_tool``).
+    """
+    tools = np.array([[c for pair in path.tool(t) for c in pair] for t in times])
+    out = np.empty((len(times), 8))
+    jit.geometry_entry(path.geometry, sample_pistons)(tools, out)
+    bad = np.flatnonzero(np.isnan(out[:, 0]))
+    if bad.size:
+        path.geometry.joint_angles(tuple(tools[bad[0], :2].tolist()))  # raises, naming the point
+    return np.hstack([out, tools[:, :4]]).T
+
+
 class PathSource(LeafSystem):
     """Source of the desired motion of a ``ToolPath``.
 
@@ -94,23 +130,24 @@ class PathSource(LeafSystem):
         self.path = path
         time = {self.time_ticket()}
         self.DeclareVectorOutputPort(
-            "desired_piston",
-            8,
-            lambda c, o: o.SetFromVector(path.flat_piston(c.get_time())),
-            prerequisites_of_calc=time,
+            "desired_piston", 8, self._calc_piston, prerequisites_of_calc=time
         )
         self.DeclareVectorOutputPort("desired_tool", 4, self._calc_tool, prerequisites_of_calc=time)
+        # ``flat_piston`` as one compiled call of its own source (the same floats)
+        self._sample = jit.geometry_entry(path.geometry, sample_pistons)
+        self._tools, self._pistons = np.empty((1, 8)), np.empty((1, 8))
+
+    def _calc_piston(self, context, out):
+        tools = self._tools
+        tools[0] = [c for pair in self.path.tool(context.get_time()) for c in pair]
+        self._sample(tools, self._pistons)
+        if math.isnan(self._pistons[0, 0]):
+            self.path.geometry.joint_angles(tuple(tools[0, :2].tolist()))  # raises: names it
+        out.SetFromVector(self._pistons[0])
 
     def _calc_tool(self, context, out):
         (x, z), (xdot, zdot) = self.path.tool(context.get_time())[:2]
         out.SetFromVector((x, z, xdot, zdot))
-
-
-def _desired(path, t):
-    """``desired_piston`` then ``desired_tool`` at time ``t`` (12 values)."""
-    tool = path.tool(t)
-    (x, z), (xdot, zdot) = tool[:2]
-    return [*path.piston_of_tool(tool), x, z, xdot, zdot]
 
 
 class SampledPathSource(Diagram):
@@ -128,7 +165,7 @@ class SampledPathSource(Diagram):
         self.path = path
         count = int(np.ceil(duration / period)) + 2
         times = np.arange(count) * period  # k * period, as the periodic events' times
-        values = np.array([_desired(path, t) for t in times.tolist()]).T
+        values = sampled_desired(path, times.tolist())
         builder = DiagramBuilder()
         source = builder.AddSystem(
             TrajectorySource(PiecewisePolynomial.ZeroOrderHold(times, values))
