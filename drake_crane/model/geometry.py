@@ -142,12 +142,12 @@ class CraneGeometry:
         """World positions of the barrel and rod pins of both cylinders."""
         phi1, phi2 = self.body_angles(q1, q2)
         o1 = self.lift_pivot
-        o2 = _add(o1, rot(phi1, self.tilt_pivot))
+        o2 = vector_sum(o1, rot(phi1, self.tilt_pivot))
         return {
             "lift_barrel": self.lift.barrel_pin_parent,
-            "lift_rod": _add(o1, rot(phi1, self.lift.rod_pin_child)),
-            "tilt_barrel": _add(o1, rot(phi1, self.tilt.barrel_pin_parent)),
-            "tilt_rod": _add(o2, rot(phi2, self.tilt.rod_pin_child)),
+            "lift_rod": vector_sum(o1, rot(phi1, self.lift.rod_pin_child)),
+            "tilt_barrel": vector_sum(o1, rot(phi1, self.tilt.barrel_pin_parent)),
+            "tilt_rod": vector_sum(o2, rot(phi2, self.tilt.rod_pin_child)),
         }
 
     @functools.cached_property
@@ -182,7 +182,7 @@ def body_angles(g, q1, q2):
 
 def tool_joint_angles(g, point):
     """``CraneGeometry.joint_angles``, with NaNs for a point out of reach."""
-    d = _sub(point, g.lift_pivot)
+    d = vector_difference(point, g.lift_pivot)
     d = rot(-g.lift_angle, d)
     p, t = g.tilt_pivot, g.tool_point
     lp, lt = g.arms
@@ -193,12 +193,12 @@ def tool_joint_angles(g, point):
     # alpha2 + q2 + psi_t - psi_p; the crane folds its tilt boom down.
     rel = -math.acos(c)
     q2 = rel - g.tilt_angle - math.atan2(t[1], t[0]) + math.atan2(p[1], p[0])
-    v = _add(p, rot(g.tilt_angle + q2, t))
+    v = vector_sum(p, rot(g.tilt_angle + q2, t))
     q1 = math.atan2(d[1], d[0]) - math.atan2(v[1], v[0])
     return wrap_angle(q1), wrap_angle(q2)
 
 
-def _solve(JA, JB, det, r):
+def solve_rates(JA, JB, det, r):
     """``[J A, J B] w = r`` for ``w = (w1, w12)``."""
     w1 = (r[0] * JB[1] - JB[0] * r[1]) / det
     w12 = (JA[0] * r[1] - r[0] * JA[1]) / det
@@ -217,26 +217,28 @@ def tool_rates_to_joint(g, q, dp, ddp, dddp):
     B = rot(phi2, g.tool_point)
     JA, JB = perp(A), perp(B)
     det = JA[0] * JB[1] - JB[0] * JA[1]
-    w1, w12 = _solve(JA, JB, det, dp)
+    w1, w12 = solve_rates(JA, JB, det, dp)
     r2 = (
         ddp[0] + A[0] * (w1 * w1) + B[0] * (w12 * w12),
         ddp[1] + A[1] * (w1 * w1) + B[1] * (w12 * w12),
     )
-    a1, a12 = _solve(JA, JB, det, r2)
+    a1, a12 = solve_rates(JA, JB, det, r2)
     c1, c12 = w1 * w1 * w1, w12 * w12 * w12
     r3 = (
         dddp[0] + 3 * (A[0] * w1 * a1 + B[0] * w12 * a12) + (JA[0] * c1 + JB[0] * c12),
         dddp[1] + 3 * (A[1] * w1 * a1 + B[1] * w12 * a12) + (JA[1] * c1 + JB[1] * c12),
     )
-    j1, j12 = _solve(JA, JB, det, r3)
+    j1, j12 = solve_rates(JA, JB, det, r3)
     return (w1, w12 - w1), (a1, a12 - a1), (j1, j12 - j1)
 
 
-def _add(a, b):
+def vector_sum(a, b):
+    """``a + b`` of planar vectors."""
     return (a[0] + b[0], a[1] + b[1])
 
 
-def _sub(a, b):
+def vector_difference(a, b):
+    """``a - b`` of planar vectors."""
     return (a[0] - b[0], a[1] - b[1])
 
 

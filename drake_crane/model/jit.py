@@ -71,11 +71,11 @@ for _f in (
     geometry.wrap_angle,
     geometry.rot,
     geometry.perp,
-    geometry._add,
-    geometry._sub,
+    geometry.vector_sum,
+    geometry.vector_difference,
     geometry.body_angles,
     geometry.tool_joint_angles,
-    geometry._solve,
+    geometry.solve_rates,
     geometry.tool_rates_to_joint,
 ):
     register_jitable(_f)
