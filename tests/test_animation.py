@@ -4,6 +4,7 @@ where its web server listens."""
 import ipaddress
 import math
 import shutil
+import subprocess
 
 import numpy as np
 import psutil
@@ -134,3 +135,26 @@ def test_animate_listens_on_loopback_only_unless_asked(tmp_path, monkeypatch):
     assert main([*argv, "--out", str(tmp_path / "b.html"), "--meshcat-host", "*"]) == 0
     assert any(a.is_unspecified for a in listening(servers[1].port()))
     assert (tmp_path / "a.html").stat().st_size > 500_000
+
+
+def test_a_hung_browser_keeps_the_page_and_says_so(tmp_path, monkeypatch, capsys):
+    """Chromium that never finishes: each try is killed at the timeout, tried again once, and
+    ``animate --png`` keeps its HTML page, saves no frame and says why on one line."""
+    calls = []
+
+    def hang(cmd, **kwargs):
+        calls.append([a for a in cmd if a.startswith("--user-data-dir=")])
+        raise subprocess.TimeoutExpired(cmd, kwargs["timeout"])
+
+    monkeypatch.setattr(animation.subprocess, "run", hang)
+    monkeypatch.setattr(animation.shutil, "which", lambda name: "/usr/bin/chromium")
+    with pytest.raises(subprocess.TimeoutExpired):
+        screenshot(tmp_path / "x.html", tmp_path / "x.png", timeout_s=1)
+    assert len(calls) == 2 and calls[0] != calls[1]  # a fresh profile for each try
+    out, png = tmp_path / "run.html", tmp_path / "frame.png"
+    argv = ["animate", "--tf", "5", "--stop-time", "0.02", "--quiet", "--out", str(out)]
+    assert main([*argv, "--png", str(png)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("drake-crane: no frame saved: ")
+    assert "timed out" in err[0]
+    assert out.stat().st_size > 500_000 and not png.exists()

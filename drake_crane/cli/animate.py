@@ -4,6 +4,7 @@ The Meshcat server the recording needs listens on localhost only, unless
 ``--meshcat-host`` opens it (``*``: every interface).
 """
 
+import subprocess
 import sys
 from pathlib import Path
 
@@ -54,6 +55,9 @@ def run(args) -> int:
                 outputs.append(str(args.png))
             except FileNotFoundError as e:
                 print(f"drake-crane: no frame saved: {e}", file=sys.stderr)
+            except subprocess.SubprocessError as e:  # Chromium hung or failed: the page stays
+                reason = options.one_line(str(e))
+                print(f"drake-crane: no frame saved: {reason}", file=sys.stderr)
     r = animation.results
     verdict = health(r)
     if args.json:

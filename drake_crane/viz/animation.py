@@ -19,6 +19,7 @@ import math
 import shutil
 import socket
 import subprocess
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -249,10 +250,13 @@ def record(
     return Animation(results, handles, meshcat, meshcat.StaticHtml())
 
 
-def screenshot(html_path, png_path, size=(1280, 720), budget_ms=8000, timeout_s=120):
+def screenshot(html_path, png_path, size=(1280, 720), budget_ms=8000, timeout_s=60, tries=2):
     """Render ``html_path`` in headless Chromium (software WebGL) and save a PNG.
 
-    Raises ``FileNotFoundError`` when no Chromium is installed.
+    Each try runs a fresh Chromium with a profile of its own (no lock left by
+    another); a headless Chromium that hangs at start-up (seen on a loaded
+    machine) is killed after ``timeout_s`` and tried again, up to ``tries``
+    times. Raises ``FileNotFoundError`` when no Chromium is installed.
     """
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
     if browser is None:
@@ -270,5 +274,16 @@ def screenshot(html_path, png_path, size=(1280, 720), budget_ms=8000, timeout_s=
         f"--screenshot={Path(png_path).resolve()}",
         Path(html_path).resolve().as_uri(),
     ]
-    subprocess.run(cmd, check=True, capture_output=True, timeout=timeout_s)
-    return Path(png_path)
+    for attempt in range(1, tries + 1):
+        with tempfile.TemporaryDirectory(prefix="drake_crane_chromium_") as profile:
+            try:
+                subprocess.run(
+                    [*cmd[:-1], f"--user-data-dir={profile}", cmd[-1]],
+                    check=True,
+                    capture_output=True,
+                    timeout=timeout_s,
+                )
+                return Path(png_path)
+            except subprocess.TimeoutExpired:
+                if attempt == tries:
+                    raise
