@@ -403,13 +403,20 @@ def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
             name,
             [plan.pair_output(s, "cylinder", (i, i + 1)) for s in h.chambers],
         )
-    outputs = ("pressures", "flows", "energy", "held_time", "throttling_loss", "return_volume")
+    # each pair output and its log name (<cylinder>_<name>)
+    outputs = {
+        "pressures": "pressures",
+        "flows": "flows",
+        "energy": "energy",
+        "valve_opening": "valve",
+        "held_time": "held",
+        "throttling_loss": "throttling",
+        "return_volume": "return_volume",
+    }
     for name, system in zip(CYLINDERS, h.chambers):
         plan.parts(f"{name}_piston", [plan.pair_output(system, "cylinder", (0, 2))])
-        for output in outputs:
-            log_name = {"held_time": "held", "throttling_loss": "throttling"}.get(output, output)
+        for output, log_name in outputs.items():
             plan.parts(f"{name}_{log_name}", [plan.pair_output(system, output)])
-        plan.parts(f"{name}_valve", [plan.pair_output(system, "valve_opening")])
     plan.port("supply_pressure", h.supply.GetOutputPort("supply_pressure"))
     for i in range(h.supply.num_output_ports()):
         port = h.supply.get_output_port(i)
