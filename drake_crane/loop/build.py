@@ -135,6 +135,10 @@ def _add_cylinder_forces(builder, plant, geometry):
     return forces
 
 
+# The inputs every chamber pair reads from the same source: one port when fused.
+SHARED_PAIR_INPUTS = ("plant_state", "supply_pressure")
+
+
 def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, plant, forces):
     """One chamber-pair system per cylinder, with its cylinder's kinematics and force.
 
@@ -182,10 +186,6 @@ def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, pla
             forces.GetInputPort(f"{name}_generalized_force"),
         )
     return chambers
-
-
-# The inputs every chamber pair reads from the same source: one port when fused.
-SHARED_PAIR_INPUTS = ("plant_state", "supply_pressure")
 
 
 def _gather(builder, name, ports, selected=None):

@@ -40,15 +40,11 @@ class ToolPath:
 
     def flat_piston(self, t):
         """``piston(t)`` as one list ``[x_d, xdot_d, xddot_d, xdddot_d]`` of 8 values."""
-        return self.piston_of_tool(self.tool(t))
-
-    def piston_of_tool(self, tool):
-        """``flat_piston`` from ``tool(t)``'s value (the inverse kinematics and its rates)."""
-        p, dp, ddp, dddp = tool
+        p, dp, ddp, dddp = self.tool(t)
         out = [0.0] * 8
         piston_of_tool(self.geometry, p, dp, ddp, dddp, out)
         if math.isnan(out[0]):
-            self.geometry.joint_angles(p)  # raises the error that names the point
+            _raise_out_of_reach(self.geometry, p)
         return out
 
     def piston(self, t):
@@ -102,18 +98,28 @@ jit.register_jitable(piston_of_tool)
 jit.register_jitable(sample_pistons)
 
 
+def _tool_row(tool):
+    """``tool(t)``'s value as one row ``[p, dp, ddp, dddp]`` of 8 values (``sample_pistons``)."""
+    return [c for pair in tool for c in pair]
+
+
+def _raise_out_of_reach(geometry: CraneGeometry, point):
+    """The geometry's own error for a tool point where the kinematics gave NaN: it names it."""
+    geometry.joint_angles((float(point[0]), float(point[1])))
+
+
 def sampled_desired(path: "ToolPath", times) -> np.ndarray:
     """``desired_piston`` then ``desired_tool`` at each of ``times``, ``12 x len(times)``.
 
     ``tool(t)`` runs as Python (a path is any plug-in); the inverse kinematics
     of all samples is one compiled call of the same source (``piston_of_tool``).
     """
-    tools = np.array([[c for pair in path.tool(t) for c in pair] for t in times])
+    tools = np.array([_tool_row(path.tool(t)) for t in times])
     out = np.empty((len(times), 8))
     jit.geometry_entry(path.geometry, sample_pistons)(tools, out)
     bad = np.flatnonzero(np.isnan(out[:, 0]))
     if bad.size:
-        path.geometry.joint_angles(tuple(tools[bad[0], :2].tolist()))  # raises, naming the point
+        _raise_out_of_reach(path.geometry, tools[bad[0]])
     return np.hstack([out, tools[:, :4]]).T
 
 
@@ -139,10 +145,10 @@ class PathSource(LeafSystem):
 
     def _calc_piston(self, context, out):
         tools = self._tools
-        tools[0] = [c for pair in self.path.tool(context.get_time()) for c in pair]
+        tools[0] = _tool_row(self.path.tool(context.get_time()))
         self._sample(tools, self._pistons)
         if math.isnan(self._pistons[0, 0]):
-            self.path.geometry.joint_angles(tuple(tools[0, :2].tolist()))  # raises: names it
+            _raise_out_of_reach(self.path.geometry, tools[0])
         out.SetFromVector(self._pistons[0])
 
     def _calc_tool(self, context, out):
