@@ -64,7 +64,7 @@ class Handles:
 
     diagram: Diagram | None
     plant: MultibodyPlant
-    scene_graph: SceneGraph
+    scene_graph: SceneGraph | None  # only with a visualizer
     geometry: CraneGeometry
     setup: ValveSetup
     path: ToolPath
@@ -448,7 +448,7 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
     """
     validate(config)
     builder = DiagramBuilder()
-    plant, scene_graph = make_plant(builder)
+    plant, scene_graph = make_plant(builder, scene_graph=meshcat is not None)
     geometry = crane_geometry(plant, config.hydraulics)
     setup = setup_for(config.valve)
     models = _models(plant, config, geometry, setup)

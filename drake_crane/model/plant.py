@@ -50,11 +50,19 @@ class _JointLimitNotice(logging.Filter):
 _NOTICE = _JointLimitNotice()
 
 
-def make_plant(builder=None):
-    """A finalized continuous-time crane plant (alone, or added to ``builder``)."""
-    if builder is None:
+def make_plant(builder=None, scene_graph=False):
+    """A finalized continuous-time crane plant (alone, or added to ``builder``).
+
+    ``scene_graph``: also add a ``SceneGraph`` with the crane's geometry (for
+    a visualizer). The crane has no collision geometry, so the dynamics do
+    not need one, and leaving it out spares every integrator stage its
+    cache invalidation (about 0.5 us of the 5 us a stage's state change costs).
+    """
+    if builder is None or not scene_graph:
         plant = MultibodyPlant(time_step=0.0)
         scene_graph = None
+        if builder is not None:
+            builder.AddSystem(plant)
     else:
         plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
     plant.set_name("crane_plant")
