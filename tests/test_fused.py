@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from drake_crane.config import CraneConfig, run_config
+from drake_crane.config import CYLINDERS, CraneConfig, run_config
 from drake_crane.loop.build import SHARED_PAIR_INPUTS, build_diagram
 from drake_crane.loop.run import simulate
 from drake_crane.model.compiled_system import FusedSystem
@@ -11,6 +11,7 @@ from drake_crane.model.cylinders import CylinderMechanics
 from drake_crane.model.geometry import crane_geometry
 from drake_crane.model.hydraulics import FourWayCylinder, SmimoChamberPair
 from drake_crane.model.plant import make_plant
+from drake_crane.model.supplies.load_sensing import LoadSensingSupply
 
 
 def _kernels(diagram):
@@ -127,3 +128,91 @@ def test_fused_block_equals_its_members_at_random_states(kind, held):
                     system.GetOutputPort(port).Eval(own),
                     err_msg=f"{name} {port}",
                 )
+
+
+def test_fused_diagram_takes_a_pump_into_its_block():
+    """A compiled pump joins the fused block: no supply system and no gathering multiplexers
+    of its own, its state in the block's, its ports under ``supply_``."""
+    config = run_config("smimo", "realistic", 2.5, 0.1)
+    config.supply.kind = "load_sensing"
+    separate = build_diagram(config)
+    config.simulation.fuse_pairs = True
+    fused = build_diagram(config)
+    names = {s.get_name() for s in fused.diagram.GetSystems()}
+    assert {"supply", "supply_flows", "chamber_pressures"} & names == set()
+    assert {"supply", "supply_flows", "chamber_pressures"} <= {
+        s.get_name() for s in separate.diagram.GetSystems()
+    }
+    block = fused.diagram.GetSubsystemByName("hydraulics")
+    sizes = [
+        separate.diagram.GetSubsystemByName(n).num_continuous_states()
+        for n in ("lift_chamber_pair", "tilt_chamber_pair", "supply")
+    ]
+    assert block.num_continuous_states() == sum(sizes)
+    assert fused.supply.GetOutputPort("supply_pressure").get_name() == "supply_supply_pressure"
+    assert not block.HasInputPort("supply_pressure")  # bound inside the block
+
+
+def _pump_links(flow_rows=(2, 4)):
+    links = {(n, "supply_pressure"): [("supply", "supply_pressure", 0, 1)] for n in CYLINDERS}
+    links[("supply", "supply_flows")] = [(n, "flows", *flow_rows) for n in CYLINDERS]
+    links[("supply", "chamber_pressures")] = [(n, "pressures", 0, 2) for n in CYLINDERS]
+    return links
+
+
+def _fused_pump_mismatch(links):
+    """The largest difference, over random states, between a block fusing both pairs and a
+    load-sensing pump through ``links`` and the three systems alone, wired as the loop
+    wires them (each pair reads the pump's pressure, the pump their flows and pressures)."""
+    config = CraneConfig()
+    h = config.hydraulics
+    geometry = crane_geometry(make_plant()[0], h)
+    rng = np.random.default_rng(5)
+    members = {}
+    for k, (name, cyl) in enumerate(zip(CYLINDERS, (h.lift, h.tilt))):
+        mechanics = CylinderMechanics(geometry.cylinders[k], k, cyl.friction, h)
+        members[name] = SmimoChamberPair(name, cyl, h, (7e6, 6e6), h.spool, None, mechanics, False)
+    members["supply"] = LoadSensingSupply(h, config.supply)
+    alone = {name: (s, s.CreateDefaultContext()) for name, s in members.items()}
+    fused = FusedSystem("all", dict(members), ("plant_state",), links)
+    context = fused.CreateDefaultContext()
+    sizes = [s.num_continuous_states() for s in members.values()]
+    worst = 0.0
+    for _ in range(10):
+        q = [cyl.joint_angle(rng.uniform(0.05, cyl.stroke - 0.05)) for cyl in geometry.cylinders]
+        plant_state = [*q, *rng.uniform(-0.3, 0.3, 2)]
+        states = [rng.uniform(-2.0, 2.0, size) for size in sizes]
+        fused.GetInputPort("plant_state").FixValue(context, plant_state)
+        fused.set_state(context, np.concatenate(states))
+        supply, own = alone["supply"]
+        supply.set_state(own, states[-1])
+        ps = supply.GetOutputPort("supply_pressure").Eval(own)
+        flows, pressures = [], []
+        for name, z in zip(CYLINDERS, states):
+            system, pair = alone[name]
+            u = rng.uniform(-8.0, 8.0, 2)
+            fused.GetInputPort(f"{name}_valve_command").FixValue(context, u)
+            system.GetInputPort("valve_command").FixValue(pair, u)
+            system.GetInputPort("plant_state").FixValue(pair, plant_state)
+            system.GetInputPort("supply_pressure").FixValue(pair, ps)
+            system.set_state(pair, z)
+            flows += list(system.GetOutputPort("flows").Eval(pair)[2:4])
+            pressures += list(system.GetOutputPort("pressures").Eval(pair))
+        supply.GetInputPort("supply_flows").FixValue(own, flows)
+        supply.GetInputPort("chamber_pressures").FixValue(own, pressures)
+        derivatives, start = fused.derivatives(context), 0
+        for (name, (system, own)), size in zip(alone.items(), sizes):
+            got, want = derivatives[start : start + size], system.derivatives(own)
+            worst = max(worst, np.max(np.abs(got - want)))
+            start += size
+            for port in system.output_names():
+                got = fused.GetOutputPort(f"{name}_{port}").Eval(context)
+                worst = max(worst, np.max(np.abs(got - system.GetOutputPort(port).Eval(own))))
+    return worst
+
+
+def test_fused_pump_equals_the_wired_systems_at_random_states():
+    """Bit for bit; linking the pump to the chambers' total flows [Q_a, Q_b] instead of the
+    flows drawn from supply [Q_sa, Q_sb] is caught."""
+    assert _fused_pump_mismatch(_pump_links()) == 0.0
+    assert _fused_pump_mismatch(_pump_links(flow_rows=(0, 2))) > 0.0

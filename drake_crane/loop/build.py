@@ -36,7 +36,7 @@ from drake_crane.control.references import (
     make_path,
 )
 from drake_crane.control.setups import ValveSetup, setup_for
-from drake_crane.model.compiled_system import FusedSystem
+from drake_crane.model.compiled_system import CompiledSystem, FusedMember, FusedSystem
 from drake_crane.model.cylinders import (
     CYLINDER_SIGNALS,
     CylinderForceApplication,
@@ -139,14 +139,27 @@ def _add_cylinder_forces(builder, plant, geometry):
 SHARED_PAIR_INPUTS = ("plant_state", "supply_pressure")
 
 
-def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, plant, forces):
+def _supply_links(config: CraneConfig, supply, pairs) -> dict:
+    """``FusedSystem`` links of a compiled supply fused with the pairs: what ``_add_supply``
+    wires through multiplexers, bound inside the block instead."""
+    links = {(name, "supply_pressure"): [("supply", "supply_pressure", 0, 1)] for name in pairs}
+    wanted = _supply_inputs(config, supply)
+    if "supply_flows" in wanted:  # [Q_sa, Q_sb] of each pair's flows
+        links[("supply", "supply_flows")] = [(name, "flows", 2, 4) for name in pairs]
+    if "chamber_pressures" in wanted:
+        links[("supply", "chamber_pressures")] = [(name, "pressures", 0, 2) for name in pairs]
+    return links
+
+
+def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, plant, forces, supply):
     """One chamber-pair system per cylinder, with its cylinder's kinematics and force.
 
     Each pair reads the plant state and sends its cylinder's force to the
     force application, which applies both to the plant. With
     ``simulation.fuse_pairs`` the pairs run as one compiled block
-    (``FusedSystem``, named ``hydraulics``); the returned members stand in for
-    the pairs when wiring.
+    (``FusedSystem``, named ``hydraulics``), and a compiled ``supply`` (a
+    pump) joins it; the returned members stand in for the pairs (and that
+    supply) when wiring. Returns ``(pairs, fused supply or None)``.
     """
     per = setup.commands_per_cylinder
     limits = [math.inf] * setup.num_commands(len(CYLINDERS))
@@ -170,11 +183,16 @@ def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, pla
             # one holds its commands, so its pairs compute every output in one call.
             held_outputs=config.mode == "ideal",
         )
+    fused_supply = None
     if config.simulation.fuse_pairs:
-        fused = builder.AddSystem(FusedSystem("hydraulics", pairs, SHARED_PAIR_INPUTS))
+        members, links = dict(pairs), {}
+        if isinstance(supply, CompiledSystem):
+            members["supply"], links = supply, _supply_links(config, supply, pairs)
+        fused = builder.AddSystem(FusedSystem("hydraulics", members, SHARED_PAIR_INPUTS, links))
         fused.compile()
         builder.Connect(plant.get_state_output_port(), fused.GetInputPort("plant_state"))
-        chambers = list(fused.members.values())
+        chambers = [fused.members[name] for name in pairs]
+        fused_supply = fused.members.get("supply")
     else:
         chambers = [builder.AddSystem(system) for system in pairs.values()]
         for system in chambers:
@@ -185,7 +203,7 @@ def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, pla
             system.GetOutputPort("generalized_force"),
             forces.GetInputPort(f"{name}_generalized_force"),
         )
-    return chambers
+    return chambers, fused_supply
 
 
 def _gather(builder, name, ports, selected=None):
@@ -202,13 +220,21 @@ def _gather(builder, name, ports, selected=None):
     return mux.get_output_port()
 
 
-def _add_supply(builder, config: CraneConfig, chambers):
-    """The configured supply, fed with what it declares it needs."""
-    supply = builder.AddSystem(make_supply(config).system())
+def _supply_inputs(config: CraneConfig, supply) -> set:
+    """The input ports ``supply`` declares (a ``ConfigError`` for one the loop cannot feed)."""
     wanted = {supply.get_input_port(i).get_name() for i in range(supply.num_input_ports())}
     unknown = wanted - set(SUPPLY_INPUTS)
     if unknown:
         raise ConfigError(f"supply.kind = {config.supply.kind!r}: unknown inputs {unknown}")
+    return wanted
+
+
+def _add_supply(builder, config: CraneConfig, supply, chambers):
+    """The configured supply, fed with what it declares it needs."""
+    supply = builder.AddSystem(supply)
+    if isinstance(supply, CompiledSystem):
+        supply.compile()
+    wanted = _supply_inputs(config, supply)
     if "supply_flows" in wanted:
         flows = _gather(
             builder, "supply_flows", [c.GetOutputPort("flows") for c in chambers], selected=1
@@ -417,11 +443,17 @@ def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
         plan.parts(f"{name}_piston", [plan.pair_output(system, "cylinder", (0, 2))])
         for output, log_name in outputs.items():
             plan.parts(f"{name}_{log_name}", [plan.pair_output(system, output)])
-    plan.port("supply_pressure", h.supply.GetOutputPort("supply_pressure"))
-    for i in range(h.supply.num_output_ports()):
-        port = h.supply.get_output_port(i)
-        if port.get_name() != "supply_pressure":
-            plan.port(f"supply_{port.get_name()}", port)
+
+    def supply_name(port):
+        return port if port == "supply_pressure" else f"supply_{port}"
+
+    if isinstance(h.supply, (CompiledSystem, FusedMember)):  # through its kernel's vectors
+        for output in h.supply.output_names():
+            plan.parts(supply_name(output), [plan.pair_output(h.supply, output)])
+    else:
+        for i in range(h.supply.num_output_ports()):
+            port = h.supply.get_output_port(i)
+            plan.port(supply_name(port.get_name()), port)
     gather = builder.AddSystem(
         LoggedSignals({name: port.size() for name, port in plan.ports.items()})
     )
@@ -456,8 +488,9 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
     q0 = geometry.joint_angles(path.start)  # at rest at the path's start, holding the load
     law, p_init = _law(config, setup, models, q0)
     forces = _add_cylinder_forces(builder, plant, geometry)
-    chambers = _add_hydraulics(builder, config, setup, p_init, plant, forces)
-    supply = _add_supply(builder, config, chambers)
+    supply = make_supply(config).system()
+    chambers, fused_supply = _add_hydraulics(builder, config, setup, p_init, plant, forces, supply)
+    supply = fused_supply or _add_supply(builder, config, supply, chambers)
     controller = _add_controller(builder, config, law, plant, chambers, supply)
     trajectory = _add_reference(builder, config, path, controller)
     handles = Handles(

@@ -46,6 +46,11 @@ def _variables(expressions, bindings):
     return found
 
 
+def _expression(e):
+    """``e`` (an expression, a variable or a float) as an ``Expression``."""
+    return e if isinstance(e, sym.Expression) else sym.Expression(e)
+
+
 @dc.dataclass(frozen=True)
 class Definition:
     """What a ``CompiledSystem`` was built from (its constructor's arguments, by name)."""
@@ -218,6 +223,10 @@ class CompiledSystem(Diagram):
         """Generate (or load) this block's compiled code now (else at its first call)."""
         self.GetSubsystemByName("kernel").compile()
 
+    def output_names(self):
+        """The names of this block's outputs (besides the kernel vectors), in order."""
+        return [name for name, _ in self.definition.outputs]
+
     def output_rows(self, name):
         """``(kernel port, start, stop)``: the rows of output ``name`` in the exported
         ``evaluation`` or ``state_signals`` vector, which carry the same values."""
@@ -240,13 +249,18 @@ class FusedSystem(CompiledSystem):
     diagram); their definitions are concatenated, each port renamed
     ``<prefix>_<port>`` except the ``shared`` inputs, which every member reads
     from one port (bound by ``bindings``, so that each member's expressions
-    are unchanged). The code is generated from the members' own expressions,
-    so that every output is computed as the member computes it.
+    are unchanged). ``links`` wires members to each other inside the block,
+    as the Diagram would: ``{(prefix, input port): [(prefix, output port,
+    start, stop), ...]}`` binds that input to those rows of other members'
+    outputs, which must not read it back (a linked input is no port of the
+    block). The code is generated from the members' own expressions, so that
+    every output is computed as the member computes it.
     ``self.members[prefix]`` then stands in for that member when wiring
     (``FusedMember``).
     """
 
-    def __init__(self, name, members: dict, shared=()):
+    def __init__(self, name, members: dict, shared=(), links=None):
+        links = links or {}
         state, inputs, dynamics, outputs, state_only, bindings, held = [], [], [], [], [], [], []
         first = {}
         for prefix, member in members.items():
@@ -255,7 +269,14 @@ class FusedSystem(CompiledSystem):
             dynamics += d.dynamics
             bindings += d.bindings
             for port, variables in d.inputs:
-                if port not in shared:
+                if (prefix, port) in links:
+                    rows = [
+                        e
+                        for source, output, start, stop in links[(prefix, port)]
+                        for e in dict(members[source].definition.outputs)[output][start:stop]
+                    ]
+                    bindings.append((variables, [_expression(e) for e in rows]))
+                elif port not in shared:
                     inputs.append((f"{prefix}_{port}", variables))
                 elif port in first:
                     bindings.append((variables, [sym.Expression(v) for v in first[port]]))
@@ -265,11 +286,14 @@ class FusedSystem(CompiledSystem):
             outputs += [(f"{prefix}_{port}", exprs) for port, exprs in d.outputs]
             state_only += [f"{prefix}_{port}" for port in d.state_only]
             for port in d.held_inputs:
+                if (prefix, port) in links:
+                    continue
                 port = port if port in shared else f"{prefix}_{port}"
                 if port not in held:
                     held.append(port)
         super().__init__(name, state, inputs, dynamics, outputs, state_only, bindings, held)
         self.shared = tuple(shared)
+        self.member_outputs = {p: m.output_names() for p, m in members.items()}
         self.members = {prefix: FusedMember(self, prefix) for prefix in members}
 
 
@@ -286,6 +310,12 @@ class FusedMember:
 
     def GetInputPort(self, name):
         return self.fused.GetInputPort(self._port(name, self.fused.shared))
+
+    def HasInputPort(self, name):
+        return self.fused.HasInputPort(self._port(name, self.fused.shared))
+
+    def output_names(self):
+        return self.fused.member_outputs[self.prefix]
 
     def GetOutputPort(self, name):
         return self.fused.GetOutputPort(self._port(name, self.KERNEL_PORTS))

@@ -1,7 +1,7 @@
 """The shared pump supply: pump losses, relief valve, supply-line node, compensator, books.
 
 Every law is written once over any scalar type (``scalar``) and compiled into
-one C++ ``SymbolicVectorSystem`` per supply, as the chamber pairs are. The
+one block per supply (``CompiledSystem``), as the chamber pairs are. The
 supply pressure ``p_s`` is a state of the line node
 
     (V_s / beta) dp_s/dt = Q_out - sum Q_S,i - Q_relief                (1)
@@ -32,8 +32,6 @@ means the node and the flows it is fed disagree.
 import math
 
 from pydrake import symbolic as sym
-from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Demultiplexer, Multiplexer, SymbolicVectorSystem
 
 from drake_crane.config import (
     CompensatorConfig,
@@ -42,7 +40,8 @@ from drake_crane.config import (
     ReliefConfig,
     SupplyConfig,
 )
-from drake_crane.model.hydraulics import add_named, held_rate
+from drake_crane.model.compiled_system import CompiledSystem
+from drake_crane.model.hydraulics import held_rate
 from drake_crane.model.scalar import clamp, maximum, sqrt
 
 MPA, LPS, KJ = 1e6, 1e-3, 1e3  # state scales: MPa, L/s, kJ (Drake's error control is absolute)
@@ -131,7 +130,7 @@ def compensated_pressure(p_set, demand, pump: PumpConfig, c: CompensatorConfig):
     return bisect(excess, 0.0, p_set)
 
 
-class PumpSupply(Diagram):
+class PumpSupply(CompiledSystem):
     """A pump feeding the supply line (1), with its relief valve and its books.
 
     Subclasses give the displacement law: ``INPUTS`` (name, size), the extra
@@ -149,7 +148,6 @@ class PumpSupply(Diagram):
     SIGNALS = ()  # (port name, size) of the subclass's extra output, if any
 
     def __init__(self, hydraulics: HydraulicsConfig, params: SupplyConfig, cracking: float):
-        super().__init__()
         self.h, self.params, self.cracking = hydraulics, params, cracking
         self.capacitance = params.line_volume / hydraulics.bulk_modulus
         self.q_max = max_geometric_flow(params.pump)
@@ -157,11 +155,7 @@ class PumpSupply(Diagram):
         names = ("p_s", "relief", *(n for n, _ in self.STATES))
         scales = {"p_s": MPA, "relief": 1.0, **dict(self.STATES)}
         z = sym.MakeVectorVariable(len(names) + len(ENERGY_TERMS) - 1, "z")
-        u = sym.MakeVectorVariable(sum(n for _, n in self.INPUTS), "u")
-        inputs, i = {}, 0
-        for port, size in self.INPUTS:
-            inputs[port] = [u[i + j] for j in range(size)]
-            i += size
+        inputs = {port: list(sym.MakeVectorVariable(size, port)) for port, size in self.INPUTS}
         x = {n: self.x0[n] + scales[n] * z[k] for k, n in enumerate(names)}
         rates, outputs = self._laws(x, inputs)
         rates = [rates[n] / scales[n] for n in names] + [e / KJ for e in rates["energy"]]
@@ -170,22 +164,14 @@ class PumpSupply(Diagram):
         energies.append(0.5 * self.capacitance * (p_s * p_s - p0 * p0))  # E_stored, from (1)
         ports = [("supply_pressure", [p_s]), ("pump", outputs), ("energy", energies)]
         ports += [(name, self.signals(x)) for name, _ in self.SIGNALS]
-        laws = SymbolicVectorSystem(
-            state=z, input=u, dynamics=rates, output=[e for _, exprs in ports for e in exprs]
+        super().__init__(
+            "supply",
+            list(z),
+            list(inputs.items()),
+            rates,
+            ports,
+            state_only=[name for name, _ in ports],  # every output reads the state alone
         )
-
-        builder = DiagramBuilder()
-        laws = add_named(builder, laws, "pump_and_line")
-        mux = add_named(builder, Multiplexer([n for _, n in self.INPUTS]), "supply_inputs")
-        demux = add_named(builder, Demultiplexer([len(e) for _, e in ports]), "supply_outputs")
-        for k, (port, _) in enumerate(self.INPUTS):
-            builder.ExportInput(mux.get_input_port(k), port)
-        builder.Connect(mux.get_output_port(), laws.get_input_port())
-        builder.Connect(laws.get_output_port(), demux.get_input_port())
-        for k, (port, _) in enumerate(ports):
-            builder.ExportOutput(demux.get_output_port(k), port)
-        builder.BuildInto(self)
-        self.set_name("supply")
 
     def _laws(self, x, inputs):
         pump, relief = self.params.pump, self.params.relief
