@@ -27,15 +27,19 @@ from drake_crane.model.hydraulics import SmimoChamberPair
 from drake_crane.model.supplies.constant import ConstantPressureSource
 from drake_crane.studies.reproduce import reproduce
 
+PUMPS = ("fixed_pump", "load_sensing", "on_demand")
 
-def closed_loop(valve, mode, t_f, stop_time, repeats, fused=False):
+
+def closed_loop(valve, mode, t_f, stop_time, repeats, fused=False, supply="constant"):
     """Median wall time of a run, and its real-time factor and integrator counts.
 
-    ``fused``: the chamber pairs as one compiled block (``simulation.fuse_pairs``).
+    ``fused``: the chamber pairs (and a pump ``supply``) as one compiled block
+    (``simulation.fuse_pairs``).
     """
     configs = [_config(valve, mode, t_f, stop_time) for _ in range(repeats)]
     for config in configs:
         config.simulation.fuse_pairs = fused
+        config.supply.kind = supply
     runs = [simulate(config) for config in configs]
     wall = statistics.median(r.wall_time_s for r in runs)
     r = runs[0]
@@ -173,6 +177,12 @@ def main(argv=None):
         for mode in ("realistic", "ideal"):
             out[f"{valve}_{mode}"] = closed_loop(valve, mode, 10.0, horizon, repeats)
             out[f"{valve}_{mode}_fused"] = closed_loop(valve, mode, 10.0, horizon, repeats, True)
+    # The pumps, at t_f = 2.5 s (10 s simulated): the supply studies' runs.
+    for kind in PUMPS:
+        for fused, suffix in ((False, ""), (True, "_fused")):
+            out[f"smimo_realistic_{kind}{suffix}"] = closed_loop(
+                "smimo", "realistic", 2.5, horizon, repeats, fused, kind
+            )
     out["first_run_s"] = first_run_s()
     out["controller_step_us"] = controller_step_us(20 if smoke else 2000)
     out["chamber_eval_us"] = chamber_eval_us(20 if smoke else 5000)
@@ -190,12 +200,13 @@ def main(argv=None):
     if args.json:
         print(json.dumps(out))
         return 0
-    print(f"{'case':<28}{'RTF':>8}{'wall [s]':>10}{'sim [s]':>9}{'steps':>9}{'derivs':>9}")
+    print(f"{'case':<36}{'RTF':>8}{'wall [s]':>10}{'sim [s]':>9}{'steps':>9}{'derivs':>9}")
     cases = [f"{v}_{m}" for m in ("realistic", "ideal") for v in ("smimo", "four_way")]
+    cases += [f"smimo_realistic_{kind}" for kind in PUMPS]
     for key in [k for case in cases for k in (case, f"{case}_fused")]:
         r = out[key]
         print(
-            f"{key:<28}{r['realtime_factor']:>8.2f}{r['wall_s']:>10.2f}{r['sim_s']:>9.1f}"
+            f"{key:<36}{r['realtime_factor']:>8.2f}{r['wall_s']:>10.2f}{r['sim_s']:>9.1f}"
             f"{r['steps']:>9}{r['derivative_evaluations']:>9}"
         )
     first = out["first_run_s"]
