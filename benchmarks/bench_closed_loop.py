@@ -127,14 +127,16 @@ def _new_state_eval_us(system, context, n):
     return _median_us(evaluate, n)
 
 
-def closed_loop_eval_us(n):
+def closed_loop_eval_us(n, fused=False):
     """One time-derivative evaluation of the whole realistic SMIMO loop at a new state.
 
     Plant, cylinders and chambers; the sampled controller holds its commands.
     With the run's evaluation count this bounds the real-time factor that any
-    controller could reach.
+    controller could reach. ``fused``: the pairs as one block.
     """
-    h = build_diagram(_config("smimo", "realistic", 10.0))
+    config = _config("smimo", "realistic", 10.0)
+    config.simulation.fuse_pairs = fused
+    h = build_diagram(config)
     context = h.diagram.CreateDefaultContext()
     h.plant.SetPositions(h.plant.GetMyMutableContextFromRoot(context), h.q0)
     return _new_state_eval_us(h.diagram, context, n)
@@ -187,6 +189,7 @@ def main(argv=None):
     out["controller_step_us"] = controller_step_us(20 if smoke else 2000)
     out["chamber_eval_us"] = chamber_eval_us(20 if smoke else 5000)
     out["closed_loop_eval_us"] = closed_loop_eval_us(20 if smoke else 5000)
+    out["closed_loop_eval_fused_us"] = closed_loop_eval_us(20 if smoke else 5000, fused=True)
     if smoke:
         base = _config("smimo", "realistic", 2.5, 0.2)
         out["reproduce_wall_s"] = reproduce(base, quiet=True, keep_traces=False).wall_time_s
@@ -217,7 +220,8 @@ def main(argv=None):
     floor = r["sim_s"] / (r["derivative_evaluations"] * out["closed_loop_eval_us"] * 1e-6)
     print(
         f"closed-loop derivative evaluation: {out['closed_loop_eval_us']:.1f} us "
-        f"(alone, at SMIMO realistic's evaluation count: {floor:.1f}x real time)"
+        f"(alone, at SMIMO realistic's evaluation count: {floor:.1f}x real time); "
+        f"fused pairs: {out['closed_loop_eval_fused_us']:.1f} us"
     )
     print(f"six-case reproduction: {out['reproduce_wall_s']:.1f} s wall")
     print(
