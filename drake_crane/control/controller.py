@@ -41,6 +41,9 @@ def control_log_view(setup: ValveSetup):
     return namedview(f"{type(setup).__name__}ControlLog", control_log_fields(setup))
 
 
+_SUCCEEDED = EventStatus.Succeeded()  # returned by value: one object serves every update
+
+
 class VdcLaw:
     """Eqs. 16-23 (``vdc``) with the set-up's per-cylinder laws on top.
 
@@ -348,4 +351,4 @@ class SampledVdcController(LeafSystem):
             at = self.refs_at
             refs = [tuple(new[at + k * m : at + (k + 1) * m]) for k in range(2)]
             new[self.demand_at] = law.supply_demand(p, refs, list(self.raw_commands), ps)
-        return EventStatus.Succeeded()
+        return _SUCCEEDED
