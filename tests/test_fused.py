@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from pydrake.systems.primitives import AffineSystem
 
 from drake_crane.config import CYLINDERS, CraneConfig, run_config
 from drake_crane.loop.build import SHARED_PAIR_INPUTS, build_diagram
@@ -143,6 +144,9 @@ def test_fused_diagram_takes_a_pump_into_its_block():
     assert {"supply", "supply_flows", "chamber_pressures"} <= {
         s.get_name() for s in separate.diagram.GetSystems()
     }
+    # alone, the pump's pressure reaches the pairs through a C++ map of its state
+    pressure = separate.diagram.GetSubsystemByName("supply").GetSubsystemByName("supply_pressure")
+    assert isinstance(pressure, AffineSystem)
     block = fused.diagram.GetSubsystemByName("hydraulics")
     sizes = [
         separate.diagram.GetSubsystemByName(n).num_continuous_states()

@@ -21,6 +21,7 @@ from drake_crane.config import run_config
 from drake_crane.control import compiled, vdc
 from drake_crane.loop.build import build_diagram
 from drake_crane.model import codegen, friction, jit
+from drake_crane.model.compiled_system import CompiledSystem
 from drake_crane.model.cylinders import end_stop_force
 from drake_crane.model.hydraulics import (
     chamber_rates,
@@ -252,3 +253,39 @@ def test_law_constants_round_trip():
     rebuilt = module.unpack(jit.flatten(params))
     assert jit.flatten(rebuilt).tolist() == jit.flatten(params).tolist()
     assert rebuilt.laws[0].split.eq32 and type(rebuilt.laws[0]) is type(params.laws[0])
+
+
+def _affine_block(outputs, affine):
+    z = sym.MakeVectorVariable(3, "z")
+    u = sym.MakeVectorVariable(1, "u")
+    exprs = outputs(z)
+    return CompiledSystem(
+        "block",
+        list(z),
+        [("u", list(u))],
+        [u[0] * z[1], -z[0], z[2] * z[2]],
+        [("y", exprs), ("w", [z[2] * z[0]])],
+        state_only=["y", "w"],
+        affine_outputs=affine,
+    )
+
+
+def test_affine_outputs_are_the_kernels_values_in_cpp():
+    """An affine state-only output from a C++ ``AffineSystem`` gives the kernel's floats, bit
+    for bit; one that is not ``c + k x_i`` row by row is refused."""
+    block = _affine_block(lambda z: [19975961.579901107 + 1e6 * z[0], -2.5 * z[2], 7.0], ["y"])
+    assert block.GetSubsystemByName("y").num_input_ports() == 1  # the C++ map on the state
+    context = block.CreateDefaultContext()
+    block.GetInputPort("u").FixValue(context, [0.5])
+    port, start, stop = block.output_rows("y")
+    for x in RNG.uniform(-1e3, 1e3, (200, 3)):
+        block.set_state(context, x)
+        got = block.GetOutputPort("y").Eval(context)
+        np.testing.assert_array_equal(got, block.GetOutputPort(port).Eval(context)[start:stop])
+    for outputs, affine in [
+        (lambda z: [z[0] * z[1]], ["y"]),  # not affine
+        (lambda z: [2.0 * (1.0 + z[0])], ["y"]),  # affine, but evaluated in another order
+        (lambda z: [z[0] + z[1]], ["y"]),  # two terms: the C++ sum's order is not Drake's
+    ]:
+        with pytest.raises(ValueError, match="output 'y'"):
+            _affine_block(outputs, affine)

@@ -21,7 +21,7 @@ import dataclasses as dc
 import numpy as np
 from pydrake import symbolic as sym
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Demultiplexer, Integrator, Multiplexer
+from pydrake.systems.primitives import AffineSystem, Demultiplexer, Integrator, Multiplexer
 
 from drake_crane.model import codegen
 
@@ -62,6 +62,29 @@ class Definition:
     state_only: list
     bindings: list
     held_inputs: list
+    affine_outputs: list
+
+
+def _affine_map(label, port, exprs, state):
+    """``(D, y0)`` with ``exprs = D x + y0`` in the state ``x``: each expression a constant
+    plus at most one scaled state variable, so that a C++ affine map adds exactly what Drake's
+    evaluator (and the generated code) adds; else a ``ValueError``."""
+    exprs = [_expression(e) for e in exprs]
+    ids = {v.get_id() for v in state}
+    if any(v.get_id() not in ids for e in exprs for v in e.GetVariables()):
+        raise ValueError(f"{label}: affine output {port!r} must read the state alone")
+    try:
+        D, y0 = sym.DecomposeAffineExpressions(exprs, list(state))
+    except RuntimeError:
+        raise ValueError(f"{label}: output {port!r} is not affine in the state") from None
+    for row, c, e in zip(D, y0, exprs):
+        terms = np.flatnonzero(row)
+        rebuilt = sym.Expression(c)
+        if terms.size:
+            rebuilt = rebuilt + row[terms[0]] * state[terms[0]]
+        if terms.size > 1 or not rebuilt.EqualTo(e):
+            raise ValueError(f"{label}: output {port!r} must be c + k x_i row by row, not {e}")
+    return D, y0
 
 
 class CompiledKernel(LeafSystem):
@@ -137,7 +160,12 @@ class CompiledSystem(Diagram):
     expressions)``, those named in ``state_only`` reading the state and the
     inputs named in ``held_inputs`` alone (inputs that must not depend on
     the block's other outputs); ``bindings``: ``(variables, expressions)``
-    that chain subsystems (see ``codegen.kernel_source``).
+    that chain subsystems (see ``codegen.kernel_source``). ``affine_outputs``:
+    ``state_only`` outputs that are each a constant plus a scaled state
+    (``c + k x_i``), computed by a C++ ``AffineSystem`` on the state instead
+    of the kernel, so that a consumer at every stage (the pairs reading a
+    pump's pressure) costs no Python call; the kernel's ``state_signals``
+    still carry them, with the same values.
     """
 
     def __init__(
@@ -150,6 +178,7 @@ class CompiledSystem(Diagram):
         state_only=(),
         bindings=(),
         held_inputs=(),
+        affine_outputs=(),
     ):
         super().__init__()
         self.definition = Definition(
@@ -160,6 +189,7 @@ class CompiledSystem(Diagram):
             list(state_only),
             list(bindings),
             list(held_inputs),
+            list(affine_outputs),
         )
         state_only, held_inputs = set(state_only), list(held_inputs)
         builder = DiagramBuilder()
@@ -214,8 +244,19 @@ class CompiledSystem(Diagram):
             for port, exprs in held:
                 self._rows[port] = ("state_signals", start, start + len(exprs))
                 start += len(exprs)
-            for i, (port, _) in enumerate(held):
-                builder.ExportOutput(split_state.get_output_port(i), port)
+            for i, (port, exprs) in enumerate(held):
+                if port not in affine_outputs:
+                    builder.ExportOutput(split_state.get_output_port(i), port)
+                    continue
+                D, y0 = _affine_map(name, port, exprs, list(state))
+                m, n = D.shape
+                stateless = np.zeros((0, 0)), np.zeros((0, n)), np.zeros(0), np.zeros((m, 0))
+                affine = builder.AddSystem(AffineSystem(*stateless, D, y0))
+                affine.set_name(port)
+                builder.Connect(integrator.get_output_port(), affine.get_input_port())
+                builder.ExportOutput(affine.get_output_port(), port)
+        if not set(affine_outputs) <= {port for port, _ in held}:
+            raise ValueError(f"{name}: affine outputs {list(affine_outputs)} must be state_only")
         builder.BuildInto(self)
         self.set_name(name)
 

@@ -171,6 +171,8 @@ class PumpSupply(CompiledSystem):
             rates,
             ports,
             state_only=[name for name, _ in ports],  # every output reads the state alone
+            # p_s = p_s(0) + MPA z_0: the pairs read it at every stage, through C++
+            affine_outputs=["supply_pressure"],
         )
 
     def _laws(self, x, inputs):
