@@ -5,10 +5,11 @@ import sys
 
 import numpy as np
 import pytest
+from pydrake.trajectories import PiecewisePolynomial
 
 from drake_crane.config import ConfigError, load_config, read_cycle
 from drake_crane.control.references import make_path
-from drake_crane.control.references.base import PathSource, sampled_desired
+from drake_crane.control.references.base import PathSource, SampledPathSource, sampled_desired
 from drake_crane.control.references.rectangle import RectanglePath
 
 ISSUE_CYCLE = (
@@ -247,3 +248,24 @@ def test_an_unreachable_reference_sample_names_the_point(geometry):
     far.tool = lambda t: [(9.0, 9.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0)]
     with pytest.raises(ValueError, match=r"tool point \(9.0, 9.0\) is out of reach"):
         sampled_desired(far, [0.0, 0.1])
+
+
+def test_sampled_reference_holds_each_sample_exactly(geometry):
+    """Realistic mode's reference at ``t_k = k T``, inside ``[t_k, t_k+1)`` and just before
+    ``t_k+1``: the sample at ``t_k`` itself, as Drake's own ``ZeroOrderHold`` holds it."""
+    path = _path(geometry, "trajectory: {t_f: 2.5}")
+    period, duration = 1e-3, 0.5
+    source = SampledPathSource(path, period, duration)
+    context = source.CreateDefaultContext()
+    k = np.arange(int(duration / period))
+    times = k * period
+    samples = sampled_desired(path, times.tolist())
+    hold = PiecewisePolynomial.ZeroOrderHold(np.append(times, duration), samples[:, [*k, -1]])
+    for i, t in enumerate(times[:-1]):
+        for at in (t, t + 0.4 * period, np.nextafter(times[i + 1], 0.0)):
+            context.SetTime(at)
+            got = np.concatenate(
+                [source.GetOutputPort(p).Eval(context) for p in ("desired_piston", "desired_tool")]
+            )
+            np.testing.assert_array_equal(got, samples[:, i], err_msg=f"t = {at!r}")
+            np.testing.assert_array_equal(got, hold.value(at).ravel())
