@@ -75,7 +75,12 @@ def _ignore_cancelled_futures(args, default=threading.excepthook):
 
 @contextlib.contextmanager
 def local_pool(jobs=None):
-    """``process_pool(jobs)`` for the block; an exception in the block stops the workers at once."""
+    """``process_pool(jobs)`` for the block; an exception in the block stops the workers at once.
+
+    On a normal exit the workers are told to stop and left to exit on their own (a process
+    with Drake loaded takes about 0.25 s to tear down), so that the caller goes on with the
+    results meanwhile; the interpreter joins them at exit.
+    """
     pool = process_pool(jobs)
     try:
         yield pool
@@ -84,7 +89,7 @@ def local_pool(jobs=None):
         pool.shutdown(wait=False, cancel_futures=True)
         stop_workers()
         raise
-    pool.shutdown(wait=True)
+    pool.shutdown(wait=False)
 
 
 @contextlib.contextmanager
