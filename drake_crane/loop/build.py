@@ -71,7 +71,7 @@ class Handles:
     trajectory: PathSource | SampledPathSource
     forces: CylinderForceApplication
     chambers: list
-    supply: System
+    supply: System | FusedMember  # a pump fused with the pairs answers as a member
     controller: IdealVdcController | SampledVdcController
     plant_model: vdc.ControllerModel
     controller_model: vdc.ControllerModel
