@@ -139,15 +139,21 @@ def _add_cylinder_forces(builder, plant, geometry):
 SHARED_PAIR_INPUTS = ("plant_state", "supply_pressure")
 
 
+# What feeds each supply input the pairs can feed: a pair output and its rows, lift then tilt.
+SUPPLY_FEEDS = {
+    "supply_flows": ("flows", 2, 4),  # [Q_sa, Q_sb] of [Q_a, Q_b, Q_sa, Q_sb]
+    "chamber_pressures": ("pressures", 0, 2),
+}
+
+
 def _supply_links(config: CraneConfig, supply, pairs) -> dict:
-    """``FusedSystem`` links of a compiled supply fused with the pairs: what ``_add_supply``
-    wires through multiplexers, bound inside the block instead."""
+    """``FusedSystem`` links of a compiled supply fused with the pairs: the ``SUPPLY_FEEDS``
+    that ``_add_supply`` wires through multiplexers, bound inside the block instead."""
     links = {(name, "supply_pressure"): [("supply", "supply_pressure", 0, 1)] for name in pairs}
     wanted = _supply_inputs(config, supply)
-    if "supply_flows" in wanted:  # [Q_sa, Q_sb] of each pair's flows
-        links[("supply", "supply_flows")] = [(name, "flows", 2, 4) for name in pairs]
-    if "chamber_pressures" in wanted:
-        links[("supply", "chamber_pressures")] = [(name, "pressures", 0, 2) for name in pairs]
+    for port, (output, start, stop) in SUPPLY_FEEDS.items():
+        if port in wanted:
+            links[("supply", port)] = [(name, output, start, stop) for name in pairs]
     return links
 
 
@@ -206,16 +212,17 @@ def _add_hydraulics(builder, config: CraneConfig, setup: ValveSetup, p_init, pla
     return chambers, fused_supply
 
 
-def _gather(builder, name, ports, selected=None):
-    """A multiplexer named ``name`` over ``ports`` (or the ``selected`` slice of each)."""
-    mux = builder.AddSystem(Multiplexer([2] * len(ports)))
+def _gather(builder, name, ports, start, stop):
+    """A multiplexer named ``name`` over rows ``start:stop`` of each of ``ports``."""
+    mux = builder.AddSystem(Multiplexer([stop - start] * len(ports)))
     mux.set_name(name)
     for i, port in enumerate(ports):
-        if selected is not None:
-            split = builder.AddSystem(Demultiplexer(port.size(), 2))
+        if (start, stop) != (0, port.size()):
+            parts = [n for n in (start, stop - start, port.size() - stop) if n > 0]
+            split = builder.AddSystem(Demultiplexer(parts))
             split.set_name(f"{name}_{i}")
             builder.Connect(port, split.get_input_port())
-            port = split.get_output_port(selected)
+            port = split.get_output_port(1 if start > 0 else 0)
         builder.Connect(port, mux.get_input_port(i))
     return mux.get_output_port()
 
@@ -235,16 +242,10 @@ def _add_supply(builder, config: CraneConfig, supply, chambers):
     if isinstance(supply, CompiledSystem):
         supply.compile()
     wanted = _supply_inputs(config, supply)
-    if "supply_flows" in wanted:
-        flows = _gather(
-            builder, "supply_flows", [c.GetOutputPort("flows") for c in chambers], selected=1
-        )
-        builder.Connect(flows, supply.GetInputPort("supply_flows"))
-    if "chamber_pressures" in wanted:
-        pressures = _gather(
-            builder, "chamber_pressures", [c.GetOutputPort("pressures") for c in chambers]
-        )
-        builder.Connect(pressures, supply.GetInputPort("chamber_pressures"))
+    for port, (output, start, stop) in SUPPLY_FEEDS.items():
+        if port in wanted:
+            rows = _gather(builder, port, [c.GetOutputPort(output) for c in chambers], start, stop)
+            builder.Connect(rows, supply.GetInputPort(port))
     inputs = {}  # fused pairs share one supply-pressure input
     for chamber in chambers:
         port = chamber.GetInputPort("supply_pressure")
@@ -370,9 +371,10 @@ class LoggedSignals(Diagram):
 class _LogPlan:
     """The ports to log, and each signal's rows in them: ``(port key, start, stop)`` parts.
 
-    A chamber pair is logged through its kernel's one or two vectors
-    (``CompiledSystem.output_rows``), not port by port: each logged port costs
-    a lookup at every sample, and the pairs' vectors hold every output.
+    A compiled block (a chamber pair, a pump) is logged through its kernel's
+    one or two vectors (``CompiledSystem.output_rows``), not port by port:
+    each logged port costs a lookup at every sample, and the vectors hold
+    every output.
     """
 
     def __init__(self):
@@ -385,11 +387,12 @@ class _LogPlan:
     def parts(self, name, parts):
         self.signals[name] = parts
 
-    def pair_output(self, system, output, rows=None):
-        """``(port key, start, stop)`` of ``output`` of chamber pair ``system``
-        (``rows``: a sub-range of it), registering its kernel port."""
+    def block_output(self, system, output, rows=None):
+        """``(port key, start, stop)`` of ``output`` of compiled block ``system`` (a chamber
+        pair, a pump or a fused member; ``rows``: a sub-range of it), registering its kernel
+        port."""
         port, start, stop = system.output_rows(output)
-        key = f"{system.get_name()}_{port}"  # fused pairs share their kernel's vectors
+        key = f"{system.get_name()}_{port}"  # fused members share their kernel's vectors
         self.ports.setdefault(key, system.GetOutputPort(port))
         if rows is not None:
             start, stop = start + rows[0], start + rows[1]
@@ -427,7 +430,7 @@ def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
         i = signal[name]
         plan.parts(
             name,
-            [plan.pair_output(s, "cylinder", (i, i + 1)) for s in h.chambers],
+            [plan.block_output(s, "cylinder", (i, i + 1)) for s in h.chambers],
         )
     # each pair output and its log name (<cylinder>_<name>)
     outputs = {
@@ -440,16 +443,16 @@ def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
         "return_volume": "return_volume",
     }
     for name, system in zip(CYLINDERS, h.chambers):
-        plan.parts(f"{name}_piston", [plan.pair_output(system, "cylinder", (0, 2))])
+        plan.parts(f"{name}_piston", [plan.block_output(system, "cylinder", (0, 2))])
         for output, log_name in outputs.items():
-            plan.parts(f"{name}_{log_name}", [plan.pair_output(system, output)])
+            plan.parts(f"{name}_{log_name}", [plan.block_output(system, output)])
 
     def supply_name(port):
         return port if port == "supply_pressure" else f"supply_{port}"
 
     if isinstance(h.supply, (CompiledSystem, FusedMember)):  # through its kernel's vectors
         for output in h.supply.output_names():
-            plan.parts(supply_name(output), [plan.pair_output(h.supply, output)])
+            plan.parts(supply_name(output), [plan.block_output(h.supply, output)])
     else:
         for i in range(h.supply.num_output_ports()):
             port = h.supply.get_output_port(i)
