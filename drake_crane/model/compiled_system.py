@@ -192,6 +192,8 @@ class CompiledSystem(Diagram):
             list(affine_outputs),
         )
         state_only, held_inputs = set(state_only), list(held_inputs)
+        if not set(affine_outputs) <= state_only:
+            raise ValueError(f"{name}: affine outputs {list(affine_outputs)} must be state_only")
         builder = DiagramBuilder()
         kernel = builder.AddSystem(
             CompiledKernel(
@@ -255,8 +257,6 @@ class CompiledSystem(Diagram):
                 affine.set_name(port)
                 builder.Connect(integrator.get_output_port(), affine.get_input_port())
                 builder.ExportOutput(affine.get_output_port(), port)
-        if not set(affine_outputs) <= {port for port, _ in held}:
-            raise ValueError(f"{name}: affine outputs {list(affine_outputs)} must be state_only")
         builder.BuildInto(self)
         self.set_name(name)
 
