@@ -1,18 +1,23 @@
 """The Meshcat animation: cylinder poses from the pins, the HTML recording, what it shows, and
 where its web server listens."""
 
+import functools
 import ipaddress
 import math
+import os
 import shutil
-import subprocess
+import time
 
 import numpy as np
 import psutil
 import pytest
+from PIL import Image
 
+from drake_crane.cli import animate
 from drake_crane.cli.main import main
 from drake_crane.viz import animation
 from drake_crane.viz.animation import CylinderShape, cylinder_poses, screenshot
+from drake_crane.viz.chromium import ChromiumError, render_png
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -77,8 +82,6 @@ def test_bad_output_exits_2(tmp_path, capsys):
 
 def colour_fractions(png):
     """Fractions of crane red, cylinder grey and path green pixels, and the colour count."""
-    from PIL import Image  # noqa: PLC0415
-
     a = np.asarray(Image.open(png).convert("RGB")).astype(int)
     r, g, b = a[..., 0], a[..., 1], a[..., 2]
     red = (r > 120) & (g < 70) & (b < 70)
@@ -90,7 +93,7 @@ def colour_fractions(png):
 
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
 def test_headless_chromium_renders_the_crane(recording, tmp_path):
-    png = screenshot(recording, tmp_path / "frame.png", size=(960, 540), budget_ms=2000)
+    png = screenshot(recording, tmp_path / "frame.png", size=(960, 540))
     red, grey, green, distinct = colour_fractions(png)
     # A blank page, or a scene without the crane, is one or two colours with no red.
     assert distinct > 200
@@ -101,8 +104,6 @@ def test_headless_chromium_renders_the_crane(recording, tmp_path):
 
 def test_colour_fractions_of_a_blank_frame(tmp_path):
     """The screenshot check fails on an empty white frame."""
-    from PIL import Image  # noqa: PLC0415
-
     Image.new("RGB", (64, 48), "white").save(tmp_path / "blank.png")
     red, grey, green, distinct = colour_fractions(tmp_path / "blank.png")
     assert (red, grey, green, distinct) == (0.0, 0.0, 0.0, 1)
@@ -137,24 +138,94 @@ def test_animate_listens_on_loopback_only_unless_asked(tmp_path, monkeypatch):
     assert (tmp_path / "a.html").stat().st_size > 500_000
 
 
-def test_a_hung_browser_keeps_the_page_and_says_so(tmp_path, monkeypatch, capsys):
-    """Chromium that never finishes: each try is killed at the timeout, tried again once, and
-    ``animate --png`` keeps its HTML page, saves no frame and says why on one line."""
-    calls = []
+@pytest.fixture
+def fake_chromium(tmp_path, monkeypatch):
+    """Put a shell script named ``chromium`` first on ``PATH``; it logs its pid and profile,
+    then runs ``body``."""
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    log = tmp_path / "calls.txt"
 
-    def hang(cmd, **kwargs):
-        calls.append([a for a in cmd if a.startswith("--user-data-dir=")])
-        raise subprocess.TimeoutExpired(cmd, kwargs["timeout"])
+    def install(body):
+        script = bin_dir / "chromium"
+        profile = 'for a in "$@"; do case "$a" in --user-data-dir=*) p="$a";; esac; done'
+        script.write_text(f'#!/bin/sh\n{profile}\necho "$$ $p" >> {log}\n{body}\n')
+        script.chmod(0o755)
+        monkeypatch.setenv("PATH", f"{bin_dir}:{os.environ['PATH']}")
+        return log
 
-    monkeypatch.setattr(animation.subprocess, "run", hang)
-    monkeypatch.setattr(animation.shutil, "which", lambda name: "/usr/bin/chromium")
-    with pytest.raises(subprocess.TimeoutExpired):
-        screenshot(tmp_path / "x.html", tmp_path / "x.png", timeout_s=1)
-    assert len(calls) == 2 and calls[0] != calls[1]  # a fresh profile for each try
+    return install
+
+
+def group_ends(pgid, within_s=5.0):
+    """Whether process group ``pgid`` is gone within ``within_s`` (killed members are reaped
+    by init a moment after their parent)."""
+    end = time.monotonic() + within_s
+    while time.monotonic() < end:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_a_hung_browser_is_killed_on_each_try_and_named(tmp_path, fake_chromium):
+    """A browser that never answers: each try is killed (its whole process group) at the
+    deadline with a fresh profile, and the error names the step it stuck in."""
+    log = fake_chromium("sleep 30 & wait")
+    start = time.monotonic()
+    with pytest.raises(ChromiumError, match=r"timed out after 0.5 s while opening a tab \(2 tries"):
+        screenshot(tmp_path / "x.html", tmp_path / "x.png", timeout_s=0.5)
+    assert time.monotonic() - start < 10
+    calls = [line.split() for line in log.read_text().splitlines()]
+    assert len(calls) == 2 and calls[0][1] != calls[1][1]  # a fresh profile for each try
+    assert all(group_ends(int(pid)) for pid, _ in calls)  # the shell and its sleeping child
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_a_browser_that_exits_is_named(tmp_path, fake_chromium):
+    fake_chromium("exit 1")
+    with pytest.raises(ChromiumError, match="Chromium exited while opening a tab"):
+        screenshot(tmp_path / "x.html", tmp_path / "x.png", timeout_s=5, tries=1)
+
+
+def test_no_chromium_is_one_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setenv("PATH", str(tmp_path))
+    with pytest.raises(ChromiumError, match="apt-get install chromium"):
+        screenshot(tmp_path / "x.html", tmp_path / "x.png")
+
+
+def test_a_hung_browser_keeps_the_page_and_says_so(tmp_path, fake_chromium, monkeypatch, capsys):
+    """``animate --png`` with a browser that hangs keeps its HTML page, saves no frame and says
+    why on one line."""
+    fake_chromium("sleep 30 & wait")
+    monkeypatch.setattr(animate, "screenshot", functools.partial(screenshot, timeout_s=0.5))
     out, png = tmp_path / "run.html", tmp_path / "frame.png"
     argv = ["animate", "--tf", "5", "--stop-time", "0.02", "--quiet", "--out", str(out)]
     assert main([*argv, "--png", str(png)]) == 0
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("drake-crane: no frame saved: ")
-    assert "timed out" in err[0]
+    assert len(err) == 1 and err[0].startswith("drake-crane: no frame saved: Chromium timed out")
     assert out.stat().st_size > 500_000 and not png.exists()
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
+def test_a_page_that_never_gets_ready_is_named(tmp_path):
+    page = tmp_path / "blank.html"
+    page.write_text("<html><body>no viewer here</body></html>")
+    with pytest.raises(ChromiumError, match="while waiting until the page is ready"):
+        render_png(page, tmp_path / "x.png", ready="window.never === true", timeout_s=3, tries=1)
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
+def test_the_frame_is_the_one_asked_for(recording, tmp_path):
+    """Playback is paused and sought: the same time gives the same pixels on every try, and
+    the first frame differs from the last (the crane moved)."""
+
+    def pixels(at_s, name):
+        png = screenshot(recording, tmp_path / name, size=(480, 270), at_s=at_s)
+        return np.asarray(Image.open(png).convert("RGB"))
+
+    first = pixels(0.0, "a.png")
+    assert np.array_equal(first, pixels(0.0, "b.png"))
+    assert not np.array_equal(first, pixels(None, "last.png"))

@@ -4,7 +4,6 @@ The Meshcat server the recording needs listens on localhost only, unless
 ``--meshcat-host`` opens it (``*``: every interface).
 """
 
-import subprocess
 import sys
 from pathlib import Path
 
@@ -13,6 +12,7 @@ from drake_crane.cli.simulate import UNHEALTHY, format_health
 from drake_crane.loop.metrics import health
 from drake_crane.studies.outputs import atomic_path, check_output, write_atomic
 from drake_crane.viz.animation import MESHCAT_HOST, check_host, record, screenshot
+from drake_crane.viz.chromium import ChromiumError
 
 OUT = options.Output("file", "the HTML file to write", suffixes=(".html", ".htm"), required=True)
 
@@ -24,7 +24,7 @@ def add_arguments(parser):
         "--png",
         type=Path,
         default=None,
-        help="also save the frame ~8 s in, or the last (needs Chromium)",
+        help="also save the recording's last frame as a PNG (needs Chromium)",
     )
     parser.add_argument(
         "--meshcat-host",
@@ -53,11 +53,8 @@ def run(args) -> int:
                 with atomic_path(args.png) as tmp:
                     screenshot(args.out, tmp)
                 outputs.append(str(args.png))
-            except FileNotFoundError as e:
-                print(f"drake-crane: no frame saved: {e}", file=sys.stderr)
-            except subprocess.SubprocessError as e:  # Chromium hung or failed: the page stays
-                reason = options.one_line(str(e))
-                print(f"drake-crane: no frame saved: {reason}", file=sys.stderr)
+            except ChromiumError as e:  # no Chromium, or it failed or hung: the page stays
+                print(f"drake-crane: no frame saved: {options.one_line(str(e))}", file=sys.stderr)
     r = animation.results
     verdict = health(r)
     if args.json:

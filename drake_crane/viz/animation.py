@@ -16,11 +16,7 @@ unless another host is asked for explicitly.
 import dataclasses as dc
 import ipaddress
 import math
-import shutil
 import socket
-import subprocess
-import tempfile
-from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import Cylinder, Meshcat, MeshcatParams, Rgba, Sphere
@@ -31,6 +27,7 @@ from drake_crane.config import CYLINDERS, ConfigError, CraneConfig
 from drake_crane.loop.build import build_diagram
 from drake_crane.loop.run import simulate
 from drake_crane.model.geometry import CraneGeometry
+from drake_crane.viz.chromium import render_png
 
 FPS = 64.0  # MeshcatVisualizer's default publish rate: one recorded frame per publish
 MESHCAT_HOST = "localhost"  # only this machine can connect; "*" opens every interface
@@ -38,6 +35,8 @@ ROOT = "/crane_overlay"
 # The cylinders lie in the crane's plane; drawn this far towards the viewer (-y)
 # they stay visible in front of the booms in the side view.
 CYLINDER_Y = -0.15
+# Meshcat's control panel (a dat.GUI) is hidden in a saved frame.
+HIDE_CONTROLS = "viewer.gui.domElement.style.display = 'none'"
 PATH_Y = -0.25
 BARREL_RGBA = Rgba(0.55, 0.57, 0.60, 1.0)
 ROD_RGBA = Rgba(0.85, 0.87, 0.90, 1.0)
@@ -250,40 +249,26 @@ def record(
     return Animation(results, handles, meshcat, meshcat.StaticHtml())
 
 
-def screenshot(html_path, png_path, size=(1280, 720), budget_ms=8000, timeout_s=60, tries=2):
-    """Render ``html_path`` in headless Chromium (software WebGL) and save a PNG.
+def screenshot(html_path, png_path, size=(1280, 720), at_s=None, timeout_s=60.0, tries=2):
+    """Render the recording in ``html_path`` at ``at_s`` seconds (default: its last frame)
+    with headless Chromium (software WebGL) and save it as a PNG.
 
-    Each try runs a fresh Chromium with a profile of its own (no lock left by
-    another); a headless Chromium that hangs at start-up (seen on a loaded
-    machine) is killed after ``timeout_s`` and tried again, up to ``tries``
-    times. Raises ``FileNotFoundError`` when no Chromium is installed.
+    The page is ready once Meshcat has loaded the animation, which Drake's static page
+    sends after the scene; the camera target comes right after it, so the frame waits a
+    few more animation frames. Playback is then paused and sought to ``at_s``, which makes
+    the frame the same on every machine, however fast. Meshcat's control panel is hidden.
+    Raises ``ChromiumError``.
     """
-    browser = shutil.which("chromium") or shutil.which("chromium-browser")
-    if browser is None:
-        raise FileNotFoundError("chromium is not installed (apt-get install chromium)")
-    cmd = [
-        browser,
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--use-angle=swiftshader",
-        "--enable-unsafe-swiftshader",
-        "--hide-scrollbars",
-        f"--window-size={size[0]},{size[1]}",
-        f"--virtual-time-budget={budget_ms}",
-        f"--screenshot={Path(png_path).resolve()}",
-        Path(html_path).resolve().as_uri(),
-    ]
-    for attempt in range(1, tries + 1):
-        with tempfile.TemporaryDirectory(prefix="drake_crane_chromium_") as profile:
-            try:
-                subprocess.run(
-                    [*cmd[:-1], f"--user-data-dir={profile}", cmd[-1]],
-                    check=True,
-                    capture_output=True,
-                    timeout=timeout_s,
-                )
-                return Path(png_path)
-            except subprocess.TimeoutExpired:
-                if attempt == tries:
-                    raise
+    seek = "viewer.animator.duration" if at_s is None else repr(float(at_s))
+    frames = "new Promise(done => { let n = 0; const f = () => ++n < 8 ? "
+    frames += "requestAnimationFrame(f) : done(null); requestAnimationFrame(f); })"
+    return render_png(
+        html_path,
+        png_path,
+        ready="typeof viewer !== 'undefined' && viewer.animator.duration > 0",
+        prepare=f"({frames}).then(() => {{ viewer.animator.pause(); "
+        f"viewer.animator.seek({seek}); {HIDE_CONTROLS}; return {frames}; }})",
+        size=size,
+        timeout_s=timeout_s,
+        tries=tries,
+    )
