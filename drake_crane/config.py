@@ -23,7 +23,10 @@ from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 DEFAULT_YAML = Path(__file__).with_name("default.yaml")
-MAX_RATED_PAYLOAD_KG = 475.0
+# The shipped crane models; ``drake_crane/model/urdf`` links to the repository's ``urdf/``,
+# and wheels ship a copy.
+CRANES_DIR = Path(__file__).with_name("model") / "urdf"
+CRANE_SUFFIXES = (".urdf", ".sdf")  # what Drake's Parser reads a crane from
 CYLINDERS = ("lift", "tilt")  # cylinder 1 and cylinder 2 of the paper
 MODES = ("ideal", "realistic")
 SPLIT_POLICIES = ("eq32", "min_pressure")
@@ -524,13 +527,39 @@ class SupplyConfig:
 
 
 @dc.dataclass
+class CraneModelConfig:
+    """The crane itself, the plug-in point for another crane.
+
+    ``urdf``: its model file (URDF or SDFormat), as given (absolute or from the
+    working directory), else shipped in ``drake_crane/model/urdf``. It must
+    name the bodies, joints and frames of ``drake_crane.model.plant.CRANE_NAMES``;
+    the cylinders between its pins are ``hydraulics.lift`` and ``hydraulics.tilt``.
+    ``rated_payload_kg``: the payload it is rated for; ``payload_kg`` above it
+    needs ``allow_overload``.
+    """
+
+    urdf: str = "hiab_xs031.urdf"
+    rated_payload_kg: float = positive(475.0)
+
+
+def crane_file(name: str) -> Path:
+    """A crane model file: as given (absolute or from the working directory), else shipped
+    in ``drake_crane/model/urdf``."""
+    path = Path(name)
+    if path.is_file() or path.is_absolute():
+        return path
+    return CRANES_DIR / name
+
+
+@dc.dataclass
 class CraneConfig:
     """The whole run. ``valve`` names the set-up plug-in (``drake_crane.control.setups``)."""
 
     valve: str = "smimo"
     mode: str = "realistic"
     payload_kg: float = 0.0
-    allow_overload: bool = False  # explicit override of the 475 kg rating
+    allow_overload: bool = False  # explicit override of the crane's rated payload
+    crane: CraneModelConfig = dc.field(default_factory=CraneModelConfig)
     hydraulics: HydraulicsConfig = dc.field(default_factory=HydraulicsConfig)
     supply: SupplyConfig = dc.field(default_factory=SupplyConfig)
     controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
@@ -792,13 +821,30 @@ def _check_payload(config, field, value):
     if config.allow_overload:
         _non_negative(field, value)
         return
+    rated = config.crane.rated_payload_kg
     _require(
-        0 <= value <= MAX_RATED_PAYLOAD_KG,
+        0 <= value <= rated,
         field,
         value,
-        f"in [0, {MAX_RATED_PAYLOAD_KG:g}] kg (the crane's rated payload; "
-        "allow_overload: true lifts the limit)",
+        f"in [0, {rated:g}] kg (crane.rated_payload_kg; allow_overload: true lifts the limit)",
     )
+
+
+def _check_crane(crane: CraneModelConfig):
+    """The crane's model file exists, is a URDF or SDFormat file and at most 1 MiB (its
+    content is checked when the plant is parsed: ``drake_crane.model.plant.add_crane``)."""
+    field = f"crane.urdf = {crane.urdf!r}"
+    path = crane_file(crane.urdf)
+    if path.suffix.lower() not in CRANE_SUFFIXES:
+        raise ConfigError(f"{field}: must be a {' or '.join(CRANE_SUFFIXES)} file")
+    try:
+        size = path.stat().st_size
+    except OSError as e:
+        raise ConfigError(f"{field}: {e.strerror}") from None
+    if not path.is_file():
+        raise ConfigError(f"{field}: not a file")
+    if size > MAX_FILE_BYTES:
+        raise ConfigError(f"{field}: larger than {MAX_FILE_BYTES} bytes (1 MiB), the limit")
 
 
 def _check_hydraulics(h):
@@ -1013,6 +1059,7 @@ def validate(config: CraneConfig) -> None:
     _check_ranges(config)
     _require(config.mode in MODES, "mode", config.mode, f"one of {MODES}")
     c, h = config.controller, config.hydraulics
+    _check_crane(config.crane)
     _check_payload(config, "payload_kg", config.payload_kg)
     _check_payload(config, "controller.model_payload_kg", c.model_payload_kg)
     _check_hydraulics(h)

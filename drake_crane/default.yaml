@@ -16,7 +16,11 @@
 valve: smimo                  # smimo | four_way (drake_crane.control.setups)
 mode: realistic               # ideal | realistic
 payload_kg: 0.0               # [P] Sec. I: rated payload 475 kg; the experiments' payload is not stated
-allow_overload: false         # [D] true accepts payload_kg above the rated 475 kg
+allow_overload: false         # [D] true accepts payload_kg above crane.rated_payload_kg
+
+crane:
+  urdf: hiab_xs031.urdf       # [R] bodies, pins and masses of the HIAB XS 031 (drake_crane/model/urdf)
+  rated_payload_kg: 475.0     # [P] Sec. I: the crane's rated payload
 
 hydraulics:
   bulk_modulus: 8.0e+8        # [R] 800 MPa (oil with hoses)

@@ -12,7 +12,7 @@ from drake_crane.config import CraneConfig
 from drake_crane.control.setups import setup_for
 from drake_crane.control.vdc import controller_model
 from drake_crane.model.geometry import crane_geometry
-from drake_crane.model.plant import body_params, make_plant, set_payload
+from drake_crane.model.plant import boom_params, make_plant, set_payload
 
 
 @pytest.fixture(scope="session")
@@ -38,8 +38,8 @@ def model_and_plant(request, plant, geometry, config):
     model = controller_model(
         config,
         geometry,
-        body_params(plant, ctx, ["lift_boom"]),
-        body_params(plant, ctx, ["tilt_boom", "payload"]),
+        boom_params(plant, ctx, "lift_boom"),
+        boom_params(plant, ctx, "tilt_boom"),
         setup_for(config.valve).cylinder_gains(config),
     )
     return model, ctx

@@ -99,12 +99,12 @@ def test_reaction_force_trap(plant, geometry, q, qd, f_c):
 
 def test_rigid_body_terms_match_drake_kinetic_energy(plant):
     """``1/2 e^T M e`` with the planar M equals Drake's spatial inertia quadratic form."""
-    from drake_crane.model.plant import body_params, set_payload
+    from drake_crane.model.plant import boom_params, set_payload
 
     ctx = plant.CreateDefaultContext()
     set_payload(plant, ctx, 200.0)
     names = ["tilt_boom", "payload"]
-    body = body_params(plant, ctx, names)
+    body = boom_params(plant, ctx, "tilt_boom")
     M = plant.CalcSpatialInertia(
         ctx,
         plant.GetBodyByName(names[0]).body_frame(),

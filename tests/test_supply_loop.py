@@ -101,15 +101,15 @@ def test_fixed_pump_spends_the_same_for_both_set_ups():
 def test_meter_in_pressure_of_each_set_up(geometry):
     """The on-demand setpoint's per-cylinder term, written out from eqs. 6-9."""
     config = CraneConfig()
-    from drake_crane.model.plant import body_params, make_plant
+    from drake_crane.model.plant import boom_params, make_plant
 
     plant = make_plant()[0]
     ctx = plant.CreateDefaultContext()
     model = controller_model(
         config,
         geometry,
-        body_params(plant, ctx, ["lift_boom"]),
-        body_params(plant, ctx, ["tilt_boom", "payload"]),
+        boom_params(plant, ctx, "lift_boom"),
+        boom_params(plant, ctx, "tilt_boom"),
         setup_for("smimo").cylinder_gains(config),
     )
     cyl = model.lean.cylinders[0]

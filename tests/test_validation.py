@@ -180,8 +180,8 @@ def test_cli_flag_out_of_range_exits_2_in_a_fresh_process():
     assert proc.returncode == 2
     assert proc.stdout == ""
     assert proc.stderr.strip().splitlines() == [
-        "drake-crane: error: payload_kg = 476.0: must be in [0, 475] kg (the crane's rated "
-        "payload; allow_overload: true lifts the limit)"
+        "drake-crane: error: payload_kg = 476.0: must be in [0, 475] kg "
+        "(crane.rated_payload_kg; allow_overload: true lifts the limit)"
     ]
 
 
@@ -258,6 +258,7 @@ def test_the_ranges_beside_the_fields_say_what_validate_said():
         "faults.supply_drop_fraction": "in [0, 1)",
         "health.max_tracking_error_mm": "a finite number > 0",
         "health.max_saturated_fraction": "in [0, 1]",
+        "crane.rated_payload_kg": "a finite number > 0",  # the crane as a plug-in
         "simulation.ideal_log_period": "a finite number > 0",  # ideal mode's log (issue 14)
         # the pump supplies, the CSV smoothing and the transducer fault (issue 12)
         "supply.line_volume": "a finite number > 0",

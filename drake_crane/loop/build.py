@@ -43,7 +43,7 @@ from drake_crane.model.cylinders import (
     CylinderMechanics,
 )
 from drake_crane.model.geometry import CraneGeometry, crane_geometry
-from drake_crane.model.plant import body_params, make_plant, set_payload
+from drake_crane.model.plant import boom_params, make_plant, set_payload
 from drake_crane.model.supplies import SUPPLY_INPUTS, make_supply
 
 
@@ -88,13 +88,13 @@ class _Models:
 def _models(plant, config: CraneConfig, geometry, setup: ValveSetup) -> _Models:
     """The plant's exact model and the controller's (with its configured errors)."""
     ctx = plant.CreateDefaultContext()
-    lift_body = body_params(plant, ctx, ["lift_boom"])
+    lift_body = boom_params(plant, ctx, "lift_boom")
     set_payload(plant, ctx, config.payload_kg)
-    tilt_body = body_params(plant, ctx, ["tilt_boom", "payload"])
+    tilt_body = boom_params(plant, ctx, "tilt_boom")
     c, h = config.controller, config.hydraulics
     if c.model_payload_kg is not None:
         set_payload(plant, ctx, c.model_payload_kg)
-    model_tilt_body = body_params(plant, ctx, ["tilt_boom", "payload"])
+    model_tilt_body = boom_params(plant, ctx, "tilt_boom")
     exact = dc.replace(
         config,
         controller=dc.replace(
@@ -483,7 +483,9 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
     """
     validate(config)
     builder = DiagramBuilder()
-    plant, scene_graph = make_plant(builder, scene_graph=meshcat is not None)
+    plant, scene_graph = make_plant(
+        builder, scene_graph=meshcat is not None, urdf=config.crane.urdf
+    )
     geometry = crane_geometry(plant, config.hydraulics)
     setup = setup_for(config.valve)
     models = _models(plant, config, geometry, setup)

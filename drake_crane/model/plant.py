@@ -1,4 +1,5 @@
-"""The crane's MultibodyPlant, parsed from ``urdf/hiab_xs031.urdf``.
+"""The crane's MultibodyPlant, parsed from its model file (``crane.urdf``; by default
+``urdf/hiab_xs031.urdf``).
 
 The plant is a continuous-time tree (base welded to the world, lift and tilt
 revolute joints). Cylinders are massless two-force members, applied as the
@@ -7,20 +8,89 @@ generalized forces ``tau = J_x(q)^T f_c`` (see ``cylinders.py``).
 
 import dataclasses as dc
 import logging
-from pathlib import Path
 
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 
-# ``drake_crane/urdf`` links to the repository's ``urdf/``; wheels ship a copy.
-URDF = Path(__file__).resolve().parent / "urdf" / "hiab_xs031.urdf"
+from drake_crane.config import ConfigError, CraneModelConfig, crane_file
+
+# What a crane model must name: the kinematics (``geometry.crane_geometry``), the
+# controller's rigid bodies (``loop.build``) and the payload are read by these names.
+CRANE_NAMES = {  # (singular, plural): names
+    ("body", "bodies"): ("base", "lift_boom", "tilt_boom", "payload"),
+    ("joint", "joints"): ("lift_joint", "tilt_joint"),
+    ("frame", "frames"): (
+        "lift_barrel_pin",
+        "lift_rod_pin",
+        "tilt_barrel_pin",
+        "tilt_rod_pin",
+        "tool_point",
+    ),
+}
+# Each revolute joint: (parent, child, the bodies its barrel pin and rod pin sit on).
+CRANE_JOINTS = {
+    "lift_joint": ("base", "lift_boom", "lift_barrel_pin", "lift_rod_pin"),
+    "tilt_joint": ("lift_boom", "tilt_boom", "tilt_barrel_pin", "tilt_rod_pin"),
+}
+DEFAULT_CRANE = CraneModelConfig().urdf  # the HIAB XS 031
+PLANE_AXIS = (0.0, -1.0, 0.0)  # joint axes: angles about -y turn x towards z (geometry.py)
 
 
-def add_crane(plant: MultibodyPlant):
-    """Parse the crane into ``plant`` and weld its base to the world."""
-    (model,) = Parser(plant).AddModels(str(URDF))
+def add_crane(plant: MultibodyPlant, urdf: str = DEFAULT_CRANE):
+    """Parse the crane model ``urdf`` (``crane.urdf``) into ``plant``, weld its base to the
+    world and check that it is a crane this package can control; ``ConfigError`` says what
+    is missing or wrong, naming the field."""
+    field = f"crane.urdf = {urdf!r}"
+    try:
+        models = Parser(plant).AddModels(str(crane_file(urdf)))
+    except RuntimeError as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise ConfigError(f"{field}: Drake cannot parse it: {first}") from None
+    if len(models) != 1:
+        raise ConfigError(f"{field}: must hold one model, holds {len(models)}")
+    (model,) = models
+    has = {"body": plant.HasBodyNamed, "joint": plant.HasJointNamed, "frame": plant.HasFrameNamed}
+    for (kind, kinds), names in CRANE_NAMES.items():
+        missing = [n for n in names if not has[kind](n, model)]
+        if missing:
+            raise ConfigError(
+                f"{field}: no {kind} named {', '.join(missing)} "
+                f"(a crane model names the {kinds} {', '.join(names)})"
+            )
+    _check_chain(plant, model, field)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", model))
     return model
+
+
+def _check_chain(plant, model, field):
+    """Two revolute joints about -y in series (base, lift boom, tilt boom), the pins on the
+    bodies each cylinder joins, the tool point and the welded payload on the tilt boom."""
+    for name, (parent, child, barrel, rod) in CRANE_JOINTS.items():
+        joint = plant.GetJointByName(name, model)
+        if joint.type_name() != "revolute":
+            raise ConfigError(f"{field}: {name} is {joint.type_name()}, must be revolute")
+        bodies = (joint.parent_body().name(), joint.child_body().name())
+        if bodies != (parent, child):
+            raise ConfigError(f"{field}: {name} joins {bodies}, must join ({parent}, {child})")
+        if max(abs(a - b) for a, b in zip(joint.revolute_axis(), PLANE_AXIS)) > 1e-12:
+            raise ConfigError(
+                f"{field}: {name} axis {tuple(joint.revolute_axis())}: must be (0, -1, 0), "
+                "the crane moves in the x-z plane"
+            )
+        R = joint.frame_on_parent().GetFixedPoseInBodyFrame().rotation().matrix()
+        if abs(R[1, 1] - 1.0) > 1e-12:
+            raise ConfigError(f"{field}: {name} origin rpy: only a pitch (about y) is allowed")
+        for pin, body in ((barrel, parent), (rod, child)):
+            on = plant.GetFrameByName(pin, model).body().name()
+            if on != body:
+                raise ConfigError(f"{field}: {pin} is on {on}, must be on {body}")
+    for frame in ("tool_point",):
+        on = plant.GetFrameByName(frame, model).body().name()
+        if on != "tilt_boom":
+            raise ConfigError(f"{field}: {frame} is on {on}, must be on tilt_boom")
+    welded = {b.name() for b in plant.GetBodiesWeldedTo(plant.GetBodyByName("tilt_boom", model))}
+    if "payload" not in welded:
+        raise ConfigError(f"{field}: payload must be welded (a fixed joint) to tilt_boom")
 
 
 def set_payload(plant: MultibodyPlant, context, mass_kg: float):
@@ -50,8 +120,9 @@ class _JointLimitNotice(logging.Filter):
 _NOTICE = _JointLimitNotice()
 
 
-def make_plant(builder=None, scene_graph=False):
-    """A finalized continuous-time crane plant (alone, or added to ``builder``).
+def make_plant(builder=None, scene_graph=False, urdf=DEFAULT_CRANE):
+    """A finalized continuous-time plant of the crane model ``urdf`` (``crane.urdf``; alone,
+    or added to ``builder``).
 
     ``scene_graph``: also add a ``SceneGraph`` with the crane's geometry (for
     a visualizer). The crane has no collision geometry, so the dynamics do
@@ -66,7 +137,7 @@ def make_plant(builder=None, scene_graph=False):
     else:
         plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
     plant.set_name("crane_plant")
-    add_crane(plant)
+    add_crane(plant, urdf)
     logging.getLogger("drake").addFilter(_NOTICE)  # once: a logger holds a filter once
     plant.Finalize()
     return plant, scene_graph
@@ -92,12 +163,13 @@ class BodyParams:
         return (self.mass, self.mass * self.com[0], self.mass * self.com[1], self.inertia)
 
 
-def body_params(plant: MultibodyPlant, context, body_names) -> BodyParams:
-    """The composite planar inertia of welded bodies, about the first body's origin."""
-    frame = plant.GetBodyByName(body_names[0]).body_frame()
-    M = plant.CalcSpatialInertia(
-        context, frame, [plant.GetBodyByName(n).index() for n in body_names]
-    )
+def boom_params(plant: MultibodyPlant, context, boom: str) -> BodyParams:
+    """The composite planar inertia of ``boom`` and every body welded to it (the payload, and
+    whatever else a crane model welds on: a rotator, hoses, an extension), about the boom's
+    origin: the rigid body the controller's model moves."""
+    body = plant.GetBodyByName(boom)
+    welded = sorted(b.index() for b in plant.GetBodiesWeldedTo(body) if b.index() != body.index())
+    M = plant.CalcSpatialInertia(context, body.body_frame(), [body.index(), *welded])
     com = M.get_com()
     # Rotational inertia about the frame origin, about the y axis.
     Iyy = M.CalcRotationalInertia().get_moments()[1]

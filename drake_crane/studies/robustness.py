@@ -23,7 +23,7 @@ from collections.abc import Callable
 
 from pydrake.common.yaml import yaml_dump_typed
 
-from drake_crane.config import CYLINDERS, MAX_RATED_PAYLOAD_KG, ConfigError, CraneConfig
+from drake_crane.config import CYLINDERS, ConfigError, CraneConfig
 from drake_crane.studies.case import run_case
 from drake_crane.studies.pool import local_pool
 
@@ -57,7 +57,7 @@ def _mid_run(c: CraneConfig) -> float:
 def _unknown_payload(adapt: bool):
     def overrides(c):
         return {
-            "payload_kg": MAX_RATED_PAYLOAD_KG,
+            "payload_kg": c.crane.rated_payload_kg,
             "controller.model_payload_kg": c.payload_kg,
             "controller.adaptation.enabled": adapt,
         }

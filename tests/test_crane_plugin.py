@@ -1,0 +1,204 @@
+"""Another crane from its model file (``crane.urdf``): the shipped crane with its extension
+run out, made here by editing the shipped URDF. Its kinematics, the controller's rigid bodies
+and the closed loop follow from the file alone; a file the package cannot control is one line
+naming the field and what is wrong."""
+
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from drake_crane.cli.main import main
+from drake_crane.config import CRANES_DIR, ConfigError, CraneConfig
+from drake_crane.loop.metrics import summary
+from drake_crane.loop.run import simulate
+from drake_crane.model.geometry import crane_geometry
+from drake_crane.model.plant import boom_params, make_plant, set_payload
+from drake_crane.verification.checks import verify
+
+OUT_M = 0.5  # the extension run out along the tool point's arm [m]
+EXTENSION_KG = 16.0  # a welded extension body at the middle of the run-out [kg]
+# The rectangle moved out with the reach (the shipped one is x in [2.2, 3.3]).
+CORNERS = [[2.6, 0.2], [3.7, 0.2], [3.7, 1.4], [2.6, 1.4]]
+
+
+def _xyz(element, key="xyz"):
+    return np.array([float(v) for v in element.get(key).split()])
+
+
+def _set_xyz(element, value):
+    element.set("xyz", " ".join(f"{v:.17g}" for v in value))
+
+
+def extended_crane(path, edit=None):
+    """Write the shipped crane with its tool point (and payload) ``OUT_M`` further out along
+    the tool arm, and an ``EXTENSION_KG`` body welded halfway out; ``edit(root)`` may break
+    it further. Returns the tool point and the extension's position in the tilt-boom frame."""
+    tree = ET.parse(CRANES_DIR / "hiab_xs031.urdf")
+    root = tree.getroot()
+    tool_frame = root.find("frame[@name='tool_point']")
+    tool = _xyz(tool_frame)
+    new_tool = tool * (1 + OUT_M / np.linalg.norm(tool[[0, 2]]))
+    _set_xyz(tool_frame, new_tool)
+    _set_xyz(root.find("joint[@name='payload_weld']/origin"), new_tool)
+    at = 0.5 * (tool + new_tool)
+    root.append(
+        ET.fromstring(
+            f'<link name="extension"><inertial><mass value="{EXTENSION_KG}"/>'
+            '<inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>'
+            '<visual><geometry><box size="0.5 0.1 0.1"/></geometry></visual></link>'
+        )
+    )
+    joint = ET.fromstring(
+        '<joint name="extension_weld" type="fixed"><parent link="tilt_boom"/>'
+        '<child link="extension"/><origin xyz="0 0 0"/></joint>'
+    )
+    _set_xyz(joint.find("origin"), at)
+    root.append(joint)
+    if edit is not None:
+        edit(root)
+    tree.write(path)
+    return new_tool, at
+
+
+@pytest.fixture(scope="module")
+def crane(tmp_path_factory):
+    path = tmp_path_factory.mktemp("crane") / "extended.urdf"
+    tool, at = extended_crane(path)
+    config = CraneConfig()
+    config.crane.urdf = str(path)
+    config.trajectory.corners = CORNERS
+    plant = make_plant(urdf=str(path))[0]
+    return config, plant, tool, at
+
+
+def test_the_kinematics_are_read_from_the_file(crane):
+    """The closed-form tool point of the new crane is where Drake's own kinematics put it, and
+    further out than the shipped crane's by the run-out."""
+    config, plant, tool, _ = crane
+    g = crane_geometry(plant, config.hydraulics)
+    shipped = crane_geometry(make_plant()[0], config.hydraulics)
+    assert math.hypot(*g.tool_point) - math.hypot(*shipped.tool_point) == pytest.approx(OUT_M)
+    ctx = plant.CreateDefaultContext()
+    frame = plant.GetFrameByName("tool_point")
+    rng = np.random.default_rng(7)
+    for q in rng.uniform([-2.4, -2.6], [-0.5, 0.0], size=(20, 2)):
+        plant.SetPositions(ctx, q)
+        p = plant.CalcPointsPositions(ctx, frame, np.zeros(3), plant.world_frame())[:, 0]
+        np.testing.assert_allclose(g.tool_position(*q), p[[0, 2]], atol=1e-12)
+
+
+def test_the_controller_rigid_bodies_hold_everything_welded_on(crane):
+    """The tilt boom the controller moves carries the extension and the payload: its mass and
+    centre of mass are the hand sums over the file's three bodies."""
+    _, plant, tool, at = crane
+    ctx = plant.CreateDefaultContext()
+    set_payload(plant, ctx, 200.0)
+    boom = plant.GetBodyByName("tilt_boom")
+    m_boom, c_boom = boom.default_mass(), boom.default_com()
+    body = boom_params(plant, ctx, "tilt_boom")
+    masses = [m_boom, EXTENSION_KG, 200.0]
+    com = sum(m * p for m, p in zip(masses, [c_boom, at, tool])) / sum(masses)
+    assert body.mass == pytest.approx(sum(masses), rel=1e-14)
+    np.testing.assert_allclose(body.com, com[[0, 2]], rtol=1e-13)
+
+
+@pytest.mark.parametrize("mode", ["ideal", "realistic"])
+def test_the_closed_loop_tracks_the_new_crane(crane, mode):
+    """The same controller, its model read from the new file, tracks the moved rectangle."""
+    config = crane[0]
+    config = CraneConfig(**{**config.__dict__, "mode": mode})
+    config.simulation.stop_time = 3.0
+    r = simulate(config)
+    s = summary(r)
+    errors = [c["max_abs_error_m"] for c in s["cylinders"]]
+    assert max(errors) < (1e-6 if mode == "ideal" else 3e-4), errors  # 0.16 um, 0.093 mm here
+    assert s["health"]["healthy"]
+
+
+def test_the_shipped_crane_cannot_follow_that_rectangle(crane):
+    """What the new crane tracks is out of the shipped one's stroke: the file decides."""
+    config = CraneConfig()
+    config.trajectory.corners = CORNERS
+    with pytest.raises(ConfigError, match="outside the usable stroke"):
+        simulate(config)
+
+
+def test_the_stability_checks_pass_on_the_new_crane(crane):
+    config = crane[0]
+    config = CraneConfig(**{**config.__dict__, "mode": "ideal"})
+    config.simulation.stop_time = 2.0
+    assert verify(config).report.passed
+
+
+def _drop(name):
+    return lambda root: root.remove(root.find(f"*[@name='{name}']"))
+
+
+def _set(path, key, value):
+    return lambda root: root.find(path).set(key, value)
+
+
+def _unweld_payload(root):
+    root.find("joint[@name='payload_weld']").set("type", "revolute")
+    root.find("joint[@name='payload_weld']").append(ET.fromstring('<axis xyz="0 1 0"/>'))
+
+
+BROKEN = {
+    "no tool point": (_drop("tool_point"), "no frame named tool_point"),
+    "no tilt joint": (_drop("tilt_joint"), "no joint named tilt_joint"),
+    "a prismatic lift": (_set("joint[@name='lift_joint']", "type", "prismatic"), "lift_joint is"),
+    "an axis out of the plane": (
+        _set("joint[@name='tilt_joint']/axis", "xyz", "0 0 1"),
+        "tilt_joint axis",
+    ),
+    "a rolled joint frame": (
+        _set("joint[@name='lift_joint']/origin", "rpy", "0.1 -1.95 0"),
+        "only a pitch",
+    ),
+    "a rod pin on the wrong body": (
+        _set("frame[@name='lift_rod_pin']", "link", "base"),
+        "lift_rod_pin is on base, must be on lift_boom",
+    ),
+    "a payload that swings": (_unweld_payload, "payload must be welded"),
+}
+
+
+@pytest.mark.parametrize("case", BROKEN, ids=list(BROKEN))
+def test_a_crane_this_package_cannot_control_is_one_line(case, tmp_path, capsys):
+    edit, words = BROKEN[case]
+    path = tmp_path / "broken.urdf"
+    extended_crane(path, edit)
+    (tmp_path / "c.yaml").write_text(f"crane: {{urdf: {path}}}\n")
+    out = tmp_path / "out"
+    argv = ["simulate", "--config", str(tmp_path / "c.yaml"), "--stop-time", "0.1"]
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith(f"drake-crane: error: crane.urdf = '{path}': ")
+    assert words in err[0], err[0]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "text, name, words",
+    [
+        ("<robot name='x'><link name='base'\n", "cut.urdf", "Drake cannot parse it"),
+        ("", "crane.obj", "must be a .urdf or .sdf file"),
+        (None, "absent.urdf", "No such file or directory"),
+    ],
+)
+def test_an_unreadable_model_file_is_one_line(tmp_path, text, name, words):
+    path = tmp_path / name
+    if text is not None:
+        path.write_text(text)
+    config = CraneConfig()
+    config.crane.urdf = str(path)
+    with pytest.raises(ConfigError, match=words):
+        simulate(config)
+
+
+def test_the_payload_rating_is_the_cranes(tmp_path, capsys):
+    (tmp_path / "c.yaml").write_text("crane: {rated_payload_kg: 300}\npayload_kg: 350\n")
+    assert main(["simulate", "--config", str(tmp_path / "c.yaml"), "--stop-time", "0.1"]) == 2
+    assert "payload_kg = 350.0: must be in [0, 300] kg" in capsys.readouterr().err
