@@ -202,3 +202,17 @@ def test_the_payload_rating_is_the_cranes(tmp_path, capsys):
     (tmp_path / "c.yaml").write_text("crane: {rated_payload_kg: 300}\npayload_kg: 350\n")
     assert main(["simulate", "--config", str(tmp_path / "c.yaml"), "--stop-time", "0.1"]) == 2
     assert "payload_kg = 350.0: must be in [0, 300] kg" in capsys.readouterr().err
+
+
+def test_the_crane_flag_overrides_the_file(crane, tmp_path, capsys):
+    """``--crane`` sets ``crane.urdf`` over the configuration file's value, in every command
+    that selects a run."""
+    config = crane[0]
+    (tmp_path / "c.yaml").write_text(
+        f"crane: {{urdf: {config.crane.urdf}}}\ntrajectory: {{corners: {CORNERS}}}\n"
+    )
+    argv = ["simulate", "--config", str(tmp_path / "c.yaml"), "--stop-time", "0.2", "--quiet"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    assert main([*argv, "--crane", "hiab_xs031.urdf"]) == 2  # the shipped crane: out of stroke
+    assert "outside the usable stroke" in capsys.readouterr().err

@@ -11,7 +11,9 @@ OUT = options.Output("file", "FILE.svg or FILE.dot", suffixes=(".svg", ".dot"), 
 
 
 def add_arguments(parser):
-    options.add_options(parser, "config", "valve", "mode", "tf", "payload", "json", out=OUT)
+    options.add_options(
+        parser, "config", "valve", "mode", "tf", "payload", "crane", "json", out=OUT
+    )
     parser.add_argument(
         "--max-depth",
         type=int,

@@ -2,9 +2,9 @@
 
 * ``--config FILE``: the YAML configuration; every flag below overrides the
   value the file gives, and a value the file gives is kept otherwise.
-* ``--valve``, ``--mode``, ``--tf``, ``--payload``, ``--stop-time``: the
-  configuration fields ``valve``, ``mode``, ``trajectory.t_f``,
-  ``payload_kg`` and ``simulation.stop_time``.
+* ``--valve``, ``--mode``, ``--tf``, ``--payload``, ``--crane``, ``--stop-time``:
+  the configuration fields ``valve``, ``mode``, ``trajectory.t_f``,
+  ``payload_kg``, ``crane.urdf`` and ``simulation.stop_time``.
 * ``--out``: where the command writes its results (a directory or a file, as
   the command says), checked before any work, locked for the run and written
   atomically (``drake_crane.studies.outputs``).
@@ -67,6 +67,11 @@ OPTIONS = {
     "mode": ("--mode", "mode", dict(choices=MODES, help="ideal or realistic (sampled) loop")),
     "tf": ("--tf", "trajectory.t_f", dict(type=float, metavar="S", help="segment time t_f [s]")),
     "payload": ("--payload", "payload_kg", dict(type=float, metavar="KG", help="payload [kg]")),
+    "crane": (
+        "--crane",
+        "crane.urdf",
+        dict(metavar="FILE", help="the crane's model file, URDF or SDFormat (default: the HIAB)"),
+    ),
     "stop_time": (
         "--stop-time",
         "simulation.stop_time",
@@ -80,7 +85,7 @@ OPTIONS = {
     "json": ("--json", None, dict(action="store_true", help="print one JSON object, no progress")),
     "quiet": ("--quiet", None, dict(action="store_true", help="no progress bar")),
 }
-RUN = ("config", "valve", "mode", "tf", "payload", "stop_time")  # what selects one run
+RUN = ("config", "valve", "mode", "tf", "payload", "crane", "stop_time")  # what selects one run
 
 
 @dc.dataclass(frozen=True)
