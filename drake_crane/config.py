@@ -26,7 +26,7 @@ DEFAULT_YAML = Path(__file__).with_name("default.yaml")
 # The shipped crane models; ``drake_crane/model/urdf`` links to the repository's ``urdf/``,
 # and wheels ship a copy.
 CRANES_DIR = Path(__file__).with_name("model") / "urdf"
-CRANE_SUFFIXES = (".urdf", ".sdf")  # what Drake's Parser reads a crane from
+CRANE_SUFFIXES = (".urdf",)  # the crane checks are tested on URDF files
 CYLINDERS = ("lift", "tilt")  # cylinder 1 and cylinder 2 of the paper
 MODES = ("ideal", "realistic")
 SPLIT_POLICIES = ("eq32", "min_pressure")
@@ -530,7 +530,7 @@ class SupplyConfig:
 class CraneModelConfig:
     """The crane itself, the plug-in point for another crane.
 
-    ``urdf``: its model file (URDF or SDFormat), as given (absolute or from the
+    ``urdf``: its URDF model file, as given (absolute or from the
     working directory), else shipped in ``drake_crane/model/urdf``. It must
     name the bodies, joints and frames of ``drake_crane.model.plant.CRANE_NAMES``;
     the cylinders between its pins are ``hydraulics.lift`` and ``hydraulics.tilt``.
@@ -831,7 +831,7 @@ def _check_payload(config, field, value):
 
 
 def _check_crane(crane: CraneModelConfig):
-    """The crane's model file exists, is a URDF or SDFormat file and at most 1 MiB (its
+    """The crane's model file exists, is a URDF file and at most 1 MiB (its
     content is checked when the plant is parsed: ``drake_crane.model.plant.add_crane``)."""
     field = f"crane.urdf = {crane.urdf!r}"
     path = crane_file(crane.urdf)

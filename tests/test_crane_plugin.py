@@ -184,7 +184,7 @@ def test_a_crane_this_package_cannot_control_is_one_line(case, tmp_path, capsys)
     "text, name, words",
     [
         ("<robot name='x'><link name='base'\n", "cut.urdf", "Drake cannot parse it"),
-        ("", "crane.obj", "must be a .urdf or .sdf file"),
+        ("", "crane.obj", "must be a .urdf file"),
         (None, "absent.urdf", "No such file or directory"),
     ],
 )

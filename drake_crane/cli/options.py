@@ -70,7 +70,7 @@ OPTIONS = {
     "crane": (
         "--crane",
         "crane.urdf",
-        dict(metavar="FILE", help="the crane's model file, URDF or SDFormat (default: the HIAB)"),
+        dict(metavar="FILE", help="the crane's URDF model file (default: the HIAB XS 031)"),
     ),
     "stop_time": (
         "--stop-time",
