@@ -11,6 +11,7 @@
   bound.
 """
 
+import dataclasses as dc
 import math
 
 import numpy as np
@@ -35,18 +36,41 @@ RNG = np.random.default_rng(11)
 
 
 def test_codegen_shares_subexpressions():
-    """A repeated subexpression is one assignment; the source reads back every constant."""
+    """A repeated subexpression is one assignment; every constant is read back exactly from
+    the constants array."""
     x = sym.MakeVectorVariable(2, "x")
     shared = sym.sqrt(x[0] * x[0] + 0.1)
     source = codegen.kernel_source("t", [x], [shared * x[1], shared + 1.0 / 3.0])
     assert source.source.count("math.sqrt") == 1
-    assert repr(1.0 / 3.0) in source.source
-    kernel = codegen.load_kernel(source)
+    assert repr(1.0 / 3.0) not in source.source and 1.0 / 3.0 in source.constants
+    kernel, constants = codegen.load_kernel(source)
     out = np.zeros(2)
-    kernel(np.array([2.0, 3.0]), out)
+    kernel(constants, np.array([2.0, 3.0]), out)
     root = math.sqrt(2.0 * 2.0 + 0.1)
     assert out[0] == root * 3.0
     assert out[1] == root + 1.0 / 3.0
+
+
+def test_models_that_differ_in_their_numbers_share_one_kernel(config, geometry):
+    """Another bulk modulus, bore or pin position changes the constants, not the source: a
+    sweep compiles once. Each set of numbers still gives Drake's values bit for bit."""
+    s = sym.MakeVectorVariable(4, "s")  # p_a, p_b, q, v
+    sources, numbers = [], []
+    for scale in (1.0, 1.0123):
+        h = dc.replace(config.hydraulics, bulk_modulus=config.hydraulics.bulk_modulus * scale)
+        cyl = dc.replace(h.tilt, bore_diameter=h.tilt.bore_diameter * scale)
+        link = dc.replace(geometry.tilt, rod_length=geometry.tilt.rod_length * scale)
+        x, J, _ = link.piston(sym.Expression(s[2]))
+        outputs = [*chamber_rates(s[0], s[1], 1e-4, -1e-4, x, J * s[3], cyl, h.bulk_modulus)]
+        source = codegen.kernel_source("t", [s], outputs)
+        sources.append(source.source)
+        numbers.append(source.constants)
+        kernel = codegen.compile_kernel("t", [s], outputs)
+        sv = np.array([10e6, 5e6, link.joint_angle(0.3), 0.1])
+        out = np.zeros(len(outputs))
+        kernel(sv, out)
+        assert out.tolist() == [e.Evaluate(dict(zip(s, sv))) for e in outputs]
+    assert sources[0] == sources[1] and numbers[0] != numbers[1]
 
 
 @pytest.mark.parametrize("valve", ["smimo", "four_way"])

@@ -10,15 +10,21 @@ confirmed by structural equality, are computed once) and evaluates sums and
 products in the order Drake's evaluator does. Branches (``if_then_else``)
 become conditional expressions.
 
-The source is written to a cache directory under the SHA-256 of its text,
-which encodes every expression and constant, and compiled by numba with its
-own on-disk cache (``cache=True``): a later process, or the same model in a
-worker, imports it without generating or compiling again. numba needs no C
-compiler. The directory is ``$DRAKE_CRANE_CACHE`` if set, else
+Every number of the expressions is read from a constants array ``k``
+(``KernelSource.constants``, passed at each call) rather than written into
+the source, so the source encodes the model's structure alone: models that
+differ only in their numbers (a sweep over bulk modulus, bore or pin
+positions) share one compiled kernel, with the same doubles in the same
+operations as literals would give. Constant exponents stay literals. The
+source is written to a cache directory under the SHA-256 of its text, and
+compiled by numba with its own on-disk cache (``cache=True``): a later
+process, or the same structure in a worker, imports it without generating
+or compiling again. numba needs no C compiler. The directory is ``$DRAKE_CRANE_CACHE`` if set, else
 ``$XDG_CACHE_HOME/drake_crane`` (``~/.cache/drake_crane``).
 """
 
 import dataclasses as dc
+import functools
 import hashlib
 import importlib.util
 import math
@@ -27,6 +33,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
 from pydrake import symbolic as sym
 
 _E = sym.ExpressionKind
@@ -82,10 +89,11 @@ def _number(value):
 
 
 class _Writer:
-    """Emits one assignment per distinct subexpression."""
+    """Emits one assignment per distinct subexpression; numbers are read from ``k``."""
 
     def __init__(self, arguments, bindings=()):
         self.lines = []
+        self.constants = []  # the value of k[i]
         self.names = {}  # printed form -> [(expression or formula, name)]
         self.variables = {}  # variable id -> name
         self.tree_nodes = {}  # name -> nodes in the (unshared) tree below it
@@ -131,22 +139,33 @@ class _Writer:
         parts = [self.operand(a) for a in args]
         return args, [p for p, _ in parts], 1 + sum(n for _, n in parts)
 
+    def constant(self, value):
+        """``k[i]``, a slot of the constants array holding ``value``."""
+        self.constants.append(float(value))
+        return f"k[{len(self.constants) - 1}]"
+
     def operand(self, e):
-        """A Python operand for ``e``: a literal, an argument or a temporary."""
+        """A Python operand for ``e``: a constant, an argument or a temporary."""
         if isinstance(e, (float, int)):
-            return _number(e), 1
+            return self.constant(e), 1
         if isinstance(e, sym.Variable):
             return self.variable(e), 1
         if isinstance(e, sym.Formula):
             return self.formula(e)
         kind = e.get_kind()
         if kind == _E.Constant:
-            return _number(e.Evaluate()), 1
+            return self.constant(e.Evaluate()), 1
         if kind == _E.Var:
             return self.variable(e.Unapply()[1][0]), 1
         known = self._known(e)
         if known is not None:
             return known
+        if kind == _E.Pow and e.Unapply()[1][1].get_kind() == _E.Constant:
+            # A constant exponent stays a literal, as the compiler may specialise it.
+            base, exponent = e.Unapply()[1]
+            op, nodes = self.operand(base)
+            text = f"{op} ** {_number(exponent.Evaluate())}"
+            return self._bind(e, text, nodes + 2), nodes + 2
         args, ops, nodes = self._operands(e)
         if kind == _E.Add:  # constant + term * coefficient + ..., left to right, as Drake does
             terms = [ops[0]] if float(args[0]) != 0.0 else []
@@ -182,7 +201,7 @@ class _Writer:
             coefficient = float(args[0])
             if coefficient != 1.0:
                 factors = [self.operand(a)[0] for a in args[1:]]
-                return " * ".join([*factors, _number(coefficient)])
+                return " * ".join([*factors, self.constant(coefficient)])
         return self.operand(e)[0]
 
     def formula(self, f):
@@ -210,15 +229,17 @@ class _Writer:
 
 @dc.dataclass(frozen=True)
 class KernelSource:
-    """Generated source of ``kernel(arg0, ..., out)`` and what it costs.
+    """Generated source of ``kernel(k, arg0, ..., out)`` and what it costs.
 
-    ``tree_nodes``: nodes of the expression trees as Drake's evaluator walks
-    them (shared subtrees counted each time); ``operations``: the assignments
-    left after common subexpressions, besides reading the arguments.
+    ``constants``: the values of ``k``; ``tree_nodes``: nodes of the expression
+    trees as Drake's evaluator walks them (shared subtrees counted each time);
+    ``operations``: the assignments left after common subexpressions, besides
+    reading the arguments.
     """
 
     name: str
     source: str
+    constants: tuple
     tree_nodes: int
     operations: int
 
@@ -240,8 +261,8 @@ def kernel_source(name, arguments, outputs, bindings=()) -> KernelSource:
         results.append(op)
         total += nodes
     reads = sum(len(g) for g in arguments)
-    params = ", ".join([f"arg{a}" for a in range(len(arguments))] + ["out"])
-    signature = ", ".join(["float64[::1]"] * (len(arguments) + 1))  # compiled on import
+    params = ", ".join(["k"] + [f"arg{a}" for a in range(len(arguments))] + ["out"])
+    signature = ", ".join(["float64[::1]"] * (len(arguments) + 2))  # compiled on import
     body = [*writer.lines, *(f"out[{i}] = {op}" for i, op in enumerate(results))]
     source = "\n".join(
         [
@@ -258,7 +279,13 @@ def kernel_source(name, arguments, outputs, bindings=()) -> KernelSource:
             "",
         ]
     )
-    return KernelSource(name, source, total + writer.bound_nodes, len(writer.lines) - reads)
+    return KernelSource(
+        name,
+        source,
+        tuple(writer.constants),
+        total + writer.bound_nodes,
+        len(writer.lines) - reads,
+    )
 
 
 def _import(path: Path, module_name):
@@ -295,10 +322,14 @@ def load_module(text, stem):
 
 
 def load_kernel(source: KernelSource):
-    """The compiled ``kernel`` of ``source``: from the cache, or written and compiled now."""
-    return load_module(source.source, "kernel").kernel
+    """The compiled ``kernel(k, arg0, ..., out)`` of ``source`` (from the cache, or written and
+    compiled now) and its constants ``k``, as a pair: a caller in a hot loop passes ``k``
+    itself instead of paying for a bound partial."""
+    return load_module(source.source, "kernel").kernel, np.array(source.constants, dtype=float)
 
 
 def compile_kernel(name, arguments, outputs, bindings=()):
-    """``load_kernel(kernel_source(name, arguments, outputs, bindings))``."""
-    return load_kernel(kernel_source(name, arguments, outputs, bindings))
+    """``kernel(arg0, ..., out)`` for ``kernel_source(name, arguments, outputs, bindings)``,
+    its constants bound."""
+    kernel, constants = load_kernel(kernel_source(name, arguments, outputs, bindings))
+    return functools.partial(kernel, constants)

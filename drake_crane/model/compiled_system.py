@@ -134,15 +134,16 @@ class CompiledKernel(LeafSystem):
         kernels = self._kernels
 
         def calc(context, out):
-            kernel = kernels.get(which)
-            if kernel is None:
-                kernel = self._compile(which)
-            kernel(port.Eval(context), out.get_mutable_value())
+            compiled = kernels.get(which)
+            if compiled is None:
+                compiled = self._compile(which)
+            kernel, constants = compiled
+            kernel(constants, port.Eval(context), out.get_mutable_value())
 
         return calc
 
     def _compile(self, which):
-        self._kernels[which] = codegen.compile_kernel(*self._sources[which])
+        self._kernels[which] = codegen.load_kernel(codegen.kernel_source(*self._sources[which]))
         return self._kernels[which]
 
     def compile(self):
