@@ -121,6 +121,29 @@ def test_resume_skips_finished_cases_and_records_bad_ones(tmp_path):
         run_sweep(load_spec(text=GRID), out, CountingExecutor(1))
 
 
+def test_an_edited_model_file_runs_its_cases_again(tmp_path):
+    """A case's key covers the files it reads: rerunning after the crane model or the duty
+    cycle changed runs the cases that read it, and an untouched file resumes them."""
+    from drake_crane.config import CRANES_DIR, CYCLES_DIR  # noqa: PLC0415
+
+    crane, cycle = tmp_path / "crane.urdf", tmp_path / "cycle.csv"
+    crane.write_bytes((CRANES_DIR / "hiab_xs031.urdf").read_bytes())
+    cycle.write_bytes((CYCLES_DIR / "loading_cycle.csv").read_bytes())
+    out = tmp_path / "results.csv"
+    spec = (
+        f"set: {{simulation.stop_time: 0.02, crane.urdf: {crane}}}\n"
+        f"grid: {{trajectory.kind: [rectangle, csv], trajectory.file: [{cycle}]}}\n"
+    )
+    with CountingExecutor(2) as ex:
+        assert run_sweep(load_spec(text=spec), out, ex) == 2
+        assert run_sweep(load_spec(text=spec), out, ex) == 0  # nothing changed: resumed
+        cycle.write_text(cycle.read_text() + "# a comment changes the file, not the cycle\n")
+        assert run_sweep(load_spec(text=spec), out, ex) == 1  # the csv case reads it
+        crane.write_text(crane.read_text().replace('<mass value="0"/>', '<mass value="0.0"/>'))
+        assert run_sweep(load_spec(text=spec), out, ex) == 2  # both read the crane
+    assert len(read_results(out)) == 5  # every row stays
+
+
 def _rows(path):
     """Results by case, without the wall time (the one column a machine may change)."""
     return {

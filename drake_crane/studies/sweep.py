@@ -17,7 +17,8 @@ configuration (``controller.lift.k_x``, ``hydraulics.supply_pressure``)::
         payload_kg: {normal: [200.0, 50.0]}
         valve: {choice: [smimo, four_way]}
 
-Each case is keyed by a hash of its base configuration and overrides. Results
+Each case is keyed by a hash of its base configuration, its overrides and the
+content of the files it reads (the crane model, a CSV duty cycle). Results
 go to one CSV table, a row as soon as its case finishes (appended, flushed and
 synced one at a time, one line each), so that an interrupted sweep resumes
 where it stopped: cases already in the table are skipped. A row whose line
@@ -37,6 +38,7 @@ raises ``WorkersLost`` with the finished rows kept.
 import concurrent.futures as cf
 import csv
 import dataclasses as dc
+import functools
 import hashlib
 import io
 import itertools
@@ -54,6 +56,8 @@ from drake_crane.config import (
     DEFAULT_YAML,
     ConfigError,
     CraneConfig,
+    crane_file,
+    cycle_path,
     parse_yaml,
     read_text,
     schema_fields,
@@ -100,10 +104,52 @@ def _plain(value, where, lists=False):
     return value
 
 
-def case_key(base_text: str, overrides: dict) -> str:
-    """A stable 16-hex-digit hash of everything that defines a case."""
-    blob = json.dumps({"base": base_text, "overrides": overrides}, sort_keys=True)
+def case_key(base_text: str, overrides: dict, files=()) -> str:
+    """A stable 16-hex-digit hash of everything that defines a case: its configuration and the
+    content of the ``files`` it reads (``read_files``)."""
+    blob = json.dumps(
+        {"base": base_text, "overrides": overrides, "files": list(files)}, sort_keys=True
+    )
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def read_files(base: CraneConfig, overrides: dict) -> list:
+    """The files a case reads besides its configuration: the crane model and, for a CSV duty
+    cycle, the cycle, each named by the case's override or else by ``base``."""
+
+    def field(dotted):
+        if dotted in overrides:
+            return overrides[dotted]
+        value = base
+        for name in dotted.split("."):
+            value = getattr(value, name)
+        return value
+
+    files = [crane_file(str(field("crane.urdf")))]
+    if field("trajectory.kind") == "csv":
+        files.append(cycle_path(str(field("trajectory.file"))))
+    return files
+
+
+@functools.cache
+def _digest(path: Path, stamp) -> str:
+    """SHA-256 of a file's bytes (``stamp``: its size and modification time, so an edit is
+    read again); ``missing`` if it cannot be read (the case then fails as a config error)."""
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return "missing"
+
+
+def _file_digests(files) -> list:
+    stamps = []
+    for path in files:
+        try:
+            st = path.stat()
+            stamps.append(_digest(path.resolve(), (st.st_size, st.st_mtime_ns)))
+        except OSError:
+            stamps.append("missing")
+    return stamps
 
 
 @dc.dataclass
@@ -120,8 +166,15 @@ class Spec:
         return ["case", *self.fields, "status", *METRIC_COLUMNS, "message"]
 
     def keyed_cases(self):
-        """``(key, swept overrides)`` per case, in spec order."""
-        return [(case_key(self.base_text, {**self.fixed, **c}), c) for c in self.cases]
+        """``(key, swept overrides)`` per case, in spec order. A key covers the content of the
+        files the case reads, so an edited crane model or duty cycle runs its cases again."""
+        base = configure(self.base_text, self.fixed)
+        keyed = []
+        for c in self.cases:
+            overrides = {**self.fixed, **c}
+            files = _file_digests(read_files(base, overrides))
+            keyed.append((case_key(self.base_text, overrides, files), c))
+        return keyed
 
 
 def _mapping(value, where):
