@@ -51,6 +51,7 @@ EVERY = {
     "sweep": ["sweep", "spec.yaml", "--jobs", "1", "--out", "r.csv"],
     "diagram": ["diagram", "--out", "crane.dot"],
     "animate": ["animate", "--out", "run.html", *SHORT],
+    "inspect": ["inspect", "--json"],
 }
 
 

@@ -38,6 +38,10 @@ COMMANDS = {
         "record a run as a self-contained Meshcat HTML animation",
     ),
     "verify": ("drake_crane.cli.verify", "check the virtual power flows and the stability bound"),
+    "inspect": (
+        "drake_crane.cli.inspect",
+        "show what is read from the crane model: bodies, kinematics, strokes, workspace",
+    ),
 }
 INTERRUPTED, BROKEN_PIPE, INTERNAL = 130, 141, 5
 
