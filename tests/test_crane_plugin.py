@@ -162,6 +162,12 @@ BROKEN = {
         "lift_rod_pin is on base, must be on lift_boom",
     ),
     "a payload that swings": (_unweld_payload, "payload must be welded"),
+    "a joint without limits": (
+        lambda root: root.find("joint[@name='tilt_joint']").remove(
+            root.find("joint[@name='tilt_joint']/limit")
+        ),
+        "tilt_joint limits",
+    ),
 }
 
 

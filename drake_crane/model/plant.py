@@ -8,6 +8,7 @@ generalized forces ``tau = J_x(q)^T f_c`` (see ``cylinders.py``).
 
 import dataclasses as dc
 import logging
+import math
 
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
@@ -76,6 +77,12 @@ def _check_chain(plant, model, field):
             raise ConfigError(
                 f"{field}: {name} axis {tuple(joint.revolute_axis())}: must be (0, -1, 0), "
                 "the crane moves in the x-z plane"
+            )
+        lo, hi = joint.position_lower_limits()[0], joint.position_upper_limits()[0]
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ConfigError(
+                f"{field}: {name} limits [{lo:g}, {hi:g}]: must be finite with lower < upper "
+                "(they pick the cylinder's operating branch)"
             )
         R = joint.frame_on_parent().GetFixedPoseInBodyFrame().rotation().matrix()
         if abs(R[1, 1] - 1.0) > 1e-12:
