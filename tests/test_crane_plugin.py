@@ -47,7 +47,8 @@ def extended_crane(path, edit=None):
         ET.fromstring(
             f'<link name="extension"><inertial><mass value="{EXTENSION_KG}"/>'
             '<inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>'
-            '<visual><geometry><box size="0.5 0.1 0.1"/></geometry></visual></link>'
+            f'<visual><origin rpy="0 {-math.atan2(tool[2], tool[0]):.17g} 0"/>'
+            '<geometry><box size="0.5 0.1 0.1"/></geometry></visual></link>'
         )
     )
     joint = ET.fromstring(
