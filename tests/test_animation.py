@@ -229,3 +229,14 @@ def test_the_frame_is_the_one_asked_for(recording, tmp_path):
     first = pixels(0.0, "a.png")
     assert np.array_equal(first, pixels(0.0, "b.png"))
     assert not np.array_equal(first, pixels(None, "last.png"))
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
+def test_animate_saves_the_frame_at_the_time_asked(tmp_path):
+    out, png = tmp_path / "run.html", tmp_path / "frame.png"
+    argv = ["animate", "--tf", "5", "--stop-time", "0.3", "--quiet", "--out", str(out)]
+    assert main([*argv, "--png", str(png), "--png-at", "0.1"]) == 0
+    again = screenshot(out, tmp_path / "again.png", at_s=0.1)
+    last = screenshot(out, tmp_path / "last.png")
+    pixels = [np.asarray(Image.open(p).convert("RGB")) for p in (png, again, last)]
+    assert np.array_equal(pixels[0], pixels[1]) and not np.array_equal(pixels[0], pixels[2])

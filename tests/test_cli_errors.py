@@ -179,6 +179,11 @@ def flag_cases():
     yield Case("flag", "animate --out {d}/r.html --meshcat-host 999.1.1.1", "--meshcat-host")
     yield Case("flag", "animate --out {d}/r.html --meshcat-host 10.255.255.1", "--meshcat-host")
     yield Case("flag", "animate --out {d}/r.html --meshcat-host myhost", "--meshcat-host")
+    yield Case("flag", "animate --out {d}/r.html --png-at 1", "--png-at 1: needs --png")
+    for at in ("-1", "1e9", "nan"):
+        argv = f"animate --tf 5 --out {{d}}/r.html --png {{d}}/f.png --png-at {at}"
+        yield Case("flag", argv, "must be in [0, 20] s (the recorded run)")
+    yield Case("flag", "inspect --crane {d}/absent.urdf", "crane.urdf = ")
 
 
 def config_value_cases():

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from drake_crane.cli import options
 from drake_crane.cli.simulate import UNHEALTHY, format_health
+from drake_crane.config import ConfigError
 from drake_crane.loop.metrics import health
 from drake_crane.studies.outputs import atomic_path, check_output, write_atomic
 from drake_crane.viz.animation import MESHCAT_HOST, check_host, record, screenshot
@@ -24,7 +25,14 @@ def add_arguments(parser):
         "--png",
         type=Path,
         default=None,
-        help="also save the recording's last frame as a PNG (needs Chromium)",
+        help="also save a frame of the recording as a PNG (needs Chromium)",
+    )
+    parser.add_argument(
+        "--png-at",
+        type=float,
+        default=None,
+        metavar="S",
+        help="the frame's time in the recording [s] (default: its last frame)",
     )
     parser.add_argument(
         "--meshcat-host",
@@ -41,6 +49,14 @@ def run(args) -> int:
     options.check_out(args)
     if args.png is not None:
         check_output(args.png, "file", (".png",), flag="--png")
+    if args.png_at is not None:
+        duration = config.duration()
+        if args.png is None:
+            raise ConfigError(f"--png-at {args.png_at:g}: needs --png FRAME.png")
+        if not 0.0 <= args.png_at <= duration:  # NaN fails too
+            raise ConfigError(
+                f"--png-at {args.png_at:g}: must be in [0, {duration:g}] s (the recorded run)"
+            )
     with options.holding_out(args):
         with options.progress(config, args) as bar:
             animation = record(
@@ -51,7 +67,7 @@ def run(args) -> int:
         if args.png is not None:
             try:
                 with atomic_path(args.png) as tmp:
-                    screenshot(args.out, tmp)
+                    screenshot(args.out, tmp, at_s=args.png_at)
                 outputs.append(str(args.png))
             except ChromiumError as e:  # no Chromium, or it failed or hung: the page stays
                 print(f"drake-crane: no frame saved: {options.one_line(str(e))}", file=sys.stderr)
