@@ -162,7 +162,17 @@ BROKEN = {
         _set("frame[@name='lift_rod_pin']", "link", "base"),
         "lift_rod_pin is on base, must be on lift_boom",
     ),
-    "a payload that swings": (_unweld_payload, "payload must be welded"),
+    "a payload on nothing": (_drop("payload_weld"), "payload must be welded"),
+    "a payload that swings": (_unweld_payload, "payload_weld is revolute; besides lift_joint"),
+    "a base on a joint": (
+        lambda root: root.append(
+            ET.fromstring(
+                '<joint name="to_world" type="fixed"><parent link="world"/>'
+                '<child link="base"/></joint>'
+            )
+        ),
+        "to_world holds base",
+    ),
     "a joint without limits": (
         lambda root: root.find("joint[@name='tilt_joint']").remove(
             root.find("joint[@name='tilt_joint']/limit")

@@ -91,10 +91,18 @@ def _check_chain(plant, model, field):
             on = plant.GetFrameByName(pin, model).body().name()
             if on != body:
                 raise ConfigError(f"{field}: {pin} is on {on}, must be on {body}")
-    for frame in ("tool_point",):
-        on = plant.GetFrameByName(frame, model).body().name()
-        if on != "tilt_boom":
-            raise ConfigError(f"{field}: {frame} is on {on}, must be on tilt_boom")
+    on = plant.GetFrameByName("tool_point", model).body().name()
+    if on != "tilt_boom":
+        raise ConfigError(f"{field}: tool_point is on {on}, must be on tilt_boom")
+    for index in plant.GetJointIndices(model):
+        joint = plant.get_joint(index)
+        if joint.child_body().name() == "base":
+            raise ConfigError(f"{field}: {joint.name()} holds base; base is welded to the world")
+        if joint.name() not in CRANE_JOINTS and joint.type_name() != "weld":
+            raise ConfigError(
+                f"{field}: {joint.name()} is {joint.type_name()}; besides lift_joint and "
+                "tilt_joint every joint must be fixed (the crane has two degrees of freedom)"
+            )
     welded = {b.name() for b in plant.GetBodiesWeldedTo(plant.GetBodyByName("tilt_boom", model))}
     if "payload" not in welded:
         raise ConfigError(f"{field}: payload must be welded (a fixed joint) to tilt_boom")
