@@ -30,6 +30,7 @@ _API = {
     "summary": "drake_crane.loop.metrics",
     "verify": "drake_crane.verification.checks",
     "reproduce": "drake_crane.studies.reproduce",
+    "inspect_crane": "drake_crane.studies.inspect_crane",
 }
 __all__ = sorted(_API)
 

@@ -90,3 +90,11 @@ def test_the_command_prints_text_and_strict_json(tmp_path, capsys):
     assert set(report) >= {"bodies", "arms_m", "cylinders", "workspace_box_m", "path"}
     assert main(["inspect", "--crane", str(tmp_path / "absent.urdf")]) == 2
     assert "crane.urdf" in capsys.readouterr().err
+
+
+def test_the_public_api_names_resolve():
+    import drake_crane  # noqa: PLC0415
+
+    assert "inspect_crane" in drake_crane.__all__
+    for name in drake_crane.__all__:
+        assert getattr(drake_crane, name).__name__ == name
