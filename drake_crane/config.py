@@ -288,13 +288,17 @@ CYCLES_DIR = Path(__file__).with_name("cycles")
 CYCLE_COLUMNS = (("t", "x", "z"), ("t", "x1", "x2"))  # tool point, or lift and tilt pistons
 
 
-def cycle_path(name: str) -> Path:
-    """A cycle file: as given (absolute or from the working directory), else shipped in
-    ``drake_crane/cycles``."""
+def _given_or_shipped(name: str, shipped: Path) -> Path:
+    """``name`` as given (absolute, or from the working directory), else in ``shipped``."""
     path = Path(name)
     if path.is_file() or path.is_absolute():
         return path
-    return CYCLES_DIR / name
+    return shipped / name
+
+
+def cycle_path(name: str) -> Path:
+    """A cycle file: as given, else shipped in ``drake_crane/cycles``."""
+    return _given_or_shipped(name, CYCLES_DIR)
 
 
 def read_cycle(name: str):
@@ -543,12 +547,8 @@ class CraneModelConfig:
 
 
 def crane_file(name: str) -> Path:
-    """A crane model file: as given (absolute or from the working directory), else shipped
-    in ``drake_crane/model/urdf``."""
-    path = Path(name)
-    if path.is_file() or path.is_absolute():
-        return path
-    return CRANES_DIR / name
+    """A crane model file: as given, else shipped in ``drake_crane/model/urdf``."""
+    return _given_or_shipped(name, CRANES_DIR)
 
 
 @dc.dataclass

@@ -107,6 +107,12 @@ class CylinderLinkage:
         hi = self.barrel_length + self.rod_length - self.dead_length
         return max(lo, 0.0), min(hi, self.stroke)
 
+    def usable_range(self, margin):
+        """``geometric_range`` less ``margin`` at each end: where a path may take the piston
+        (``trajectory.stroke_margin``)."""
+        lo, hi = self.geometric_range
+        return lo + margin, hi - margin
+
 
 @dc.dataclass(frozen=True)
 class CraneGeometry:

@@ -19,7 +19,8 @@ from drake_crane.model.plant import boom_params, make_plant
 GRID = 41  # piston positions per cylinder when the workspace is sampled
 
 
-def _rounded(values):
+def _floats(values):
+    """``values`` as a list of Python floats (JSON-ready)."""
     return [float(v) for v in values]
 
 
@@ -32,20 +33,19 @@ def inspect_crane(config: CraneConfig) -> dict:
     bodies = {}
     for boom in ("lift_boom", "tilt_boom"):
         b = boom_params(plant, ctx, boom)
-        bodies[boom] = {"mass_kg": b.mass, "com_m": _rounded(b.com), "inertia_kg_m2": b.inertia}
+        bodies[boom] = {"mass_kg": b.mass, "com_m": _floats(b.com), "inertia_kg_m2": b.inertia}
     margin = config.trajectory.stroke_margin
     cylinders, ranges = {}, []
     for link in g.cylinders:
-        lo, hi = link.geometric_range  # the stroke, within what the pins allow
-        usable = (lo + margin, hi - margin)  # as the path is checked (``ToolPath.check_point``)
+        usable = link.usable_range(margin)  # as a path is checked (``ToolPath.check_point``)
         ranges.append([link.joint_angle(x) for x in np.linspace(*usable, GRID)])
         cylinders[link.name] = {
             "barrel_lever_m": link.barrel_length,
             "rod_lever_m": link.rod_length,
             "dead_length_m": link.dead_length,
             "stroke_m": link.stroke,
-            "usable_stroke_m": _rounded(usable),
-            "joint_range_rad": _rounded(sorted((ranges[-1][0], ranges[-1][-1]))),  # usable
+            "usable_stroke_m": _floats(usable),
+            "joint_range_rad": _floats(sorted((ranges[-1][0], ranges[-1][-1]))),  # usable
         }
     tool = np.array([g.tool_position(q1, q2) for q1 in ranges[0] for q2 in ranges[1]])
     try:
@@ -57,13 +57,13 @@ def inspect_crane(config: CraneConfig) -> dict:
         "file": str(crane_file(config.crane.urdf).resolve()),
         "rated_payload_kg": config.crane.rated_payload_kg,
         "bodies": bodies,
-        "lift_pivot_m": _rounded(g.lift_pivot),
+        "lift_pivot_m": _floats(g.lift_pivot),
         "arms_m": {"lift_boom": g.arms[0], "tilt_boom": g.arms[1]},
         "cylinders": cylinders,
         "workspace_box_m": {
             "stroke_margin_m": margin,
-            "x": _rounded((tool[:, 0].min(), tool[:, 0].max())),
-            "z": _rounded((tool[:, 1].min(), tool[:, 1].max())),
+            "x": _floats((tool[:, 0].min(), tool[:, 0].max())),
+            "z": _floats((tool[:, 1].min(), tool[:, 1].max())),
         },
         "path": {"kind": config.trajectory.kind, "fits": fits, "message": why},
     }

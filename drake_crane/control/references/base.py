@@ -65,8 +65,7 @@ class ToolPath:
             ) from None
         for cyl, qk in zip(self.geometry.cylinders, q):
             x = cyl.piston(qk)[0]
-            lo, hi = cyl.geometric_range
-            lo, hi = lo + margin, hi - margin
+            lo, hi = cyl.usable_range(margin)
             if not lo <= x <= hi:
                 raise ConfigError(
                     f"{field}: at ({p[0]:.3f}, {p[1]:.3f}) m the {cyl.name} piston is at "
