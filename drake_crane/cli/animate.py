@@ -50,9 +50,9 @@ def run(args) -> int:
     if args.png is not None:
         check_output(args.png, "file", (".png",), flag="--png")
     if args.png_at is not None:
-        duration = config.duration()
         if args.png is None:
             raise ConfigError(f"--png-at {args.png_at:g}: needs --png FRAME.png")
+        duration = config.duration()
         if not 0.0 <= args.png_at <= duration:  # NaN fails too
             raise ConfigError(
                 f"--png-at {args.png_at:g}: must be in [0, {duration:g}] s (the recorded run)"

@@ -38,7 +38,6 @@ raises ``WorkersLost`` with the finished rows kept.
 import concurrent.futures as cf
 import csv
 import dataclasses as dc
-import functools
 import hashlib
 import io
 import itertools
@@ -131,25 +130,13 @@ def read_files(base: CraneConfig, overrides: dict) -> list:
     return files
 
 
-@functools.cache
-def _digest(path: Path, stamp) -> str:
-    """SHA-256 of a file's bytes (``stamp``: its size and modification time, so an edit is
-    read again); ``missing`` if it cannot be read (the case then fails as a config error)."""
+def _digest(path: Path) -> str:
+    """SHA-256 of a file's bytes; ``missing`` if it cannot be read (the case then fails as a
+    config error)."""
     try:
         return hashlib.sha256(path.read_bytes()).hexdigest()
     except OSError:
         return "missing"
-
-
-def _file_digests(files) -> list:
-    stamps = []
-    for path in files:
-        try:
-            st = path.stat()
-            stamps.append(_digest(path.resolve(), (st.st_size, st.st_mtime_ns)))
-        except OSError:
-            stamps.append("missing")
-    return stamps
 
 
 @dc.dataclass
@@ -169,11 +156,16 @@ class Spec:
         """``(key, swept overrides)`` per case, in spec order. A key covers the content of the
         files the case reads, so an edited crane model or duty cycle runs its cases again."""
         base = configure(self.base_text, self.fixed)
+        digests = {}  # each file is read once per call
         keyed = []
         for c in self.cases:
             overrides = {**self.fixed, **c}
-            files = _file_digests(read_files(base, overrides))
-            keyed.append((case_key(self.base_text, overrides, files), c))
+            files = read_files(base, overrides)
+            for path in files:
+                if path not in digests:
+                    digests[path] = _digest(path)
+            key = case_key(self.base_text, overrides, [digests[path] for path in files])
+            keyed.append((key, c))
         return keyed
 
 

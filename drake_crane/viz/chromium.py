@@ -152,8 +152,8 @@ def render_png(
     browser = find_chromium()
     url = Path(html_path).resolve().as_uri()
     for attempt in range(1, tries + 1):
-        s = _Session(browser, (*FLAGS, f"--window-size={size[0]},{size[1]}"), time.monotonic())
-        s.deadline += timeout_s
+        flags = (*FLAGS, f"--window-size={size[0]},{size[1]}")
+        s = _Session(browser, flags, deadline=time.monotonic() + timeout_s)
         try:
             s.step = "opening a tab"
             target = s.call("Target.createTarget", url="about:blank")["targetId"]
