@@ -65,19 +65,26 @@ def extended_crane(path, edit=None):
 
 @pytest.fixture(scope="module")
 def crane(tmp_path_factory):
+    """``(configure, plant, tool point, extension position)``: ``configure(**fields)`` gives a
+    fresh configuration of the extended crane on the moved rectangle."""
     path = tmp_path_factory.mktemp("crane") / "extended.urdf"
     tool, at = extended_crane(path)
-    config = CraneConfig()
-    config.crane.urdf = str(path)
-    config.trajectory.corners = CORNERS
+
+    def configure(**fields):
+        config = CraneConfig(**fields)
+        config.crane.urdf = str(path)
+        config.trajectory.corners = CORNERS
+        return config
+
     plant = make_plant(urdf=str(path))[0]
-    return config, plant, tool, at
+    return configure, plant, tool, at
 
 
 def test_the_kinematics_are_read_from_the_file(crane):
     """The closed-form tool point of the new crane is where Drake's own kinematics put it, and
     further out than the shipped crane's by the run-out."""
-    config, plant, tool, _ = crane
+    configure, plant, tool, _ = crane
+    config = configure()
     g = crane_geometry(plant, config.hydraulics)
     shipped = crane_geometry(make_plant()[0], config.hydraulics)
     assert math.hypot(*g.tool_point) - math.hypot(*shipped.tool_point) == pytest.approx(OUT_M)
@@ -108,8 +115,7 @@ def test_the_controller_rigid_bodies_hold_everything_welded_on(crane):
 @pytest.mark.parametrize("mode", ["ideal", "realistic"])
 def test_the_closed_loop_tracks_the_new_crane(crane, mode):
     """The same controller, its model read from the new file, tracks the moved rectangle."""
-    config = crane[0]
-    config = CraneConfig(**{**config.__dict__, "mode": mode})
+    config = crane[0](mode=mode)
     config.simulation.stop_time = 3.0
     r = simulate(config)
     s = summary(r)
@@ -127,8 +133,7 @@ def test_the_shipped_crane_cannot_follow_that_rectangle(crane):
 
 
 def test_the_stability_checks_pass_on_the_new_crane(crane):
-    config = crane[0]
-    config = CraneConfig(**{**config.__dict__, "mode": "ideal"})
+    config = crane[0](mode="ideal")
     config.simulation.stop_time = 2.0
     assert verify(config).report.passed
 
@@ -224,7 +229,7 @@ def test_the_payload_rating_is_the_cranes(tmp_path, capsys):
 def test_the_crane_flag_overrides_the_file(crane, tmp_path, capsys):
     """``--crane`` sets ``crane.urdf`` over the configuration file's value, in every command
     that selects a run."""
-    config = crane[0]
+    config = crane[0]()
     (tmp_path / "c.yaml").write_text(
         f"crane: {{urdf: {config.crane.urdf}}}\ntrajectory: {{corners: {CORNERS}}}\n"
     )
