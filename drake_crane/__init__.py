@@ -22,7 +22,7 @@ import importlib
 # (each entry a module that registers its plug-ins), for the command line as for Python.
 from importlib.metadata import entry_points  # noqa: E402, I001
 
-from drake_crane.control import references, setups  # noqa: E402, F401, I001
+from drake_crane.control import controllers, references, setups  # noqa: E402, F401, I001
 from drake_crane.model import supplies  # noqa: E402, F401, I001
 
 for _plugin in entry_points(group="drake_crane.plugins"):

@@ -37,7 +37,7 @@ MODES = ("ideal", "realistic")
 # [D] Every float is finite and at most this large in magnitude (SI units), so that the
 # products the models form from a few fields stay finite (1e15**20 < 1.8e308).
 MAX_MAGNITUDE = 1e15
-# [D] At most this many samples per logged signal and in the realistic controller's noise
+# [D] At most this many samples per logged signal and in the pressure transducers' noise
 # table: 2000 s at the default 1 kHz, 50x the longest experiment of the paper.
 MAX_SAMPLES = 2_000_000
 # [D] A YAML file (configuration or sweep spec) has at most 1 MiB, and at most this many
@@ -164,7 +164,7 @@ class Slot:
         return typing.Union[tuple(self.types.values())]  # noqa: UP007  (built at run time)
 
 
-SLOTS = {"valve": Slot("valve"), "supply": Slot("supply"), "trajectory": Slot("trajectory")}
+SLOTS = {field: Slot(field) for field in ("valve", "supply", "controller", "trajectory")}
 
 
 def register_settings(field: str):
@@ -294,66 +294,6 @@ class HydraulicsConfig:
     spool: SpoolConfig = dc.field(default_factory=SpoolConfig)
     lift: CylinderConfig = dc.field(default_factory=CylinderConfig)
     tilt: CylinderConfig = dc.field(default_factory=_tilt_cylinder)
-
-
-@dc.dataclass
-class VdcGains:
-    """A cylinder's gain that every valve set-up's VDC law uses; the set-up's own gains
-    (eqs. 18-19, Table I) are in its settings (``valve``)."""
-
-    lambda_: float = positive(11.0)  # [P] Table I, lambda_2: required velocity, eq. 14
-
-
-def _tilt_gains() -> VdcGains:
-    return VdcGains(lambda_=15.0)  # [P] Table I, lambda_4
-
-
-@dc.dataclass
-class AdaptationConfig:
-    """Inertial adaptation of the tilt boom O2 (Zhu's P-function projection).
-
-    ``d theta_i / dt = rho_i s_i kappa_i`` with ``s = Y^T (V_r - V)`` and
-    ``theta = (m [kg], m c_x [kg m], m c_z [kg m], I_o [kg m^2])`` in O2's
-    frame; the projection ``kappa`` keeps each ``theta_i`` inside
-    ``[theta_min_i, theta_max_i]``. The default box spans the tilt boom with
-    no payload up to beyond the rated 475 kg at the tool point.
-    """
-
-    enabled: bool = False
-    rho: list[float] = dc.field(default_factory=lambda: [2.0e3, 4.0e3, 1.5e3, 8.0e3])
-    theta_min: list[float] = dc.field(default_factory=lambda: [30.0, 15.0, 5.0, 20.0])
-    theta_max: list[float] = dc.field(default_factory=lambda: [700.0, 1400.0, 550.0, 3000.0])
-
-
-@dc.dataclass
-class ControllerConfig:
-    K_A: float = positive(500.0, "[P] Table I: K_A = 500 I6 for all rigid links and objects")
-    sample_period: float = positive(1e-3, "[R] 1 ms; [P] Sec. VI")
-    rate_filter_hz: float = positive(
-        100.0,
-        "[D] first-order filter on velocity and dp_r/dt differences",
-    )
-    lift: VdcGains = section(VdcGains, "[P] Table I, lambda_2 (each set-up's own gains: valve)")
-    tilt: VdcGains = section(_tilt_gains, "[P] lambda_4")
-    model_friction_lift: FrictionConfig = section(
-        FrictionConfig,
-        "the controller's friction model: [R], as the plant",
-    )
-    model_friction_tilt: FrictionConfig = section(
-        FrictionConfig,
-        "the controller's friction model: [R], as the plant",
-    )
-    model_mass_scale: float = positive(
-        1.0,
-        "[D] deliberate model error: scales the controller's masses",
-    )
-    model_flow_scale: float = positive(
-        1.0,
-        "[D] deliberate model error: scales the controller's valve coefficients",
-    )
-    model_payload_kg: float | None = None
-    model_bulk_modulus: float | None = positive(None)
-    adaptation: AdaptationConfig = dc.field(default_factory=AdaptationConfig)
 
 
 @dc.dataclass
@@ -614,7 +554,7 @@ class CraneConfig:
     crane: CraneModelConfig = dc.field(default_factory=CraneModelConfig)
     hydraulics: HydraulicsConfig = dc.field(default_factory=HydraulicsConfig)
     supply: Settings = _slot_default("supply")
-    controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
+    controller: Settings = _slot_default("controller")
     sensors: SensorConfig = dc.field(default_factory=SensorConfig)
     trajectory: Settings = _slot_default("trajectory")
     simulation: SimulationConfig = dc.field(default_factory=SimulationConfig)
@@ -635,13 +575,9 @@ class CraneConfig:
         super().__setattr__(name, value)
 
     def cylinders(self):
-        """The (name, cylinder, VDC gains, model friction) of both cylinders; the valve
-        set-up adds its own gains (``ValveSetup.cylinder_gains``)."""
-        h, c = self.hydraulics, self.controller
-        return (
-            ("lift", h.lift, c.lift, c.model_friction_lift),
-            ("tilt", h.tilt, c.tilt, c.model_friction_tilt),
-        )
+        """The ``(name, cylinder)`` of each cylinder, in the crane's order."""
+        h = self.hydraulics
+        return (("lift", h.lift), ("tilt", h.tilt))
 
     def duration(self) -> float:
         """Simulated time [s]: the path's time plus the settle time, or ``stop_time``."""
@@ -957,10 +893,12 @@ def load_config(path=None, text=None) -> CraneConfig:
         raise ConfigError("config: the top level must be a mapping of keys")
     _check_keys(_plugins_tagged(raw), CraneConfig, "")
     schema = _schema()
+    data = _numbers(raw, CraneConfig)
+    for field, slot in SLOTS.items():  # a one-type "union" is that type: its mapping untagged
+        if len(slot.types) == 1 and isinstance(data.get(field), Tagged):
+            data[field] = dict(data[field])
     try:
-        loaded = yaml_load_typed(
-            schema=schema, data=dump_yaml(_numbers(raw, CraneConfig)), defaults=schema()
-        )
+        loaded = yaml_load_typed(schema=schema, data=dump_yaml(data), defaults=schema())
     except (RuntimeError, ValueError, TypeError) as e:
         raise ConfigError(f"config: {str(e).splitlines()[0]}") from None
     config = CraneConfig(**{f.name: getattr(loaded, f.name) for f in dc.fields(CraneConfig)})
@@ -1062,7 +1000,8 @@ def _check_ranges(node, path=""):
             require(value in allowed, where, value, allowed.text(int if f.type is int else float))
 
 
-def _check_payload(config, field, value):
+def check_payload(config, field, value):
+    """A payload [kg] within the crane's rating (unless ``allow_overload``); ``None`` passes."""
     if value is None:
         return
     if config.allow_overload:
@@ -1131,30 +1070,15 @@ def _check_cylinder(p, cyl, margin):
     )
 
 
-def _check_controller(c, log_period):
+def _check_sample_period(config):
+    """Every controller samples (realistic mode) and the sensors draw on ``sample_period``."""
+    period, log_period = config.controller.sample_period, config.simulation.log_period
     require(
-        c.sample_period <= log_period * (1 + 1e-12),
+        period <= log_period * (1 + 1e-12),
         "controller.sample_period",
-        c.sample_period,
+        period,
         f"<= simulation.log_period = {log_period:g} s",
     )
-    a = c.adaptation
-    require(
-        len(a.rho) == 4 and all(r > 0 for r in a.rho),
-        "controller.adaptation.rho",
-        a.rho,
-        "four adaptation gains > 0 (m, m c_x, m c_z, I_o)",
-    )
-    for name in ("theta_min", "theta_max"):
-        values = getattr(a, name)
-        require(len(values) == 4, f"controller.adaptation.{name}", values, "four numbers")
-    for i in range(4):
-        require(
-            a.theta_min[i] < a.theta_max[i],
-            f"controller.adaptation.theta_min[{i}]",
-            a.theta_min[i],
-            f"< controller.adaptation.theta_max[{i}] = {a.theta_max[i]}",
-        )
 
 
 def _check_simulation(sim):
@@ -1189,8 +1113,8 @@ def _check_samples(config):
     sim = config.simulation
     duration = config.duration()
     periods = [("simulation.log_period", sim.log_period, "logs")]
-    if config.mode == "realistic":  # the sampled controller draws its noise table up front
-        periods.append(("controller.sample_period", config.controller.sample_period, "draws"))
+    # the station's pressure transducers draw their noise table up front
+    periods.append(("controller.sample_period", config.controller.sample_period, "draws"))
     for field, period, verb in periods:
         samples = duration / period
         require(
@@ -1249,14 +1173,13 @@ def validate(config: CraneConfig) -> None:
     _check_type("", config, CraneConfig)
     _check_ranges(config)
     require(config.mode in MODES, "mode", config.mode, f"one of {MODES}")
-    c, h = config.controller, config.hydraulics
+    h = config.hydraulics
     _check_crane(config.crane)
-    _check_payload(config, "payload_kg", config.payload_kg)
-    _check_payload(config, "controller.model_payload_kg", c.model_payload_kg)
+    check_payload(config, "payload_kg", config.payload_kg)
     _check_hydraulics(h)
-    for name, cyl, _, _ in config.cylinders():
+    for name, cyl in config.cylinders():
         _check_cylinder(f"hydraulics.{name}", cyl, config.trajectory.stroke_margin)
-    _check_controller(c, config.simulation.log_period)
+    _check_sample_period(config)
     _check_simulation(config.simulation)
     _check_faults(config.faults, h)
     _check_verification(config.verification, config.trajectory.stroke_margin)

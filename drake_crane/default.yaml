@@ -204,7 +204,7 @@ supply: !Constant {}          # one of !Constant, !FixedPump, !LoadSensing, !OnD
 #     valve_time_constant: 0.001 # [H] tao_v
 #     stroke_up_time: 0.15    # [H] t_p
 #     stroke_down_time: 0.12  # [H] t_m
-controller:
+controller: !Vdc              # one of !Vdc, or a name: vdc
   K_A: 500.0                  # [P] Table I: K_A = 500 I6 for all rigid links and objects
   sample_period: 0.001        # [R] 1 ms; [P] Sec. VI
   rate_filter_hz: 100.0       # [D] first-order filter on velocity and dp_r/dt differences

@@ -104,3 +104,29 @@ def piston_motion(model, q, qd, qdd):
         xd.append(J * qd[k])
         xdd.append(J * qdd[k] + dJ * qd[k] ** 2)
     return x, xd, xdd
+
+
+def readings(handles, t, state, pressures):
+    """The station's sensors (``sensors``) at time ``t`` on the joint ``state`` and the
+    chamber ``pressures`` ``[p_a, p_b]`` of each cylinder in order: ``[x_m, q_m, p_m]``."""
+    sensors = handles.station.GetSubsystemByName("sensors")
+    ctx = sensors.CreateDefaultContext()
+    ctx.SetTime(t)
+    sensors.GetInputPort("joint_state").FixValue(ctx, list(state))
+    for k, name in enumerate(handles.station.cylinder_names):
+        sensors.GetInputPort(f"{name}_pressures").FixValue(ctx, list(pressures[2 * k : 2 * k + 2]))
+    return sensors.get_output_port().Eval(ctx).copy()
+
+
+def fix_readings(controller, ctx, handles, measured, supply_pressure, desired):
+    """Fix a sampled controller's inputs: the station's readings ``measured`` (``readings``),
+    the supply transducer and the desired piston motion."""
+    names = handles.station.cylinder_names
+    n = len(names)
+    controller.GetInputPort("joint_position_measured").FixValue(ctx, measured[n : 2 * n])
+    for k, name in enumerate(names):
+        controller.GetInputPort(f"{name}_piston_position_measured").FixValue(ctx, [measured[k]])
+        p = measured[2 * n + 2 * k : 2 * n + 2 * k + 2]
+        controller.GetInputPort(f"{name}_pressures_measured").FixValue(ctx, p)
+    controller.GetInputPort("supply_pressure_measured").FixValue(ctx, [supply_pressure])
+    controller.GetInputPort("desired_piston").FixValue(ctx, list(desired))

@@ -156,7 +156,7 @@ def test_divergence_guard_names_the_bad_state_and_a_hint():
     context = h.diagram.CreateDefaultContext()
     failed = EventStatus.Severity.kFailed
     assert monitor(context).severity() != failed
-    chamber = h.chambers[1].GetMyMutableContextFromRoot(context)
+    chamber = h.station.chambers[1].GetMyMutableContextFromRoot(context)
     chamber.get_mutable_continuous_state_vector().SetAtIndex(1, float("nan"))
     status = monitor(context)
     assert status.severity() == failed
@@ -184,7 +184,7 @@ def test_a_run_that_runs_away_stops_with_the_time_and_the_cause():
         source = builder.AddSystem(ConstantValueSource(AbstractValue.Make([force])))
         source.set_name("runaway_torque")
         builder.Connect(
-            source.get_output_port(), handles.plant.get_applied_spatial_force_input_port()
+            source.get_output_port(), handles.station.GetInputPort("applied_spatial_force")
         )
 
     config = _config("smimo", "realistic", 2.5, stop_time=1.0)

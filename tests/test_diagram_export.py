@@ -12,6 +12,7 @@ from pydrake.systems.primitives import Demultiplexer, PassThrough
 from drake_crane.cli.main import main
 from drake_crane.config import load_config
 from drake_crane.loop.build import build_diagram
+from drake_crane.model.compiled_system import CompiledSystem
 from drake_crane.verification.power_flows import recorder_extension
 from drake_crane.viz import block_diagram as diagram_export
 from drake_crane.viz.block_diagram import (
@@ -22,9 +23,18 @@ from drake_crane.viz.block_diagram import (
     hide_loggers,
 )
 
-# The blocks the acceptance names: plant, both chamber pairs, controller,
-# trajectory source, and the logger (one of every signal, gathered by name).
-REQUIRED = ("crane_plant", "vdc_controller", "rectangle_trajectory", "supply", "log_signals")
+# The blocks the acceptance names: the station (with its plant, both chamber pairs, the supply
+# and the sensors), the controller and the trajectory source beside it, and the logger (one of
+# every signal, gathered by name).
+REQUIRED = (
+    "crane_station",
+    "crane_plant",
+    "sensors",
+    "vdc_controller",
+    "rectangle_trajectory",
+    "supply",
+    "log_signals",
+)
 CHAMBERS = {
     "smimo": ("lift_chamber_pair", "tilt_chamber_pair"),
     "four_way": ("lift_four_way_cylinder", "tilt_four_way_cylinder"),
@@ -51,13 +61,26 @@ def test_every_system_has_a_meaningful_name(config):
 
 @pytest.mark.parametrize("config", setups())
 def test_every_port_has_a_meaningful_name(config):
-    """Every block of the closed loop names its ports; inside the compiled
-    blocks only Drake's own primitives keep their positional names."""
-    diagram = build_full(config, verify=True).diagram
+    """Every block of the closed loop and of the station names its ports; inside the
+    compiled blocks only Drake's own primitives keep their positional names."""
+    handles = build_full(config, verify=True)
+    diagram = handles.diagram
     assert default_names(diagram.GetGraphvizString(max_depth=1)) == []
-    inner = {type(s).__name__ for s in diagram_export.walk(diagram)} - {
-        type(s).__name__ for s in diagram.GetSystems()
+    # One level down (in the station, the controller, the logger), Drake's C++ primitives
+    # (a pass-through, a demultiplexer) are named blocks with Drake's port names; every
+    # other block names its ports.
+    primitive = {
+        s.get_name()
+        for block in diagram.GetSystems()
+        if hasattr(block, "GetSystems")
+        for s in block.GetSystems()
+        if type(s).__name__
+        in ("PassThrough", "Demultiplexer", "Multiplexer", "Gain", "TrajectorySource")
     }
+    unnamed = default_names(diagram.GetGraphvizString(max_depth=2))
+    assert [n for n in unnamed if n.split(".")[0] not in primitive] == []
+    compiled = [s for s in diagram_export.walk(diagram) if isinstance(s, CompiledSystem)]
+    inner = {type(s).__name__ for block in compiled for s in block.GetSystems()}
     primitives = {
         "CompiledKernel",  # a compiled block's Python kernel; its own ports are named
         "Integrator",
@@ -67,7 +90,26 @@ def test_every_port_has_a_meaningful_name(config):
         "TrajectorySource",
         "ConstantVectorSource",
     }
-    assert "CompiledKernel" in inner and inner <= primitives
+    assert len(compiled) >= 2 and "CompiledKernel" in inner and inner <= primitives
+
+
+def test_the_station_is_one_block_beside_the_controller_and_the_reference():
+    """At the top: the station, the controller, the reference and the loggers; inside the
+    station one chamber-pair block per cylinder, and its ports exported by name."""
+    handles = build_diagram(load_config())
+    top = {s.get_name() for s in handles.diagram.GetSystems()}
+    assert {"crane_station", "vdc_controller", "rectangle_trajectory"} <= top
+    assert top - {"crane_station", "vdc_controller", "rectangle_trajectory"} <= {
+        "log_signals",
+        "logged_signals",
+    }
+    station = handles.station
+    inside = {s.get_name() for s in station.GetSystems()}
+    assert set(CHAMBERS["smimo"]) <= inside and "crane_plant" in inside
+    for c in ("lift", "tilt"):
+        assert station.GetInputPort(f"{c}_valve_command").size() == 2
+        for port in ("piston_state", "pressures", "pressures_measured", "energy"):
+            assert station.HasOutputPort(f"{c}_{port}")
 
 
 def test_default_names_are_found():
@@ -132,13 +174,13 @@ def test_the_diagram_is_what_simulate_runs_and_verify_adds_the_recorder(tmp_path
     plain, ideal, checked = (tmp_path / f"{n}.dot" for n in ("plain", "ideal", "verify"))
     assert main(["diagram", "--loggers", "--out", str(plain)]) == 0
     simulated = build_diagram(load_config()).diagram
-    assert _systems(plain.read_text()) == _systems(simulated.GetGraphvizString(max_depth=1))
+    assert _systems(plain.read_text()) == _systems(simulated.GetGraphvizString(max_depth=2))
     assert "power_flow_recorder" not in _systems(plain.read_text())
     assert main(["diagram", "--verify", "--mode", "ideal", "--loggers", "--out", str(checked)]) == 0
     config = load_config()
     config.mode = "ideal"
     verified = build_diagram(config, extend=recorder_extension(config)).diagram
-    assert _systems(checked.read_text()) == _systems(verified.GetGraphvizString(max_depth=1))
+    assert _systems(checked.read_text()) == _systems(verified.GetGraphvizString(max_depth=2))
     assert main(["diagram", "--mode", "ideal", "--loggers", "--out", str(ideal)]) == 0
     added = _systems(checked.read_text()) - _systems(ideal.read_text())
     assert added == {"power_flow_recorder", "log_power_flows"}

@@ -5,13 +5,14 @@ import pytest
 from pydrake.systems.primitives import AffineSystem
 
 from drake_crane.config import CYLINDERS, CraneConfig, run_config
-from drake_crane.loop.build import SHARED_PAIR_INPUTS, build_diagram
+from drake_crane.loop.build import build_diagram
 from drake_crane.loop.run import simulate
 from drake_crane.model.compiled_system import FusedSystem
 from drake_crane.model.cylinders import CylinderMechanics
 from drake_crane.model.geometry import crane_geometry
 from drake_crane.model.hydraulics import FourWayCylinder, SmimoChamberPair
 from drake_crane.model.plant import make_plant
+from drake_crane.model.station import SHARED_PAIR_INPUTS
 from drake_crane.model.supplies.load_sensing import LoadSensing, LoadSensingSupply
 
 
@@ -46,14 +47,14 @@ def test_fused_pairs_run_bit_identically(valve, mode):
 def test_fused_diagram_has_one_block_for_both_pairs():
     config = run_config("smimo", "realistic", 2.5, 0.1)
     separate = build_diagram(config)
-    assert _kernels(separate.diagram) == ["lift_chamber_pair", "tilt_chamber_pair"]
+    assert _kernels(separate.station) == ["lift_chamber_pair", "tilt_chamber_pair"]
     config.simulation.fuse_pairs = True
     fused = build_diagram(config)
-    assert _kernels(fused.diagram) == ["hydraulics"]
-    block = fused.diagram.GetSubsystemByName("hydraulics")
+    assert _kernels(fused.station) == ["hydraulics"]
+    block = fused.station.GetSubsystemByName("hydraulics")
     assert isinstance(block, FusedSystem)
     # each member answers with its own port names, on the fused block's ports
-    lift, tilt = fused.chambers
+    lift, tilt = fused.station.chambers
     assert lift.GetOutputPort("pressures").get_name() == "lift_pressures"
     assert tilt.GetInputPort("valve_command").get_name() == "tilt_valve_command"
     # the shared inputs are one port
@@ -61,7 +62,7 @@ def test_fused_diagram_has_one_block_for_both_pairs():
     assert tilt.GetInputPort("plant_state").get_name() == "plant_state"
     # the state is both pairs' state, in order
     separate_sizes = [
-        separate.diagram.GetSubsystemByName(n).num_continuous_states()
+        separate.station.GetSubsystemByName(n).num_continuous_states()
         for n in ("lift_chamber_pair", "tilt_chamber_pair")
     ]
     assert block.num_continuous_states() == sum(separate_sizes)
@@ -139,21 +140,23 @@ def test_fused_diagram_takes_a_pump_into_its_block():
     separate = build_diagram(config)
     config.simulation.fuse_pairs = True
     fused = build_diagram(config)
-    names = {s.get_name() for s in fused.diagram.GetSystems()}
+    names = {s.get_name() for s in fused.station.GetSystems()}
     assert {"supply", "supply_flows", "chamber_pressures"} & names == set()
     assert {"supply", "supply_flows", "chamber_pressures"} <= {
-        s.get_name() for s in separate.diagram.GetSystems()
+        s.get_name() for s in separate.station.GetSystems()
     }
     # alone, the pump's pressure reaches the pairs through a C++ map of its state
-    pressure = separate.diagram.GetSubsystemByName("supply").GetSubsystemByName("supply_pressure")
+    pressure = separate.station.GetSubsystemByName("supply").GetSubsystemByName("supply_pressure")
     assert isinstance(pressure, AffineSystem)
-    block = fused.diagram.GetSubsystemByName("hydraulics")
+    block = fused.station.GetSubsystemByName("hydraulics")
     sizes = [
-        separate.diagram.GetSubsystemByName(n).num_continuous_states()
+        separate.station.GetSubsystemByName(n).num_continuous_states()
         for n in ("lift_chamber_pair", "tilt_chamber_pair", "supply")
     ]
     assert block.num_continuous_states() == sum(sizes)
-    assert fused.supply.GetOutputPort("supply_pressure").get_name() == "supply_supply_pressure"
+    assert (
+        fused.station.supply.GetOutputPort("supply_pressure").get_name() == "supply_supply_pressure"
+    )
     assert not block.HasInputPort("supply_pressure")  # bound inside the block
 
 

@@ -21,6 +21,7 @@ from pydrake import symbolic as sym
 
 from drake_crane.config import run_config
 from drake_crane.control import compiled, vdc
+from drake_crane.control.controllers.vdc import vdc_models
 from drake_crane.loop.build import build_diagram
 from drake_crane.model import codegen, friction, jit
 from drake_crane.model.compiled_system import CompiledSystem
@@ -187,7 +188,7 @@ def _loop(valve, mode, policy, adapting):
 @pytest.mark.parametrize("valve,policy,adapting", CASES)
 def test_compiled_sampled_step_is_the_python_step(valve, policy, adapting):
     """The compiled step gives the floats of the same functions run as Python, at random
-    states (by name), pressures, noise tables and supplies, with saturation; what the step
+    states (by name), readings and supplies, with saturation; what the step
     computes is checked against physics in ``test_sampled_step``."""
     config, h, law, python = _loop(valve, "realistic", policy, adapting)
     n = law.num_commands
@@ -203,14 +204,14 @@ def test_compiled_sampled_step_is_the_python_step(valve, policy, adapting):
         named.started = RNG.choice([0.0, 1.0])  # started, or the first sample
         theta = np.array(law.theta0) * RNG.uniform(0.5, 1.5, 4)
         named.theta_m, named.theta_mx, named.theta_mz, named.theta_I = theta
-        table = RNG.normal(0.0, config.sensors.pressure_noise_std, (50, 4))
-        k = int(RNG.integers(0, 60))  # past the table's end, its last row
-        r, plan = config.sensors.encoder_resolution, law.available(ps)
+        # the encoders' readings: the pistons at the joint angles, and the angles
+        x_m = np.array([cyl.piston(q)[0] for cyl, q in zip(h.geometry.cylinders, s)])
+        q_m, plan = np.array(s[:2]), law.available(ps)
         results = []
         for steps in (law.steps, python):
             new, u, raw = np.empty(len(z)), [np.empty(n // 2), np.empty(n // 2)], np.empty(n)
-            args = (z, s, p[:2], p[2:], ps, plan, d, k * law.period, table, r, new, *u, raw)
-            assert steps.sampled_update(*args)
+            args = (z, x_m, q_m, p[:2], p[2:], ps, plan, d, new, *u, raw)
+            steps.sampled_update(*args)
             results.append([new, *u, raw])
         for compiled_values, python_values in zip(*results):
             np.testing.assert_allclose(compiled_values, python_values, rtol=1e-13, atol=1e-12)
@@ -225,7 +226,8 @@ def test_compiled_ideal_output_is_the_float_model(valve, policy, adapting):
     for _ in range(25):
         s, p, ps, d = _random_inputs(h, config)
         theta = np.array(law.theta0) * RNG.uniform(0.5, 1.5, 4)
-        req = vdc.required(h.controller_model, s[:2], s[2:], d[0:2], d[2:4], d[4:6], theta2=theta)
+        model = vdc_models(config, h.station).controller_model
+        req = vdc.required(model, s[:2], s[2:], d[0:2], d[2:4], d[4:6], theta2=theta)
         dtheta = np.array(vdc.adaptation_rate(req.chain, theta, law.adaptation))
         expected = _ideal_reference(law, s, p, ps, d, theta, dtheta)
         for steps in (law.steps, python):

@@ -6,10 +6,12 @@ import json
 
 import numpy as np
 import pytest
+from conftest import fix_readings, readings
 from pydrake.systems.analysis import Simulator
 
 from drake_crane.cli.main import main
 from drake_crane.config import dump_config, load_config
+from drake_crane.control.controllers.vdc import vdc_models
 from drake_crane.loop.build import build_diagram
 from drake_crane.studies.case import FUSED
 from drake_crane.studies.robustness import NAMES, SCENARIOS, adaptation_gain, run_scenarios
@@ -48,35 +50,39 @@ def _built(base, name, **simulation):
 
 def _first_sample(h, ahead=(0.0, 0.0), x=None, then=None):
     """The controller's state after its first sample, by name: the booms at rest with the
-    pistons at ``x`` (the path's start, on the encoder's grid), the desired pistons ``ahead``
-    of them; ``then``: after a second sample, with the desired pistons that far ahead."""
+    pistons at ``x`` (the path's start, on the encoder's grid), as the station's sensors read
+    them; the desired pistons ``ahead`` of them; ``then``: after a second sample, with the
+    desired pistons that far ahead."""
     c, cylinders = h.controller, h.geometry.cylinders
+    config = h.station.config
     if x is None:
-        r = c.resolution
+        r = config.sensors.encoder_resolution
         x = [round(xk / r) * r for xk in h.path.flat_piston(0.0)[:2]]
+    state = [*(cyl.joint_angle(xk) for cyl, xk in zip(cylinders, x)), 0.0, 0.0]
     ctx = c.CreateDefaultContext()
-    c.GetInputPort("plant_state").FixValue(
-        ctx, [*(cyl.joint_angle(xk) for cyl, xk in zip(cylinders, x)), 0.0, 0.0]
-    )
-    for name in ("lift", "tilt"):
-        c.GetInputPort(f"{name}_pressures").FixValue(ctx, [8e6, 4e6])
-    c.GetInputPort("supply_pressure").FixValue(ctx, [h.plant_model.supply_pressure])
+    period = config.controller.sample_period
     for k, offset in enumerate([ahead] if then is None else [ahead, then]):
-        ctx.SetTime(k * c.T)
-        c.GetInputPort("desired_piston").FixValue(ctx, [*np.add(x, offset), *[0.0] * 6])
+        ctx.SetTime(k * period)
+        measured = readings(h, k * period, state, [8e6, 4e6] * 2)
+        desired = [*np.add(x, offset), *[0.0] * 6]
+        fix_readings(c, ctx, h, measured, config.hydraulics.supply_pressure, desired)
         ctx.SetDiscreteState(0, c.EvalUniquePeriodicDiscreteUpdate(ctx).get_vector(0).value())
     return c.State(ctx.get_discrete_state(0).value().copy())
+
+
+def _models(h):
+    return vdc_models(h.station.config, h.station)
 
 
 def _pressure_change(h, dt=1e-4):
     """How far each chamber pressure moves in ``dt`` in the built plant's own chamber systems,
     valves shut and booms swinging at 0.1 rad/s: the oil's stiffness at work."""
     changes = []
-    for pair in h.chambers:
+    for pair in h.station.chambers:
         ctx = pair.CreateDefaultContext()
         pair.GetInputPort("valve_command").FixValue(ctx, np.zeros(h.setup.commands_per_cylinder))
         pair.GetInputPort("plant_state").FixValue(ctx, [*h.q0, 0.1, -0.1])
-        pair.GetInputPort("supply_pressure").FixValue(ctx, [h.plant_model.supply_pressure])
+        pair.GetInputPort("supply_pressure").FixValue(ctx, [_models(h).plant_model.supply_pressure])
         before = pair.GetOutputPort("pressures").Eval(ctx).copy()
         Simulator(pair, ctx).AdvanceTo(dt)
         changes += list(pair.GetOutputPort("pressures").Eval(ctx) - before)
@@ -107,7 +113,9 @@ def test_model_mass_scales_the_controllers_static_load(base):
         np.testing.assert_allclose(
             [s.lift_f_cr, s.tilt_f_cr], scale * np.array([f.lift_f_cr, f.tilt_f_cr]), rtol=1e-12
         )
-        assert h.plant_model.lift_body.theta == nominal.plant_model.lift_body.theta
+        assert (
+            _models(h).plant_model.lift_body.theta == _models(nominal).plant_model.lift_body.theta
+        )
 
 
 def test_valve_coefficients_scale_the_commands(base):
@@ -127,9 +135,9 @@ def test_unknown_payload_is_in_the_plant_not_in_the_model(base):
     requires the nominal forces; with adaptation on, O2's parameters move at once."""
     nominal = _built(base, "nominal")
     h = _built(base, "payload 475 kg")
-    added = h.plant_model.tilt_body.mass - nominal.plant_model.tilt_body.mass
+    added = _models(h).plant_model.tilt_body.mass - _models(nominal).plant_model.tilt_body.mass
     assert added == pytest.approx(base.crane.rated_payload_kg)
-    assert h.controller_model.tilt_body.mass == nominal.plant_model.tilt_body.mass
+    assert _models(h).controller_model.tilt_body.mass == _models(nominal).plant_model.tilt_body.mass
     ahead = (2e-3, -2e-3)
     s, f = _first_sample(h, ahead), _first_sample(nominal, ahead)
     assert (s.lift_f_cr, s.tilt_f_cr) == (f.lift_f_cr, f.tilt_f_cr)
@@ -142,12 +150,13 @@ def test_unknown_payload_is_in_the_plant_not_in_the_model(base):
 def test_supply_drops_at_the_middle_of_the_built_path(base):
     """The built supply holds its pressure until half the built path's time, then 30 % less."""
     h = _built(base, "supply -30%")
-    ps, mid = h.plant_model.supply_pressure, h.path.duration / 2
-    ctx = h.supply.CreateDefaultContext()
+    ps, mid = _models(h).plant_model.supply_pressure, h.path.duration / 2
+    supply = h.station.supply
+    ctx = supply.CreateDefaultContext()
     pressures = []
     for t in (0.0, np.nextafter(mid, 0.0), mid, h.path.duration):
         ctx.SetTime(t)
-        pressures.append(h.supply.GetOutputPort("supply_pressure").Eval(ctx)[0])
+        pressures.append(supply.GetOutputPort("supply_pressure").Eval(ctx)[0])
     assert pressures == [ps, ps, pytest.approx(0.7 * ps), pytest.approx(0.7 * ps)]
 
 
@@ -155,8 +164,9 @@ def test_noisier_sensors_read_coarser_and_noisier(base):
     """Twice the noise: the pressure noise table is the nominal one doubled (same seed), and an
     encoder reading an odd count of the nominal resolution reads the next even one."""
     nominal, h = _built(base, "nominal"), _built(base, "noise x2")
-    np.testing.assert_array_equal(h.controller.noise, 2 * nominal.controller.noise)
-    assert np.std(nominal.controller.noise) > 0
+    noise = [b.station.GetSubsystemByName("sensors").noise for b in (nominal, h)]
+    np.testing.assert_array_equal(noise[1], 2 * noise[0])
+    assert np.std(noise[0]) > 0
     r = base.sensors.encoder_resolution
     x = [(2 * round(xk / (2 * r)) + 1.25) * r for xk in h.path.flat_piston(0.0)[:2]]
     fine, coarse = _first_sample(nominal, x=x), _first_sample(h, x=x)

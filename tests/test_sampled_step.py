@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import fix_readings, readings
 from pydrake.multibody.tree import MultibodyForces
 
 from drake_crane.config import run_config
@@ -39,6 +40,7 @@ class Rig:
         r = config.sensors.encoder_resolution
         self.grid = [round(x / r) * r for x in self.handles.path.flat_piston(0.0)[:2]]
         self.resolution = r
+        self.sensors = self.handles.station.GetSubsystemByName("sensors")
 
     def plant_state(self, x, v=(0.0, 0.0)):
         """Joint angles and rates that put the pistons at ``x`` (a quarter count above)."""
@@ -54,11 +56,9 @@ class Rig:
         if z is not None:
             ctx.SetDiscreteState(0, z)
         desired = [*self.grid, *[0.0] * 6] if desired is None else desired
-        c.GetInputPort("plant_state").FixValue(ctx, state or self.plant_state(self.grid))
-        c.GetInputPort("lift_pressures").FixValue(ctx, pressures[:2])
-        c.GetInputPort("tilt_pressures").FixValue(ctx, pressures[2:])
-        c.GetInputPort("desired_piston").FixValue(ctx, desired)
-        c.GetInputPort("supply_pressure").FixValue(ctx, [self.ps])
+        state = state or self.plant_state(self.grid)
+        measured = readings(self.handles, k * self.period, state, pressures)
+        fix_readings(c, ctx, self.handles, measured, self.ps, desired)
         values = c.EvalUniquePeriodicDiscreteUpdate(ctx)
         return [values.get_vector(i).value().copy() for i in range(values.num_groups())]
 
@@ -107,7 +107,7 @@ def test_commands_restore_the_pressures_at_the_designed_rate(valve):
     SMIMO ``dp/dt = beta k_f (p_r - p)`` per chamber (eqs. 18-21), the 4-way valve
     ``df_p/dt = beta k_f (f_pr - f_p)`` for the load-pressure force."""
     rig = Rig(valve)
-    rig.controller.noise[:] = 0.0
+    rig.sensors.noise[:] = 0.0
     first = rig.step()[0]
     refs = rig.named(first)
     h = rig.config.hydraulics
@@ -175,7 +175,7 @@ def test_pressure_noise_is_the_reading_of_shifted_pressures(valve):
     bit for bit, for the commands and the on-demand supply's setpoint; other samples do not
     see it, and past the table's end its last row holds."""
     rig = Rig(valve, lambda c: setattr(c, "supply", "on_demand"))
-    noise = rig.controller.noise
+    noise = rig.sensors.noise
     noise[:] = 0.0
     delta = np.array([0.3e6, -0.2e6, 0.15e6, 0.1e6])
     p = np.array([2.0e6, 2.5e6, 2.2e6, 2.4e6])  # below the references: the valves meter in
@@ -233,11 +233,11 @@ def test_adaptation_steps_by_the_ideal_controllers_rate():
     ideal = build_diagram(config).controller
     ctx = ideal.CreateDefaultContext()  # O2's parameters at their initial values
     q = [c.joint_angle(x) for c, x in zip(rig.cylinders, (s.lift_x, s.tilt_x))]
-    ideal.GetInputPort("plant_state").FixValue(ctx, [*q, 0.0, 0.0])
+    ideal.GetInputPort("joint_state").FixValue(ctx, [*q, 0.0, 0.0])
     for name, p in (("lift", [8e6, 4e6]), ("tilt", [8e6, 4e6])):
         ideal.GetInputPort(f"{name}_pressures").FixValue(ctx, p)
     ideal.GetInputPort("desired_piston").FixValue(ctx, desired)
-    ideal.GetInputPort("supply_pressure").FixValue(ctx, [rig.ps])
+    ideal.GetInputPort("supply_pressure_measured").FixValue(ctx, [rig.ps])
     rate = ideal.GetOutputPort("adaptation_rate").Eval(ctx)
     theta0 = np.array(rig.controller.law.theta0)
     theta = [s.theta_m, s.theta_mx, s.theta_mz, s.theta_I]

@@ -105,7 +105,7 @@ def test_a_setup_defined_here_runs_the_loop_recorder_and_summary(registered, mod
     config = CraneConfig(valve="single_acting", mode=mode)
     config.trajectory.t_f, config.simulation.stop_time = 5.0, 0.4
     handles = build_diagram(config, extend=recorder_extension(config))
-    names = {s.get_name() for s in handles.diagram.GetSystems()}
+    names = {s.get_name() for s in handles.station.GetSystems()}
     assert {"lift_single_acting_cylinder", "tilt_single_acting_cylinder"} <= names
     results = simulate(config, handles)
     report = summary(results)

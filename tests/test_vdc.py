@@ -9,6 +9,7 @@ from pydrake.multibody.tree import MultibodyForces
 
 from drake_crane.config import CraneConfig, HydraulicsConfig
 from drake_crane.control import vdc
+from drake_crane.control.controllers.vdc import vdc_models
 from drake_crane.loop.build import build_diagram
 from drake_crane.model.geometry import cross
 from drake_crane.model.hydraulics import chamber_volumes, four_way_flows, smimo_flows
@@ -70,7 +71,7 @@ def test_required_pressure_force_drives_the_plant_as_required(closed_loop, q, qd
     is the required ``f_pr`` make the plant's own cylinders (their seals' friction at the
     actual piston speed, eq. 5) drive Drake's plant at the required accelerations."""
     h = closed_loop
-    model = h.plant_model
+    model = vdc_models(h.station.config, h.station).plant_model
     x, xd, xdd = [], [], []
     for k, cyl in enumerate(model.geometry.cylinders):
         xk, J, dJ = cyl.piston(q[k])
@@ -83,7 +84,7 @@ def test_required_pressure_force_drives_the_plant_as_required(closed_loop, q, qd
     plant_context = h.plant.GetMyMutableContextFromRoot(context)
     h.plant.SetPositions(plant_context, q)
     h.plant.SetVelocities(plant_context, qd)
-    for k, (pair, cyl) in enumerate(zip(h.chambers, model.cylinders)):
+    for k, (pair, cyl) in enumerate(zip(h.station.chambers, model.cylinders)):
         pair_context = pair.GetMyContextFromRoot(context)
         p0 = pair.GetOutputPort("pressures").Eval(pair_context).copy()
         p_b = p0[1]
@@ -156,7 +157,7 @@ def test_four_way_inversion_recovers_u_f(model_and_plant, k, f_pr, df_pr):
 def test_split_meets_the_required_force(config, policy):
     """Eq. 17 (with the minus sign): A_a p_ar - A_b p_br = f_pr inside the bounds."""
     smimo = dataclasses.replace(config.valve, split_policy=policy)
-    for k, (_, cyl, _, _) in enumerate(config.cylinders()):
+    for k, (_, cyl) in enumerate(config.cylinders()):
         split = vdc.make_split(config, smimo, k, 8e3)
         for f_pr, xdot_r in [(8e3, 0.0), (25e3, 0.1), (-6e3, -0.2), (2e3, 0.05)]:
             p_a, p_b = split.split(f_pr, xdot_r, cyl)

@@ -22,9 +22,10 @@ def add_arguments(parser):
     parser.add_argument(
         "--max-depth",
         type=int,
-        default=1,
-        help="expand nested diagrams this deep (default 1: the closed loop's blocks; "
-        "2 shows the C++ systems inside the cylinders and chambers)",
+        default=2,
+        help="expand nested diagrams this deep (default 2: the station's blocks beside the "
+        "controller and the reference; 1: the closed loop's three parts; 3 shows the systems "
+        "inside the chamber pairs)",
     )
     parser.add_argument("--system", default=None, help="export only this named subsystem")
     parser.add_argument(

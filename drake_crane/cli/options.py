@@ -2,9 +2,9 @@
 
 * ``--config FILE``: the YAML configuration; every flag below overrides the
   value the file gives, and a value the file gives is kept otherwise.
-* ``--valve``, ``--mode``, ``--tf``, ``--payload``, ``--crane``, ``--stop-time``:
-  the configuration fields ``valve``, ``mode``, ``trajectory.t_f``,
-  ``payload_kg``, ``crane.urdf`` and ``simulation.stop_time``.
+* ``--valve``, ``--controller``, ``--mode``, ``--tf``, ``--payload``, ``--crane``,
+  ``--stop-time``: the configuration fields ``valve``, ``controller``, ``mode``,
+  ``trajectory.t_f``, ``payload_kg``, ``crane.urdf`` and ``simulation.stop_time``.
 * ``--out``: where the command writes its results (a directory or a file, as
   the command says), checked before any work, locked for the run and written
   atomically (``drake_crane.studies.outputs``).
@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_crane.config import MODES, ConfigError, load_config, read_text
+from drake_crane.control.controllers import CONTROLLERS
 from drake_crane.control.references import make_path
 from drake_crane.control.setups import SETUPS
 from drake_crane.loop.build import validate
@@ -67,6 +68,11 @@ OPTIONS = {
         dict(type=Path, metavar="FILE", help="YAML configuration; the flags override its values"),
     ),
     "valve": ("--valve", "valve", dict(choices=SETUPS, help="valve set-up")),
+    "controller": (
+        "--controller",
+        "controller",
+        dict(choices=CONTROLLERS, help="controller plug-in (default: the configuration's, vdc)"),
+    ),
     "mode": ("--mode", "mode", dict(choices=MODES, help="ideal or realistic (sampled) loop")),
     "tf": ("--tf", "trajectory.t_f", dict(type=float, metavar="S", help="segment time t_f [s]")),
     "payload": ("--payload", "payload_kg", dict(type=float, metavar="KG", help="payload [kg]")),
@@ -88,7 +94,8 @@ OPTIONS = {
     "json": ("--json", None, dict(action="store_true", help="print one JSON object, no progress")),
     "quiet": ("--quiet", None, dict(action="store_true", help="no progress bar")),
 }
-RUN = ("config", "valve", "mode", "tf", "payload", "crane", "stop_time")  # what selects one run
+# what selects one run
+RUN = ("config", "valve", "controller", "mode", "tf", "payload", "crane", "stop_time")
 
 
 @dc.dataclass(frozen=True)

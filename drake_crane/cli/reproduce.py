@@ -25,7 +25,17 @@ OUT = options.Output("dir", "write the figures and reproduce.json here")
 
 def add_arguments(parser):
     options.add_options(
-        parser, "config", "mode", "payload", "crane", "stop_time", "jobs", "json", "quiet", out=OUT
+        parser,
+        "config",
+        "controller",
+        "mode",
+        "payload",
+        "crane",
+        "stop_time",
+        "jobs",
+        "json",
+        "quiet",
+        out=OUT,
     )
     parser.add_argument(
         "--policy", choices=SPLIT_POLICIES, default=None, help="SMIMO pressure split policy"

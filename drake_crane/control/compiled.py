@@ -1,17 +1,16 @@
 """The controllers' per-step work, once, for numba and for Python alike.
 
-``sampled_update`` is one step of the sampled controller: its encoders (the
-joint angles from the quantized piston positions), filtered
-backward-difference velocities, the VDC chain (``vdc``), adaptation, the
-valve set-up's references, their filtered rates, the set-up's valve laws
-and saturation, on the discrete state of ``sampled_state_fields``.
-Its sensors are ``encoder`` and ``measured_pressures`` (on the noise table
-of ``pressure_noise``), and it reads and writes its state at the offsets of
-``StateLayout``, which the controller computes once from the state's named
-slices. ``ideal_output`` is the ideal controller's output: the model's forward
-dynamics, the complex step through the whole chain (the references' exact
-rates along the state) and the valve laws; ``ideal_adaptation_rate`` its
-adaptation law.
+``sampled_update`` is one step of the sampled controller on the station's
+readings (``model.sensors``): filtered backward-difference velocities of
+the encoders' positions, the VDC chain (``vdc``), adaptation, the valve
+set-up's references, their filtered rates, the set-up's valve laws and
+saturation, on the discrete state of ``sampled_state_fields``. It reads
+and writes its state at the offsets of ``StateLayout``, which the
+controller computes once from the state's named slices. ``ideal_output``
+is the ideal controller's output: the model's forward dynamics, the
+complex step through the whole chain (the references' exact rates along
+the state) and the valve laws; ``ideal_adaptation_rate`` its adaptation
+law.
 
 The valve set-up enters through ``law_references``, ``law_command`` and
 ``law_log``, which call its ``CylinderLaw``. A set-up whose law keeps its
@@ -22,7 +21,6 @@ law's constants. Any other set-up runs the same functions as Python.
 """
 
 import functools
-import math
 from collections import namedtuple
 
 import numpy as np
@@ -190,62 +188,23 @@ def saturate(u, limit):
 
 
 @register_jitable
-def encoder(link, q, resolution):
-    """The measured piston position (quantized) and the joint angle that gives it.
+def sampled_update(P, z, x_m, q_m, lift_p, tilt_p, ps, ps_plan, d, new, lift_u, tilt_u, raw):
+    """One step of the sampled controller: ``new`` from the state ``z``.
 
-    ``ok`` is false where that position is out of the pins' reach, which the
-    caller reports (``CylinderLinkage.joint_angle`` raises for it).
-    """
-    x = link.piston(q)[0]
-    if resolution > 0:
-        x = round(x / resolution) * resolution
-    c = link.joint_cosine(x)
-    ok = -1.0 <= c <= 1.0
-    return x, link.angle_of_cosine(c) if ok else 0.0, ok
-
-
-def pressure_noise(sensors, period, duration):
-    """The pressure transducers' noise: one row ``[p_a1, p_b1, p_a2, p_b2]`` [Pa] per sample
-    of ``period`` over ``duration`` (and two more), Gaussian of ``sensors.pressure_noise_std``,
-    drawn once from ``sensors.seed`` so that runs are bit-reproducible."""
-    rows = int(math.ceil(duration / period)) + 2
-    rng = np.random.default_rng(sensors.seed)
-    return rng.normal(0.0, sensors.pressure_noise_std, size=(rows, 4))
-
-
-@register_jitable
-def measured_pressures(noise, t, period, lift_p, tilt_p):
-    """``(p_a1, p_b1, p_a2, p_b2)`` as the transducers read them at time ``t``: each
-    cylinder's ``[p_a, p_b]`` plus the row of the ``noise`` table (``pressure_noise``) for
-    the sample at ``t``, its last row past its end."""
-    row = noise[min(round(t / period), len(noise) - 1)]
-    return lift_p[0] + row[0], lift_p[1] + row[1], tilt_p[0] + row[2], tilt_p[1] + row[3]
-
-
-@register_jitable
-def sampled_update(
-    P, z, s, lift_p, tilt_p, ps, ps_plan, d, t, noise, resolution, new, lift_u, tilt_u, raw
-):
-    """One step of the sampled controller at time ``t``: ``new`` from the state ``z``.
-
-    Sensors: the plant state ``s`` through the encoders (``resolution``),
-    each cylinder's pressures ``[p_a, p_b]`` through ``measured_pressures``
-    on the ``noise`` table, the supply pressure ``ps`` (``ps_plan``: what the
-    references may plan for, ``Supply.available_pressure``); ``d``: the
+    Its readings (the station's sensors): the encoders' piston positions
+    ``x_m`` and the joint angles ``q_m`` they give, each cylinder's measured
+    pressures ``[p_a, p_b]``, the supply pressure ``ps`` (``ps_plan``: what
+    the references may plan for, ``Supply.available_pressure``); ``d``: the
     desired piston motion. ``lift_u``/``tilt_u`` get each cylinder's held
     commands, ``raw`` the commands before saturation; the supply demand is
-    left at 0. False (nothing written) if an encoder reads a position out of
-    reach.
+    left at 0.
     """
     lean, T, a = P.lean, P.period, P.filter
     n, n_ref, n_log = sizes(P)
     at = P.state
     LOG, X, XD, PREV, RATE, TH = at.log, at.x, at.xdot, at.prev, at.rate, at.theta
     c1, c2 = lean.cylinders
-    x0, q0, ok0 = encoder(c1.link, s[0], resolution)
-    x1, q1, ok1 = encoder(c2.link, s[1], resolution)
-    if not (ok0 and ok1):
-        return False
+    x0, x1, q0, q1 = x_m[0], x_m[1], q_m[0], q_m[1]
     started = z[at.started] > 0
     xp0, xp1 = (z[X], z[X + 1]) if started else (x0, x1)
     v1, v2 = z[XD], z[XD + 1]
@@ -253,7 +212,7 @@ def sampled_update(
     xdot1 = v2 + a * ((x1 - xp1) / T - v2)
     kin = (c1.link.piston(q0), c2.link.piston(q1))
     qd = (xdot0 / kin[0][1], xdot1 / kin[1][1])
-    p = measured_pressures(noise, t, T, lift_p, tilt_p)
+    p = (lift_p[0], lift_p[1], tilt_p[0], tilt_p[1])
     theta = (z[TH], z[TH + 1], z[TH + 2], z[TH + 3])
     desired = (d[0], d[1], d[2], d[3], d[4], d[5])
     fields = vdc.required_tuple(
@@ -297,7 +256,6 @@ def sampled_update(
     for i in range(per):
         lift_u[i] = new[LOG + i]
         tilt_u[i] = new[LOG + per + i]
-    return True
 
 
 @register_jitable

@@ -96,37 +96,43 @@ class VdcLaw:
 
 
 class _Inputs:
-    """The controller's named input ports (the sensors it reads)."""
+    """The controller's named input ports: station outputs and the reference.
 
-    def __init__(self, system):
-        self.state = system.DeclareVectorInputPort("plant_state", 4)
-        self.pressures = [system.DeclareVectorInputPort(f"{c}_pressures", 2) for c in CYLINDERS]
+    Ideal: the true ``joint_state`` and ``<cylinder>_pressures``; realistic: the
+    readings, ``joint_position_measured``, ``<cylinder>_piston_position_measured``
+    and ``<cylinder>_pressures_measured``. Both read ``supply_pressure_measured``
+    (the inversions and the split use it) and ``desired_piston``.
+    """
+
+    def __init__(self, system, measured: bool):
+        if measured:
+            self.joints = system.DeclareVectorInputPort("joint_position_measured", 2)
+            self.pistons = [
+                system.DeclareVectorInputPort(f"{c}_piston_position_measured", 1) for c in CYLINDERS
+            ]
+            suffix = "_measured"
+        else:
+            self.state = system.DeclareVectorInputPort("joint_state", 4)
+            suffix = ""
+        self.pressures = [
+            system.DeclareVectorInputPort(f"{c}_pressures{suffix}", 2) for c in CYLINDERS
+        ]
         self.desired = system.DeclareVectorInputPort("desired_piston", 8)
-        # A supply-line pressure transducer: the inversions and the split use it.
-        self.supply = system.DeclareVectorInputPort("supply_pressure", 1)
+        self.supply = system.DeclareVectorInputPort("supply_pressure_measured", 1)
 
     def pressures_of(self, context):
         return [p.Eval(context).tolist() for p in self.pressures]
 
 
-def _command_outputs(system, law, log_port, per_cylinder=True):
-    """``valve_command`` (all valves) and, unless the system declares its own, one port
-    per cylinder: slices of the log row."""
-    n, per = law.num_commands, law.setup.commands_per_cylinder
-    ticket = {log_port.cache_entry().ticket()}
+def _command_output(system, law, log_port):
+    """``valve_command``: every valve's command, the lead of the log row."""
+    n = law.num_commands
     system.DeclareVectorOutputPort(
         "valve_command",
         n,
         lambda c, o: o.SetFromVector(log_port.Eval(c)[:n]),
-        prerequisites_of_calc=ticket,
+        prerequisites_of_calc={log_port.cache_entry().ticket()},
     )
-    for k, name in enumerate(CYLINDERS if per_cylinder else ()):
-        system.DeclareVectorOutputPort(
-            f"{name}_valve_command",
-            per,
-            lambda c, o, k=k: o.SetFromVector(log_port.Eval(c)[k * per : (k + 1) * per]),
-            prerequisites_of_calc=ticket,
-        )
 
 
 class IdealVdcController(LeafSystem):
@@ -136,7 +142,7 @@ class IdealVdcController(LeafSystem):
         super().__init__()
         self.set_name("vdc_controller")
         self.law = law
-        self.inputs = _Inputs(self)
+        self.inputs = _Inputs(self, measured=False)
         everything = {self.all_input_ports_ticket(), self.time_ticket()}
         self.adapting = law.adaptation.enabled
         if self.adapting:
@@ -158,7 +164,7 @@ class IdealVdcController(LeafSystem):
             self._calc,
             prerequisites_of_calc=everything,
         )
-        _command_outputs(self, law, self.log_port)
+        _command_output(self, law, self.log_port)
         self.no_theta = np.zeros(4)
         self.LogView = control_log_view(law.setup)
         self.DeclareVectorOutputPort(
@@ -260,24 +266,21 @@ def sampled_state_layout(setup: ValveSetup) -> compiled.StateLayout:
 class SampledVdcController(LeafSystem):
     """The VDC law on a fixed sample period with zero-order hold (realistic mode).
 
-    Sensors: piston positions quantized to the encoder resolution, pressures
-    with Gaussian noise from a table drawn once with a fixed seed (so that runs
-    are bit-reproducible). Velocities and reference rates are first-order
-    filtered backward differences. The discrete state is named by
+    It reads the station's sensors (``model.sensors``: the encoders'
+    quantized piston positions, the noisy pressures) at each sample.
+    Velocities and reference rates are first-order filtered backward
+    differences. The discrete state is named by
     ``sampled_state_fields`` (output ``controller_state``; ``held`` reads it).
     """
 
-    def __init__(self, law: VdcLaw, config: CraneConfig, duration: float):
+    def __init__(self, law: VdcLaw):
         super().__init__()
         self.set_name("vdc_controller")
         self.law = law
         setup = law.setup
-        c = config.controller
-        self.T = c.sample_period
-        self.resolution = config.sensors.encoder_resolution
+        self.T = law.period
         self.filter = law.filter
-        self.noise = compiled.pressure_noise(config.sensors, self.T, duration)
-        self.inputs = _Inputs(self)
+        self.inputs = _Inputs(self, measured=True)
         self.fields = sampled_state_fields(setup)
         self.State = namedview("SampledControllerState", self.fields)
         at = law.state_layout
@@ -285,6 +288,7 @@ class SampledVdcController(LeafSystem):
         z0 = np.zeros(len(self.fields))
         z0[at.theta : at.theta + len(THETA_FIELDS)] = law.theta0
         self.raw_commands = np.zeros(law.num_commands)  # before saturation, for the demand
+        self.x_m = np.zeros(len(CYLINDERS))  # the encoders' readings, gathered
         self.state_group = self.DeclareDiscreteState(BasicVector(z0))
         # Each cylinder's held commands also get a state group of their own, so
         # that the chambers read them through C++ state ports at every stage.
@@ -294,7 +298,15 @@ class SampledVdcController(LeafSystem):
             self.DeclareStateOutputPort(f"{name}_valve_command", group)
         self.DeclarePeriodicDiscreteUpdateEvent(self.T, 0.0, self._update)
         self.DeclareStateOutputPort("controller_state", self.state_group)
-        demand = at.demand
+        demand, saturations = at.demand, at.saturations
+        self.DeclareVectorOutputPort(
+            "command_saturations",
+            1,
+            lambda ctx, o: o.SetFromVector(
+                ctx.get_discrete_state(0).value()[saturations : saturations + 1]
+            ),
+            prerequisites_of_calc={self.xd_ticket()},
+        )
         self.DeclareVectorOutputPort(
             "supply_pressure_demand",
             1,
@@ -307,7 +319,53 @@ class SampledVdcController(LeafSystem):
             lambda ctx, o: o.SetFromVector(ctx.get_discrete_state(0).value()[log]),
             prerequisites_of_calc={self.xd_ticket()},
         )
-        _command_outputs(self, law, log_port, per_cylinder=False)
+        _command_output(self, law, log_port)
+        self._declare_required_outputs(setup, at)
+
+    def _declare_required_outputs(self, setup, at):
+        """What the power-flow recorder reads, by port: ``required`` (per cylinder
+        ``[xdot_r, f_cr, f_pr, *references]`` as held), ``held_motion`` (the measured piston
+        positions and filtered velocities), ``sample_time`` (the time of the sample those
+        come from, -1 before the first) and, when adapting, ``adapted_parameters``."""
+        fields = control_log_fields(setup)
+        wanted = ("xdot_r", "f_cr", "f_pr", *setup.reference_names)
+        rows = [at.log + fields.index(f"{c}_{f}") for c in CYLINDERS for f in wanted]
+        ticket = {self.xd_ticket()}
+        n = len(CYLINDERS)
+        self.DeclareVectorOutputPort(
+            "required",
+            len(rows),
+            lambda ctx, o: o.SetFromVector(ctx.get_discrete_state(0).value()[rows]),
+            prerequisites_of_calc=ticket,
+        )
+        motion = [*range(at.x, at.x + n), *range(at.xdot, at.xdot + n)]
+        self.DeclareVectorOutputPort(
+            "held_motion",
+            2 * n,
+            lambda ctx, o: o.SetFromVector(ctx.get_discrete_state(0).value()[motion]),
+            prerequisites_of_calc=ticket,
+        )
+        self.DeclareVectorOutputPort(
+            "sample_time",
+            1,
+            self._calc_sample_time,
+            prerequisites_of_calc={self.xd_ticket(), self.time_ticket()},
+        )
+        if self.law.adaptation.enabled:
+            theta = slice(at.theta, at.theta + len(THETA_FIELDS))
+            self.DeclareVectorOutputPort(
+                "adapted_parameters",
+                len(THETA_FIELDS),
+                lambda ctx, o: o.SetFromVector(ctx.get_discrete_state(0).value()[theta]),
+                prerequisites_of_calc=ticket,
+            )
+
+    def _calc_sample_time(self, context, out):
+        # A publish at a sample instant sees the state before that sample's update.
+        started = context.get_discrete_state(0).value()[self.law.state_layout.started] > 0.5
+        T = self.T
+        t_k = max(0.0, T * (math.ceil(context.get_time() / T - 1e-6) - 1))
+        out.SetAtIndex(0, t_k if started else -1.0)
 
     def held(self, z) -> Held:
         """The named contents of a ``controller_state`` vector ``z``."""
@@ -324,39 +382,30 @@ class SampledVdcController(LeafSystem):
             saturations=int(s.saturations),
         )
 
-    def saturation_count(self, context):
-        return self.held(context.get_discrete_state(0).value()).saturations
-
     def _update(self, context, discrete_state):
         inputs, law = self.inputs, self.law
-        s = inputs.state.Eval(context)
+        x_m = self.x_m
+        for k, port in enumerate(inputs.pistons):
+            x_m[k] = port.Eval(context)[0]
         lift_p, tilt_p = inputs.pressures[0].Eval(context), inputs.pressures[1].Eval(context)
         ps = inputs.supply.Eval(context)[0]
         new = discrete_state.get_mutable_value(0)  # one binding call per group, not two
-        done = law.steps.sampled_update(
+        law.steps.sampled_update(
             context.get_discrete_state().value(0),
-            s,
+            x_m,
+            inputs.joints.Eval(context),
             lift_p,
             tilt_p,
             ps,
             law.available(ps),
             inputs.desired.Eval(context),
-            context.get_time(),
-            self.noise,
-            self.resolution,
             new,
             discrete_state.get_mutable_value(1),
             discrete_state.get_mutable_value(2),
             self.raw_commands,
         )
-        if not done:  # an encoder reads a position out of reach: the geometry says which
-            model = law.model
-            for link, cyl, q in zip(model.geometry.cylinders, model.lean.cylinders, s):
-                link.joint_angle(compiled.encoder(cyl.link, q, self.resolution)[0])
         if law.demands:  # the on-demand supply's setpoint, from this sample's law
-            t = context.get_time()
-            p = compiled.measured_pressures(self.noise, t, self.T, lift_p, tilt_p)
-            p = [p[0:2], p[2:4]]
+            p = [lift_p.tolist(), tilt_p.tolist()]
             m, at = len(law.setup.reference_names), law.state_layout
             refs = [tuple(new[at.prev + k * m : at.prev + (k + 1) * m]) for k in range(2)]
             new[at.demand] = law.supply_demand(p, refs, list(self.raw_commands), ps)

@@ -241,7 +241,7 @@ def controller_model(config: CraneConfig, geometry, lift_body, tilt_body, gains)
     """
     c, h = config.controller, config.hydraulics
     cylinders = []
-    for _, cyl, _, _ in config.cylinders():
+    for _, cyl in config.cylinders():
         v = cyl.valve
         s = c.model_flow_scale
         valve = dc.replace(v, c_pa=v.c_pa * s, c_na=v.c_na * s, c_pb=v.c_pb * s, c_nb=v.c_nb * s)
@@ -812,10 +812,12 @@ OUTFLOW_HEADROOM = 0.7  # meter-out valves plan for 70 % of full opening
 
 def make_split(config: CraneConfig, smimo, k: int, f_pr0: float):
     """The split policy of the SMIMO settings ``smimo`` for cylinder ``k``, at ``f_pr0``."""
-    c, h = config.controller, config.hydraulics
+    h = config.hydraulics
+    # the controller's model of the valve coefficients (VDC's ``model_flow_scale``)
+    flow_scale = getattr(config.controller, "model_flow_scale", 1.0)
     bounds = Bounds(*smimo.pressure_bounds(h), smimo.pressure_margin)
-    name, cyl, _, _ = config.cylinders()[k]
-    u_lim = OUTFLOW_HEADROOM * h.command_limit * c.model_flow_scale
+    name, cyl = config.cylinders()[k]
+    u_lim = OUTFLOW_HEADROOM * h.command_limit * flow_scale
     floor = MinPressureSplit(
         smimo.meter_out_pressure,
         bounds,

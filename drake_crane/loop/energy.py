@@ -59,7 +59,7 @@ def energy_balance(results: Results) -> dict:
     p_s = logs["supply_pressure"][0]  # the supply line's pressure, whatever the supply
     pr = h.return_pressure
     out = {}
-    for k, (name, cyl, _, _) in enumerate(c.cylinders()):
+    for k, (name, cyl) in enumerate(c.cylinders()):
         q = logs[f"{name}_flows"]
         p = logs[f"{name}_pressures"]
         x, xdot = logs[f"{name}_piston"]

@@ -36,18 +36,12 @@ def energy_kJ(results: Results, k: int) -> float:
 
 
 def saturated_fraction(results: Results) -> float:
-    """The share of the sampled valve commands that hit the command limit.
-
-    The sampled controller counts one saturation per command and update; it
-    updates at ``t = 0, T, 2T, ...`` up to the run's end. The continuous
-    (ideal) controller counts none.
-    """
+    """The share of the valve commands that hit the command limit (``Results``' count among
+    the commands checked: a sampled controller's per sample, else the applied commands'
+    per log sample)."""
     if results.command_saturations == 0:
         return 0.0
-    period = results.config.controller.sample_period
-    updates = math.floor(results.sim_time_s / period + 1e-9) + 1
-    commands = results.logs["valve"].shape[0]
-    return results.command_saturations / (updates * commands)
+    return results.command_saturations / results.commands_checked
 
 
 def health(results: Results) -> dict:

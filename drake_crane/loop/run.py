@@ -14,7 +14,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import EventStatus
 
 from drake_crane.config import CYLINDERS, CraneConfig
-from drake_crane.control.controller import SampledVdcController, control_log_view
+from drake_crane.control.controller import control_log_view
 from drake_crane.control.setups import setup_for
 from drake_crane.loop.build import Handles, build_diagram
 from drake_crane.model.plant import set_payload
@@ -37,6 +37,7 @@ class Results:
     sim_time_s: float
     pressure_clips: dict
     command_saturations: int
+    commands_checked: int  # the commands the saturations were counted among
     steps: int
     derivative_evaluations: int
 
@@ -59,13 +60,34 @@ def held_episodes(held_time):
     return dict(zip(("a_low", "a_high", "b_low", "b_high"), map(int, starts.sum(axis=1))))
 
 
+def _saturations(config: CraneConfig, handles, context, logs):
+    """``(saturated, checked)`` commands of the run.
+
+    A controller that counts its own (output ``command_saturations``, one per
+    command and sample; VDC's sampled controller) is checked on each of its
+    samples ``t = 0, T, 2T, ...``; any other by its applied commands
+    (``<cylinder>_command`` logs) at the command limit, sample by sample.
+    """
+    controller = handles.controller
+    if controller.HasOutputPort("command_saturations"):
+        port = controller.GetOutputPort("command_saturations")
+        count = int(port.Eval(controller.GetMyContextFromRoot(context))[0])
+        period = config.controller.sample_period
+        updates = math.floor(context.get_time() / period + 1e-9) + 1
+        return count, updates * logs["valve"].shape[0]
+    applied = np.vstack([logs[f"{c}_command"] for c in handles.station.cylinder_names])
+    limit = config.hydraulics.command_limit
+    return int(np.count_nonzero(np.abs(applied) >= limit)), int(applied.size)
+
+
 def _monitor(handles):
     """Check a context between run chunks: a state that went bad, or a runaway joint.
 
     A failed ``EventStatus`` names the cause and gives a hint.
     """
     diagram, plant = handles.diagram, handles.plant
-    watched = [plant, *handles.chambers, handles.supply, handles.controller]
+    station = handles.station
+    watched = [plant, *station.chambers, station.supply, handles.controller]
     cache = {}
 
     def bad_state(context):
@@ -151,11 +173,7 @@ def simulate(config: CraneConfig, handles: Handles = None, progress=None) -> Res
     # All valve openings in the controller's command order.
     logs["valve"] = np.vstack([logs[f"{name}_valve"] for name in CYLINDERS])
     clips = {name: held_episodes(logs[f"{name}_held"]) for name in CYLINDERS}
-    saturations = 0
-    if isinstance(handles.controller, SampledVdcController):
-        saturations = handles.controller.saturation_count(
-            handles.controller.GetMyContextFromRoot(context)
-        )
+    saturations, checked = _saturations(config, handles, context, logs)
     integrator = simulator.get_integrator()
     return Results(
         config=config,
@@ -165,6 +183,7 @@ def simulate(config: CraneConfig, handles: Handles = None, progress=None) -> Res
         sim_time_s=context.get_time(),
         pressure_clips=clips,
         command_saturations=saturations,
+        commands_checked=checked,
         steps=integrator.get_num_steps_taken(),
         derivative_evaluations=integrator.get_num_derivative_evaluations(),
     )

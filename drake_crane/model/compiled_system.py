@@ -192,7 +192,9 @@ class CompiledSystem(Diagram):
             list(held_inputs),
             list(affine_outputs),
         )
-        state_only, held_inputs = set(state_only), list(held_inputs)
+        # the held inputs in the inputs' order, as the kernel reads them
+        state_only = set(state_only)
+        held_inputs = [port for port, _ in inputs if port in set(held_inputs)]
         if not set(affine_outputs) <= state_only:
             raise ValueError(f"{name}: affine outputs {list(affine_outputs)} must be state_only")
         builder = DiagramBuilder()

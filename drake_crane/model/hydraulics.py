@@ -277,12 +277,15 @@ class ChamberPair(CompiledSystem):
             ("return_volume", valve_outputs[4 + n :]),
             *extra,
         ]
-        state_only = []
+        state_only, held_inputs = [], ["supply_pressure"]
         if held_outputs:
             state_only = ["pressures", "pressure_force", "energy", "held_time", "throttling_loss"]
             state_only.append("return_volume")
             if spool:  # the openings are spool positions: the flows follow the state and supply
                 state_only += ["flows", "valve_opening", "supply_opening"]
+            if mechanics is not None:  # the piston and its force follow the joint state
+                state_only += [name for name, _ in extra]
+                held_inputs.append("plant_state")
         super().__init__(
             name,
             state,
@@ -291,7 +294,7 @@ class ChamberPair(CompiledSystem):
             outputs,
             state_only,
             bindings,
-            held_inputs=["supply_pressure"],
+            held_inputs=held_inputs,
         )
 
     def flows(self, command, p_a, p_b, ps):

@@ -117,6 +117,7 @@ def _known(results: Results, plant) -> dict:
         rows[signal] = [(c, unit) for c in CYLINDERS]
     for c in CYLINDERS:
         rows[f"{c}_valve"] = [(f"{c}_{u}", COMMAND_UNIT) for u in commands]
+        rows[f"{c}_command"] = [(f"{c}_{u}_applied", COMMAND_UNIT) for u in commands]
         for signal, pairs in PAIR_ROWS.items():
             rows[f"{c}_{signal}"] = [(f"{c}_{n}", u) for n, u in pairs]
     return rows

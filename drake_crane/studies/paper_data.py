@@ -79,4 +79,6 @@ def not_the_papers(config: CraneConfig, t_fs) -> str:
         reasons.append(f"crane.urdf = {config.crane.urdf} is not the HIAB XS 031 model")
     if config.supply.name != SUPPLY:
         reasons.append(f"supply is {config.supply.name} (the paper's: {SUPPLY} pressure)")
+    if config.controller.name != "vdc":
+        reasons.append(f"controller is {config.controller.name} (the paper's: vdc)")
     return "; ".join(reasons)

@@ -59,7 +59,8 @@ import dataclasses as dc
 
 import numpy as np
 
-from drake_crane.config import CraneConfig, validate
+from drake_crane.config import ConfigError, CraneConfig, validate
+from drake_crane.control.controllers import controller_for
 from drake_crane.loop.build import build_diagram
 from drake_crane.loop.run import simulate
 from drake_crane.model.hydraulics import MPA
@@ -529,6 +530,16 @@ class Verification:
     log: PowerFlowLog
 
 
+def require_certified(config: CraneConfig) -> None:
+    """A ``ConfigError`` unless the configured controller is one the checks can verify: the
+    virtual power flows and Lemma 1 (eqs. 24-31) are VDC's stability proof."""
+    if not controller_for(config.controller).certified:
+        raise ConfigError(
+            f"controller = {config.controller.name!r}: verify checks VDC's virtual power "
+            "flows (eqs. 24-31), its stability proof; it runs with controller: vdc"
+        )
+
+
 def verify(
     config: CraneConfig,
     options: RecorderOptions = NO_FAULTS,
@@ -546,6 +557,7 @@ def verify(
     quadrature error assumes its samples.
     """
     validate(config)
+    require_certified(config)
     simulation = dc.replace(config.simulation, ideal_log_period=config.simulation.log_period)
     config = dc.replace(config, simulation=simulation)
     if tolerances is None:

@@ -60,6 +60,7 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from drake_crane.config import CYLINDERS, ConfigError, CraneConfig
 from drake_crane.control import vdc
+from drake_crane.control.controllers.vdc import vdc_law, vdc_models
 from drake_crane.control.setups import ValveSetup
 from drake_crane.model import friction
 from drake_crane.model.cylinders import CYLINDER_SIGNALS
@@ -589,19 +590,22 @@ class PowerFlowRecorder(LeafSystem):
         options.validate()
         self.set_name("power_flow_recorder")
         self.config, self.options = config, options
-        self.geometry = handles.geometry
-        self.plant = handles.plant
-        self.plant_context = handles.plant.CreateDefaultContext()
-        self.bodies = [handles.plant.GetBodyByName(n) for n in ("lift_boom", "tilt_boom")]
-        self.gravity = planar(handles.plant.gravity_field().gravity_vector())
-        self.joints = [int(handles.plant.GetJointByName(n).index()) for n in JOINTS]
-        self.truth = handles.plant_model  # the plant's own bodies give M
-        self.model = handles.controller_model
-        self.law = handles.controller.law
-        self.setup = handles.setup
-        self.gains = handles.setup.cylinder_gains(config)
+        station = handles.station
+        self.geometry = station.geometry
+        self.plant = station.plant
+        self.plant_context = station.plant.CreateDefaultContext()
+        self.bodies = [station.plant.GetBodyByName(n) for n in ("lift_boom", "tilt_boom")]
+        self.gravity = planar(station.plant.gravity_field().gravity_vector())
+        self.joints = [int(station.plant.GetJointByName(n).index()) for n in JOINTS]
+        # VDC's own models and law, from the configuration: the same source the controller
+        # was built from (the recorder reads the controller's signals through its ports)
+        models = vdc_models(config, station)
+        self.truth = models.plant_model  # the plant's own bodies give M
+        self.model = models.controller_model
+        self.law = vdc_law(config, station, handles.q0)[0] if config.mode == "ideal" else None
+        self.setup = station.setup
+        self.gains = station.setup.cylinder_gains(config)
         self.path = handles.path
-        self.controller = handles.controller
         self.K_A = config.controller.K_A if options.K_A is None else options.K_A
         self.layout = Layout()
         self.step_times = []
@@ -618,12 +622,14 @@ class PowerFlowRecorder(LeafSystem):
         self._tool = self.DeclareVectorInputPort("tool_force", 2) if tool_force else None
         self._desired = self.DeclareVectorInputPort("desired_piston", 8)
         self._supply = self.DeclareVectorInputPort("supply_pressure", 1)
-        self._ctrl = self._theta = None
-        if config.mode == "ideal" and config.controller.adaptation.enabled:
-            self._theta = self.DeclareVectorInputPort("theta_hat", 4)
-        if config.mode == "realistic":
-            size = handles.controller.GetOutputPort("controller_state").size()
-            self._ctrl = self.DeclareVectorInputPort("controller_state", size)
+        self._theta = self._required = None
+        if config.controller.adaptation.enabled:
+            self._theta = self.DeclareVectorInputPort("adapted_parameters", 4)
+        if config.mode == "realistic":  # what the sampled controller holds, by its ports
+            port = handles.controller.GetOutputPort("required")
+            self._required = self.DeclareVectorInputPort("required", port.size())
+            self._motion = self.DeclareVectorInputPort("held_motion", 4)
+            self._clock = self.DeclareVectorInputPort("sample_time", 1)
         self.DeclareVectorOutputPort(
             "power_flows",
             self.layout.size,
@@ -636,28 +642,23 @@ class PowerFlowRecorder(LeafSystem):
         return EventStatus.Succeeded()
 
     def connect(self, builder, handles):
-        """Wire the recorder's inputs to the closed loop's outputs."""
-        plant = handles.plant
-        builder.Connect(plant.get_state_output_port(), self.GetInputPort("plant_state"))
-        builder.Connect(
-            plant.get_reaction_forces_output_port(), self.GetInputPort("reaction_forces")
-        )
-        builder.Connect(plant.get_generalized_acceleration_output_port(), self._accel)
-        for name, system in zip(CYLINDERS, handles.chambers):
-            builder.Connect(system.GetOutputPort("cylinder"), self.GetInputPort(f"{name}_cylinder"))
-            builder.Connect(
-                system.GetOutputPort("pressures"), self.GetInputPort(f"{name}_pressures")
-            )
-        builder.Connect(
-            handles.trajectory.GetOutputPort("desired_piston"), self.GetInputPort("desired_piston")
-        )
-        builder.Connect(
-            handles.supply.GetOutputPort("supply_pressure"), self.GetInputPort("supply_pressure")
-        )
-        if self._ctrl is not None:
-            builder.Connect(handles.controller.GetOutputPort("controller_state"), self._ctrl)
-        if self._theta is not None:
-            builder.Connect(handles.controller.GetOutputPort("adapted_parameters"), self._theta)
+        """Wire the recorder's inputs to the station's, the reference's and the controller's
+        outputs of the same names (``plant_state`` is the station's ``joint_state``)."""
+        station, controller = handles.station, handles.controller
+        for i in range(self.num_input_ports()):
+            port = self.get_input_port(i)
+            name = port.get_name()
+            if name == "tool_force":
+                continue
+            if name == "plant_state":
+                source = station.GetOutputPort("joint_state")
+            elif name == "desired_piston":
+                source = handles.trajectory.GetOutputPort(name)
+            elif station.HasOutputPort(name):
+                source = station.GetOutputPort(name)
+            else:
+                source = controller.GetOutputPort(name)
+            builder.Connect(source, port)
 
     def required_quantities(self, context, q, qd):
         """The controller's required quantities: ``(Required, rows, theta_hat)`` or ``None``.
@@ -666,8 +667,8 @@ class PowerFlowRecorder(LeafSystem):
         references; ``theta_hat``: O2's adapted parameters, or ``None`` without
         adaptation.
         """
-        if self._ctrl is None:
-            theta = None if self._theta is None else tuple(self._theta.Eval(context))
+        theta = None if self._theta is None else tuple(self._theta.Eval(context))
+        if self._required is None:
             d = self._desired.Eval(context)
             req = vdc.required(self.model, q, qd, d[0:2], d[2:4], d[4:6], theta2=theta)
             refs = self.law.references(req.f_pr, req.xdot_r, self._supply.Eval(context)[0])
@@ -676,20 +677,22 @@ class PowerFlowRecorder(LeafSystem):
             ]
             return req, rows, theta
         # What the sampled controller holds after its last sample.
-        held = self.controller.held(self._ctrl.Eval(context))
-        if not held.started:
+        t_k = self._clock.Eval(context)[0]
+        if t_k < 0:
             return None
-        x, xdot, theta = held.x, held.xdot, held.theta
+        motion = self._motion.Eval(context)
+        x, xdot = motion[:2], motion[2:]
         cyls = self.model.geometry.cylinders
         q_k = [cyls[k].joint_angle(x[k]) for k in range(2)]
         qd_k = [xdot[k] / cyls[k].piston(q_k[k])[1] for k in range(2)]
-        # A publish at a sample instant sees the state before that sample's update.
-        T = self.controller.T
-        t_k = max(0.0, T * (math.ceil(context.get_time() / T - 1e-6) - 1))
         d = self.path.piston(t_k)
         req = vdc.required(self.model, q_k, qd_k, *d[:3], friction_at_required=True, theta2=theta)
-        names = self.setup.reference_names
-        rows = [(r["xdot_r"], r["f_cr"], r["f_pr"], tuple(r[n] for n in names)) for r in held.rows]
+        held = self._required.Eval(context)
+        width = len(held) // 2
+        rows = [
+            (*held[k * width : k * width + 3], tuple(held[k * width + 3 : (k + 1) * width]))
+            for k in range(2)
+        ]
         return req, rows, theta
 
     def snapshot(self, context):
@@ -823,7 +826,7 @@ class PowerFlowRecorder(LeafSystem):
             true = self.truth.tilt_body.theta
             y[L["O2.v"]] += 0.5 * sum((a - b) ** 2 / r for a, b, r in zip(theta, true, rho))
         h = self.config.hydraulics
-        for k, ((name, cyl, _, _), gains) in enumerate(zip(self.config.cylinders(), self.gains)):
+        for k, ((name, cyl), gains) in enumerate(zip(self.config.cylinders(), self.gains)):
             xdot_r, f_cr, f_pr, refs = rows[k]
             c = CylinderState(
                 p=tuple(self._pressures[k].Eval(context)),
@@ -880,7 +883,7 @@ def recorder_extension(config: CraneConfig, options: RecorderOptions = NO_FAULTS
             )
             builder.Connect(
                 pulse.GetOutputPort("spatial_forces"),
-                handles.plant.get_applied_spatial_force_input_port(),
+                handles.station.GetInputPort("applied_spatial_force"),
             )
             builder.Connect(pulse.GetOutputPort("tool_force"), recorder.GetInputPort("tool_force"))
         period = config.log_period()

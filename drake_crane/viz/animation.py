@@ -230,7 +230,7 @@ def record(
 
     def extend(builder, handles):
         v = builder.AddSystem(CylinderVisuals(meshcat, handles.geometry, config))
-        builder.Connect(handles.plant.get_state_output_port(), v.GetInputPort("plant_state"))
+        builder.Connect(handles.station.GetOutputPort("joint_state"), v.GetInputPort("plant_state"))
         builder.Connect(
             handles.trajectory.GetOutputPort("desired_tool"), v.GetInputPort("desired_tool")
         )

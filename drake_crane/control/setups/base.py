@@ -144,10 +144,10 @@ class ValveSetup:
             )
 
     def cylinder_gains(self, config: CraneConfig) -> tuple:
-        """Both cylinders' gains: the common ``controller.<cylinder>`` and this set-up's
+        """Both cylinders' VDC gains: the common ``controller.<cylinder>`` and this set-up's
         ``valve.<cylinder>``."""
-        own = config.valve
+        own, c = config.valve, config.controller
         return tuple(
-            CylinderGains(lambda_=g.lambda_, **dc.asdict(getattr(own, name)))
-            for name, _, g, _ in config.cylinders()
+            CylinderGains(lambda_=getattr(c, name).lambda_, **dc.asdict(getattr(own, name)))
+            for name, _ in config.cylinders()
         )

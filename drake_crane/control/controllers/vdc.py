@@ -1,0 +1,211 @@
+"""VDC as a controller plug-in (``controller: vdc``, the default).
+
+Its settings (``Vdc``) and ``VdcPlugin``: the law (``controller.VdcLaw``) on
+the controller's model of the plant, with its configured errors, as the
+ideal (continuous) or the sampled controller. The chamber pressures at rest
+are the set-up's split of the plant's standstill force (the law's anchor).
+"""
+
+import dataclasses as dc
+
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer
+
+from drake_crane.config import (
+    CYLINDERS,
+    CraneConfig,
+    FrictionConfig,
+    Settings,
+    check_payload,
+    positive,
+    require,
+    section,
+)
+from drake_crane.control import vdc
+from drake_crane.control.controller import IdealVdcController, SampledVdcController, VdcLaw
+from drake_crane.control.controllers.base import ControllerPlugin, Prepared
+from drake_crane.control.controllers.registry import register_controller
+from drake_crane.model.plant import boom_params, set_payload
+
+
+@dc.dataclass
+class VdcGains:
+    """A cylinder's gain that every valve set-up's VDC law uses; the set-up's own gains
+    (eqs. 18-19, Table I) are in its settings (``valve``)."""
+
+    lambda_: float = positive(11.0)  # [P] Table I, lambda_2: required velocity, eq. 14
+
+
+def _tilt_gains() -> VdcGains:
+    return VdcGains(lambda_=15.0)  # [P] Table I, lambda_4
+
+
+@dc.dataclass
+class AdaptationConfig:
+    """Inertial adaptation of the tilt boom O2 (Zhu's P-function projection).
+
+    ``d theta_i / dt = rho_i s_i kappa_i`` with ``s = Y^T (V_r - V)`` and
+    ``theta = (m [kg], m c_x [kg m], m c_z [kg m], I_o [kg m^2])`` in O2's
+    frame; the projection ``kappa`` keeps each ``theta_i`` inside
+    ``[theta_min_i, theta_max_i]``. The default box spans the tilt boom with
+    no payload up to beyond the rated 475 kg at the tool point.
+    """
+
+    enabled: bool = False
+    rho: list[float] = dc.field(default_factory=lambda: [2.0e3, 4.0e3, 1.5e3, 8.0e3])
+    theta_min: list[float] = dc.field(default_factory=lambda: [30.0, 15.0, 5.0, 20.0])
+    theta_max: list[float] = dc.field(default_factory=lambda: [700.0, 1400.0, 550.0, 3000.0])
+
+
+@dc.dataclass
+class Vdc(Settings):
+    """Virtual decomposition control (eqs. 13-23): its gains, model and adaptation.
+
+    The valve set-up's own gains of the law are in ``valve.<cylinder>``;
+    ``model_*`` are deliberate errors of the controller's model (robustness).
+    """
+
+    name = "vdc"
+    K_A: float = positive(500.0, "[P] Table I: K_A = 500 I6 for all rigid links and objects")
+    sample_period: float = positive(1e-3, "[R] 1 ms; [P] Sec. VI")
+    rate_filter_hz: float = positive(
+        100.0,
+        "[D] first-order filter on velocity and dp_r/dt differences",
+    )
+    lift: VdcGains = section(VdcGains, "[P] Table I, lambda_2 (each set-up's own gains: valve)")
+    tilt: VdcGains = section(_tilt_gains, "[P] lambda_4")
+    model_friction_lift: FrictionConfig = section(
+        FrictionConfig,
+        "the controller's friction model: [R], as the plant",
+    )
+    model_friction_tilt: FrictionConfig = section(
+        FrictionConfig,
+        "the controller's friction model: [R], as the plant",
+    )
+    model_mass_scale: float = positive(
+        1.0,
+        "[D] deliberate model error: scales the controller's masses",
+    )
+    model_flow_scale: float = positive(
+        1.0,
+        "[D] deliberate model error: scales the controller's valve coefficients",
+    )
+    model_payload_kg: float | None = None
+    model_bulk_modulus: float | None = positive(None)
+    adaptation: AdaptationConfig = dc.field(default_factory=AdaptationConfig)
+
+    def validate(self, config):
+        check_payload(config, "controller.model_payload_kg", self.model_payload_kg)
+        a = self.adaptation
+        require(
+            len(a.rho) == 4 and all(r > 0 for r in a.rho),
+            "controller.adaptation.rho",
+            a.rho,
+            "four adaptation gains > 0 (m, m c_x, m c_z, I_o)",
+        )
+        for name in ("theta_min", "theta_max"):
+            values = getattr(a, name)
+            require(len(values) == 4, f"controller.adaptation.{name}", values, "four numbers")
+        for i in range(4):
+            require(
+                a.theta_min[i] < a.theta_max[i],
+                f"controller.adaptation.theta_min[{i}]",
+                a.theta_min[i],
+                f"< controller.adaptation.theta_max[{i}] = {a.theta_max[i]}",
+            )
+
+
+@dc.dataclass
+class VdcModels:
+    """The plant's exact model (with the payload) and the controller's (with its errors)."""
+
+    plant_model: vdc.ControllerModel
+    controller_model: vdc.ControllerModel
+
+
+def vdc_models(config: CraneConfig, station) -> VdcModels:
+    """The plant's exact model and the controller's (with its configured errors), from the
+    station's plant and geometry."""
+    plant, setup = station.plant, station.setup
+    ctx = plant.CreateDefaultContext()
+    lift_body = boom_params(plant, ctx, "lift_boom")
+    set_payload(plant, ctx, config.payload_kg)
+    tilt_body = boom_params(plant, ctx, "tilt_boom")
+    c, h = config.controller, config.hydraulics
+    if c.model_payload_kg is not None:
+        set_payload(plant, ctx, c.model_payload_kg)
+    model_tilt_body = boom_params(plant, ctx, "tilt_boom")
+    exact = dc.replace(
+        config,
+        controller=dc.replace(
+            c,
+            model_mass_scale=1.0,
+            model_flow_scale=1.0,
+            model_payload_kg=None,
+            model_bulk_modulus=None,
+            model_friction_lift=h.lift.friction,
+            model_friction_tilt=h.tilt.friction,
+        ),
+    )
+    gains = setup.cylinder_gains(config)
+    geometry = station.geometry
+    return VdcModels(
+        plant_model=vdc.controller_model(exact, geometry, lift_body, tilt_body, gains),
+        controller_model=vdc.controller_model(config, geometry, lift_body, model_tilt_body, gains),
+    )
+
+
+def vdc_law(config: CraneConfig, station, q0):
+    """The VDC law and each chamber pair's initial pressures, at rest at ``q0``."""
+    setup, models = station.setup, vdc_models(config, station)
+    rest = (0.0, 0.0)
+    f_c0 = vdc.inverse_dynamics(models.plant_model, q0, rest, rest)
+    f_model0 = vdc.inverse_dynamics(models.controller_model, q0, rest, rest)
+    laws = setup.laws(config, f_model0)
+    p_init = [
+        setup.initial_pressures(law, f_c0[k], cyl, config)
+        for k, (law, (_, cyl)) in enumerate(zip(laws, config.cylinders()))
+    ]
+    return VdcLaw(config, models.controller_model, setup, laws), p_init
+
+
+class IdealVdc(Diagram):
+    """The ideal controller (``IdealVdcController``, named ``vdc_law``) with each cylinder's
+    commands cut from its log row by a C++ demultiplexer, so that no Python runs between
+    the law and the pairs at a stage. Its ports are the law's, plus
+    ``<cylinder>_valve_command``."""
+
+    def __init__(self, law: VdcLaw):
+        super().__init__()
+        builder = DiagramBuilder()
+        leaf = builder.AddSystem(IdealVdcController(law))
+        leaf.set_name("vdc_law")
+        for i in range(leaf.num_input_ports()):
+            port = leaf.get_input_port(i)
+            builder.ExportInput(port, port.get_name())
+        for i in range(leaf.num_output_ports()):
+            port = leaf.get_output_port(i)
+            if not port.get_name().endswith("_valve_command"):
+                builder.ExportOutput(port, port.get_name())
+        log = leaf.GetOutputPort("control_log")
+        per = law.setup.commands_per_cylinder
+        split = builder.AddSystem(Demultiplexer([per] * len(CYLINDERS) + [log.size() - 2 * per]))
+        split.set_name("commands")
+        builder.Connect(log, split.get_input_port())
+        for k, name in enumerate(CYLINDERS):
+            builder.ExportOutput(split.get_output_port(k), f"{name}_valve_command")
+        builder.BuildInto(self)
+        self.set_name("vdc_controller")
+        self.law = law
+
+
+@register_controller
+class VdcPlugin(ControllerPlugin):
+    settings = Vdc
+    label = "VDC"
+    certified = True
+
+    def prepare(self, config, station, q0):
+        law, p_init = vdc_law(config, station, q0)
+        system = IdealVdc(law) if config.mode == "ideal" else SampledVdcController(law)
+        return Prepared(system, p_init)
