@@ -65,21 +65,25 @@ def _median_us(fn, n):
 def controller_step_us(n):
     """The sampled controller's work per 1 kHz step, as the loop runs it.
 
-    Its discrete update (encoders, VDC chain, split, valve laws, filters,
-    saturation: one compiled call, ``control.compiled``) with its inputs
-    fixed, at a new sample time each call so that nothing is cached.
+    Its discrete update (VDC chain, split, valve laws, filters, saturation:
+    one compiled call, ``control.compiled``) with its readings fixed (the
+    station's sensors make them), at a new sample time each call so that
+    nothing is cached.
     """
     config = _config("smimo", "realistic", 10.0)
-    law = build_diagram(config).controller.law
-    controller = SampledVdcController(law, config, config.duration())
+    h = build_diagram(config)
+    controller = SampledVdcController(h.controller.law)
     context = controller.CreateDefaultContext()
     q = [-1.6, -0.9]
+    x = [c.piston(qk)[0] for c, qk in zip(h.geometry.cylinders, q)]
     for port, value in (
-        ("plant_state", [*q, 0.1, -0.2]),
-        ("lift_pressures", [6e6, 3.5e6]),
-        ("tilt_pressures", [5e6, 4e6]),
+        ("joint_position_measured", q),
+        ("lift_piston_position_measured", x[:1]),
+        ("tilt_piston_position_measured", x[1:]),
+        ("lift_pressures_measured", [6e6, 3.5e6]),
+        ("tilt_pressures_measured", [5e6, 4e6]),
         ("desired_piston", [0.3, 0.25, 0.01, -0.02, 0.0, 0.0, 0.0, 0.0]),
-        ("supply_pressure", [19e6]),
+        ("supply_pressure_measured", [19e6]),
     ):
         controller.GetInputPort(port).FixValue(context, value)
     times = [3.3, 3.301]

@@ -1,6 +1,8 @@
-"""``drake-crane reproduce``: the paper's six experiments, Tables II and III."""
+"""``drake-crane reproduce``: the paper's six experiments, Tables II and III; with
+``--controller NAME`` those of that controller, and VDC's beside them."""
 
 from drake_crane.cli import options
+from drake_crane.config import ConfigError
 from drake_crane.control.setups.smimo import SPLIT_POLICIES
 from drake_crane.loop.build import validate
 from drake_crane.model.supplies import SUPPLIES
@@ -14,10 +16,12 @@ from drake_crane.studies.reproduce import (
     format_table_ii,
     format_table_iii,
     format_timing,
+    format_versus,
     reproduce,
     reproduce_supplies,
     settings_for,
     tf_key,
+    versus_vdc,
 )
 
 OUT = options.Output("dir", "write the figures and reproduce.json here")
@@ -59,6 +63,11 @@ def run(args) -> int:
     # the tables' SMIMO policy first: --policy, else the configuration's
     own = args.policy or settings_for(config, CANDIDATE).split_policy
     policies = (own, *[p for p in SPLIT_POLICIES if p != own]) if args.policy_study else (own,)
+    if config.controller.name != "vdc":
+        if args.supply is not None or args.policy_study:
+            flag = "--supply" if args.supply is not None else "--policy-study"
+            raise ConfigError(f"{flag}: runs VDC alone (controller = {config.controller.name!r})")
+        return _run_versus(args, config)
     if args.supply is not None:
         return _run_supplies(args, config, policies)
     options.check_out(args, ["reproduce.json"])
@@ -86,6 +95,30 @@ def run(args) -> int:
     if args.policy_study:
         parts.append(format_policy_study(rep))
     parts.append(format_timing(rep))
+    if args.out is not None:
+        parts.append("wrote " + ", ".join(str(p) for p in paths))
+    print("\n\n".join(parts))
+    return 0
+
+
+def _run_versus(args, config) -> int:
+    """``--controller NAME``: Tables II and III of that controller, and VDC beside it
+    (``format_versus``); ``--json``: both reproductions' objects by controller name."""
+    name = f"reproduce_{config.controller.name}.json"
+    options.check_out(args, [name])
+    with options.holding_out(args):
+        reps = versus_vdc(config, jobs=args.jobs, quiet=options.quiet(args))
+        report = {"controllers": {n: r.to_json() for n, r in reps.items()}}
+        if args.out is not None:
+            with staged(args.out) as stage:
+                (stage / name).write_text(options.dumps(report, indent=1))
+            paths = placed(args.out, [name])
+    if args.json:
+        print(options.dumps(report))
+        return 0
+    own = reps[config.controller.name]
+    parts = [format_paper_omitted(own), format_table_ii(own), format_table_iii(own)]
+    parts += [format_versus(reps), format_timing(own)]
     if args.out is not None:
         parts.append("wrote " + ", ".join(str(p) for p in paths))
     print("\n\n".join(parts))

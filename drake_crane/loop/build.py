@@ -214,9 +214,9 @@ def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
 
     One ``VectorLogSink`` (``log_signals``) records them all, gathered by
     ``LoggedSignals``: one publish event per sample; each name maps to its rows.
-    A controller without a ``command_saturations`` output has its applied
-    commands logged (``<cylinder>_command``), from which the summary counts
-    its saturations.
+    The commands as applied (``<cylinder>_command``) are logged for every
+    controller: the summary counts the saturations of a controller that does
+    not count its own (``command_saturations``) from them.
     """
     station, controller = h.station, h.controller
     plan = _LogPlan(station)
@@ -231,9 +231,8 @@ def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
         plan.port("control", controller.GetOutputPort("control_log"))
     if not held_state and controller.HasOutputPort("adapted_parameters"):
         plan.port("adapted_parameters", controller.GetOutputPort("adapted_parameters"))
-    if not controller.HasOutputPort("command_saturations"):
-        for c in names:
-            plan.port(f"{c}_command", station.GetOutputPort(f"{c}_valve_command_applied"))
+    for c in names:  # the commands as the valves got them, whatever the controller
+        plan.port(f"{c}_command", station.GetOutputPort(f"{c}_valve_command_applied"))
     # The force application's signals, from each pair's ``cylinder`` rows (CYLINDER_SIGNALS).
     signal = {name: i for i, name in enumerate(CYLINDER_SIGNALS)}
     for name in ("cylinder_force", "friction_force", "friction_work", "end_stop_work"):

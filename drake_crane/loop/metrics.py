@@ -93,6 +93,7 @@ def summary(results: Results) -> dict:
     wall = max(results.wall_time_s, 1e-9)
     return {
         "valve": c.valve.name,
+        "controller": c.controller.name,
         "mode": c.mode,
         "t_f": getattr(c.trajectory, "t_f", None),  # the rectangle's; null for another path
         "path": c.trajectory.label(),

@@ -10,11 +10,12 @@ import math
 import time
 
 import numpy as np
+from pydrake.common.containers import namedview
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import EventStatus
 
 from drake_crane.config import CYLINDERS, CraneConfig
-from drake_crane.control.controller import control_log_view
+from drake_crane.control.controllers import controller_for
 from drake_crane.control.setups import setup_for
 from drake_crane.loop.build import Handles, build_diagram
 from drake_crane.model.plant import set_payload
@@ -45,8 +46,9 @@ class Results:
         return self.logs[name]
 
     def control_log(self):
-        """The controller's ``control`` log, its rows by name (``control_log_fields``)."""
-        return control_log_view(setup_for(self.config.valve))(self.logs["control"])
+        """The controller's ``control`` log, its rows by name (its plug-in's ``log_fields``)."""
+        fields = controller_for(self.config.controller).log_fields(setup_for(self.config.valve))
+        return namedview("ControlLog", fields)(self.logs["control"])
 
 
 def held_episodes(held_time):

@@ -22,7 +22,8 @@ import csv
 import numpy as np
 
 from drake_crane.config import CYLINDERS
-from drake_crane.control.controller import THETA_FIELDS, control_log_fields, sampled_state_fields
+from drake_crane.control.controller import THETA_FIELDS, sampled_state_fields
+from drake_crane.control.controllers import controller_for
 from drake_crane.control.setups import setup_for
 from drake_crane.loop.run import Results
 from drake_crane.model.supplies.pump import ENERGY_TERMS, PUMP_SIGNALS
@@ -107,7 +108,7 @@ def _known(results: Results, plant) -> dict:
         "plant_state": _plant_rows(plant),
         "desired": [(f"{c}_{n}", u) for n, u in DESIRED for c in CYLINDERS],
         "tool_desired": list(TOOL),
-        "control": fields(control_log_fields(setup)),
+        "control": fields(controller_for(results.config.controller).log_fields(setup)),
         "controller_state": fields(sampled_state_fields(setup)),
         "adapted_parameters": fields(THETA_FIELDS),
         "valve": [(f"{c}_{u}", COMMAND_UNIT) for c in CYLINDERS for u in commands],

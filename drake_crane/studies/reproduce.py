@@ -25,9 +25,10 @@ import numpy as np
 from tqdm import tqdm
 
 from drake_crane.config import CYLINDERS, ConfigError, CraneConfig, dump_config, load_config
+from drake_crane.control.controllers import CONTROLLERS, controller_for
 from drake_crane.control.setups import SETUPS, setup_for
 from drake_crane.loop.build import validate
-from drake_crane.loop.metrics import energy_kJ, indicator, tracking_error
+from drake_crane.loop.metrics import energy_kJ, indicator, saturated_fraction, tracking_error
 from drake_crane.loop.run import Results, simulate
 from drake_crane.loop.supply_books import supply_summary
 from drake_crane.studies import paper_data
@@ -50,19 +51,19 @@ def traces(results: Results, max_points=MAX_TRACE_POINTS) -> dict:
     logs = results.logs
     step = max(1, math.ceil(results.times.size / max_points))
     setup = setup_for(results.config.valve)
-    control = results.control_log()
-    n = setup.num_commands()
     out = {
         "t": results.times,
         "error_m": np.vstack([tracking_error(results, k) for k in range(2)]),
         "velocity_m_s": np.vstack([logs[f"{name}_piston"][1] for name in CYLINDERS]),
         "velocity_desired_m_s": logs["desired"][2:4],
-        "command_V": logs["control"][:n],
+        "command_V": np.vstack([logs[f"{name}_command"] for name in CYLINDERS]),
         "pressures_Pa": np.vstack([logs[f"{name}_pressures"] for name in CYLINDERS]),
     }
-    if setup.pressure_references:
-        refs = [getattr(control, f"{c}_{r}") for c in CYLINDERS for r in setup.pressure_references]
-        out["pressure_refs_Pa"] = np.vstack(refs)
+    fields = controller_for(results.config.controller).log_fields(setup)
+    refs = [f"{c}_{r}" for c in CYLINDERS for r in setup.pressure_references]
+    if refs and set(refs) <= set(fields):  # the required pressures a controller logs
+        control = results.control_log()
+        out["pressure_refs_Pa"] = np.vstack([getattr(control, r) for r in refs])
     return {key: np.ascontiguousarray(v[..., ::step]) for key, v in out.items()}
 
 
@@ -74,9 +75,15 @@ def case_summary(results: Results, keep_traces=True) -> dict:
         "t_f": c.trajectory.t_f,
         "policy": getattr(c.valve, "split_policy", None),
         "cylinders": [
-            {"name": name, "indicator_s": indicator(results, k), "energy_kJ": energy_kJ(results, k)}
+            {
+                "name": name,
+                "indicator_s": indicator(results, k),
+                "energy_kJ": energy_kJ(results, k),
+                "max_error_mm": float(np.max(np.abs(tracking_error(results, k))) * 1e3),
+            }
             for k, name in enumerate(CYLINDERS)
         ],
+        "saturated_fraction": saturated_fraction(results),
         "supply": supply_summary(results),
         "wall_time_s": results.wall_time_s,
         "sim_time_s": results.sim_time_s,
@@ -169,6 +176,7 @@ class Reproduction:
     supply: str = "constant"
     at_pump_shaft: bool = False  # run for ``--supply``: the JSON adds the supply's summaries
     paper_omitted: str = ""  # why these are not the paper's experiment ("" if they are)
+    controller: str = "vdc"
 
     @property
     def t_fs(self):
@@ -306,6 +314,42 @@ def reproduce_supplies(
             paper_omitted=omitted[kind],
         )
         for kind in kinds
+    }
+
+
+def versus_vdc(
+    config: CraneConfig, t_fs=paper_data.T_F, jobs=None, quiet=False, keep_traces=True
+) -> dict:
+    """The reproduction of ``config``'s controller and VDC's beside it, all cases in one
+    process pool: ``{controller name: Reproduction}`` (VDC first; the controller's own
+    settings, VDC's defaults)."""
+    validate(config)
+    vdc = dc.replace(config, controller=CONTROLLERS["vdc"].settings())
+    runs = {"vdc": vdc, config.controller.name: config}
+    policy = settings_for(config, CANDIDATE).split_policy
+    configs, owner = [], []
+    for name, base in runs.items():
+        batch = [case_config(base, BASELINE, t) for t in t_fs]
+        batch += [case_config(base, CANDIDATE, t) for t in t_fs]
+        configs += batch
+        owner += [name] * len(batch)
+    jobs = resolve_jobs(jobs)
+    start = time.perf_counter()
+    cases = run_cases(configs, jobs, quiet, keep_traces)
+    wall = time.perf_counter() - start
+    return {
+        name: Reproduction(
+            mode=config.mode,
+            payload_kg=config.payload_kg,
+            policy=policy,
+            cases=[c for c, k in zip(cases, owner) if k == name],
+            wall_time_s=wall,
+            jobs=min(jobs, len(configs)),
+            supply=config.supply.name,
+            paper_omitted=paper_data.not_the_papers(base, t_fs),
+            controller=name,
+        )
+        for name, base in runs.items()
     }
 
 
@@ -522,6 +566,49 @@ def format_policy_study(rep: Reproduction) -> str:
                     widths,
                 )
             )
+    return "\n".join(lines)
+
+
+def format_versus(reps: dict) -> str:
+    """VDC beside another controller on the same station, each set-up at each ``t_f``:
+    Table II's indicator and the largest error of each cylinder, eq. 33 and shaft energy of
+    both cylinders, and the share of saturated commands."""
+    names = list(reps)
+    labels = [CONTROLLERS[n].label for n in names]
+    first = reps[names[0]]
+    title = (
+        f"What VDC buys: {' against '.join(labels[::-1])} on the same station "
+        f"({first.mode} mode, {first.supply} supply); per cylinder 1, 2: Table II's indicator "
+        "and the largest error; both cylinders: eq. 33 and shaft energy; saturated commands"
+    )
+    widths = (7, 6, 12, 16, 16, 11, 10, 8)
+    head = (
+        "t_f [s]",
+        "valve",
+        "controller",
+        "indicator [s]",
+        "max error [mm]",
+        "eq. 33 [kJ]",
+        "shaft [kJ]",
+        "sat. [%]",
+    )
+    lines = [title, _row(head, widths)]
+    for t in first.t_fs:
+        for valve in VALVES:
+            for name, label in zip(names, labels):
+                c = reps[name].case(valve, t, reps[name].policy)
+                cyl = c["cylinders"]
+                cells = (
+                    f"{t:g}",
+                    setup_for(valve).label,
+                    label,
+                    f"{cyl[0]['indicator_s']:.4f}, {cyl[1]['indicator_s']:.4f}",
+                    f"{cyl[0]['max_error_mm']:.2f}, {cyl[1]['max_error_mm']:.2f}",
+                    f"{cyl[0]['energy_kJ'] + cyl[1]['energy_kJ']:.1f}",
+                    f"{c['supply']['shaft_energy_kJ']:.1f}",
+                    f"{100 * c['saturated_fraction']:.2f}",
+                )
+                lines.append(_row(cells, widths))
     return "\n".join(lines)
 
 

@@ -48,6 +48,11 @@ class ControllerPlugin:
     def prepare(self, config: CraneConfig, station, q0) -> Prepared:
         raise NotImplementedError
 
+    def log_fields(self, setup) -> tuple:
+        """The names of the rows of the system's ``control_log`` output, if it has one (the
+        loop logs it as ``control``); ``()`` for none."""
+        return ()
+
 
 def standstill_forces(config: CraneConfig, station, q0) -> list:
     """Each cylinder's force [N] that holds the crane at rest at ``q0``, with the payload.

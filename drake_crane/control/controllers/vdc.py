@@ -22,7 +22,12 @@ from drake_crane.config import (
     section,
 )
 from drake_crane.control import vdc
-from drake_crane.control.controller import IdealVdcController, SampledVdcController, VdcLaw
+from drake_crane.control.controller import (
+    IdealVdcController,
+    SampledVdcController,
+    VdcLaw,
+    control_log_fields,
+)
 from drake_crane.control.controllers.base import ControllerPlugin, Prepared
 from drake_crane.control.controllers.registry import register_controller
 from drake_crane.model.plant import boom_params, set_payload
@@ -204,6 +209,9 @@ class VdcPlugin(ControllerPlugin):
     settings = Vdc
     label = "VDC"
     certified = True
+
+    def log_fields(self, setup):
+        return control_log_fields(setup)
 
     def prepare(self, config, station, q0):
         law, p_init = vdc_law(config, station, q0)
