@@ -96,7 +96,6 @@ class PistonPSystem(LeafSystem):
             z[-1] += self.per * saturated
 
 
-@register_controller
 class PistonPPlugin(ControllerPlugin):
     settings = PistonP
     label = "piston P"
@@ -105,10 +104,14 @@ class PistonPPlugin(ControllerPlugin):
         return Prepared(PistonPSystem(config, station), rest_pressures(config, station, q0))
 
 
-def teardown_module():
-    """The controller stays registered for this file's tests only."""
-    CONTROLLERS.pop("piston_p", None)
-    SLOTS["controller"].types.pop("piston_p", None)
+@pytest.fixture(autouse=True, scope="module")
+def registered():
+    """``register_controller`` for this file's tests only: the plug-in and its settings' tag."""
+    saved = dict(CONTROLLERS), dict(SLOTS["controller"].types)
+    yield register_controller(PistonPPlugin)
+    for registry, before in zip((CONTROLLERS, SLOTS["controller"].types), saved):
+        registry.clear()
+        registry.update(before)
 
 
 def _config(valve, mode, sampled, limit=10.0, stop=0.6):
