@@ -43,6 +43,10 @@ COMMANDS = {
         "drake_crane.cli.inspect",
         "show what is read from the crane model: bodies, kinematics, strokes, workspace",
     ),
+    "linearize": (
+        "drake_crane.cli.linearize",
+        "linearise the crane about a held pose: natural frequencies, eigenvalues, Bode diagram",
+    ),
 }
 INTERRUPTED, BROKEN_PIPE, INTERNAL = 130, 141, 5
 DISTRIBUTION = "drake_crane"  # pyproject.toml's project name
