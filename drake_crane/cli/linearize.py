@@ -41,7 +41,8 @@ def add_arguments(parser):
         "--pose",
         type=pair("Q1,Q2 [rad]"),
         metavar="Q1,Q2",
-        help="the joint angles to hold [rad] (default: where the configured path starts)",
+        help="the joint angles to hold [rad] (default: where the configured path starts); "
+        "negative angles with '=': --pose=-1.46,-2.07",
     )
     pose.add_argument(
         "--pose-tool",

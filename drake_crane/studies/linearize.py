@@ -330,7 +330,7 @@ def _substituted(e, bindings):
         e = e.Substitute(found)
 
 
-def _jacobian(expressions, variables, env) -> np.ndarray:
+def symmetric_jacobian(expressions, variables, env) -> np.ndarray:
     """The Jacobian of ``expressions`` in ``variables`` at ``env``.
 
     Each row is the derivative of the expression's branches taken there; where
@@ -373,7 +373,7 @@ def pair_jacobians(pair: CompiledSystem, root_context):
     result = {}
     for key, exprs in blocks.items():
         full = [_substituted(e, d.bindings) for e in exprs]
-        result[key] = {w: _jacobian(full, variables[w], env) for w in wrt}
+        result[key] = {w: symmetric_jacobian(full, variables[w], env) for w in wrt}
     return result["F"], result["G"], result["H"]
 
 
@@ -545,6 +545,22 @@ def _joint_range(cyl, margin) -> str:
     return f"{lo:.4f} to {hi:.4f}"
 
 
+def agreement(a: LinearModel, b: LinearModel) -> float:
+    """The largest difference of an entry of A, B, C or D between ``a`` and ``b``, relative
+    to the largest entry of its column in ``a`` (infinite where ``a``'s column is zero and
+    ``b``'s is not)."""
+    worst = 0.0
+    for name in ("A", "B", "C", "D"):
+        x, y = getattr(a, name), getattr(b, name)
+        scale = np.abs(x).max(axis=0) if x.size else np.zeros(x.shape[1])
+        used = scale > 0
+        if np.any(y[:, ~used] != 0):
+            return math.inf
+        if np.any(used):
+            worst = max(worst, float((np.abs(x - y)[:, used] / scale[used]).max()))
+    return worst
+
+
 @dc.dataclass(frozen=True)
 class Linearization:
     """The station linearised at a held pose, by both routes, and what it says."""
@@ -571,18 +587,8 @@ class Linearization:
 
     @property
     def agreement(self) -> float:
-        """The routes' largest difference in an entry of A, B, C or D, relative to the
-        largest entry of its column in the symbolic route."""
-        worst = 0.0
-        for name in ("A", "B", "C", "D"):
-            a, b = getattr(self.symbolic, name), getattr(self.differences, name)
-            scale = np.abs(a).max(axis=0)
-            used = scale > 0
-            if np.any(np.abs(b[:, ~used]) > 0):
-                return math.inf
-            if np.any(used):
-                worst = max(worst, float((np.abs(a - b)[:, used] / scale[used]).max()))
-        return worst
+        """How closely the two routes agree (``agreement``)."""
+        return agreement(self.symbolic, self.differences)
 
     def velocity_response(self, frequencies_hz=FREQUENCIES_HZ) -> dict:
         """Each valve command's response at its own piston's velocity: name -> complex
