@@ -13,7 +13,7 @@ import pytest
 from pydrake import symbolic as sym
 
 from drake_crane.cli.main import main
-from drake_crane.config import load_config
+from drake_crane.config import ConfigError, load_config
 from drake_crane.studies import linearize as L
 
 SETUPS = [("smimo", "realistic"), ("four_way", "realistic"), ("smimo", "ideal")]
@@ -265,3 +265,12 @@ def test_cli_bad_input(argv, field, tmp_path, capsys):
     (line,) = out.err.splitlines()
     assert line.startswith(f"drake-crane: error: {field}")
     assert not list(tmp_path.iterdir())
+
+
+def test_a_load_the_rest_pressures_cannot_carry_is_refused():
+    """1000 kg with the lift boom raised: SMIMO's chamber a would need more than its 185 bar
+    ceiling (supply less the margin), so the joint is left with load: a ConfigError naming
+    the pose, not a linearisation about a point that is not at rest."""
+    config = config_for("smimo", "realistic", payload_kg=1000.0, allow_overload=True)
+    with pytest.raises(ConfigError, match=r"--pose: the lift cylinder cannot hold the crane"):
+        L.linearize(config, q=(-1.1, -2.067), fields=("--pose", "--pose-tool"))

@@ -128,6 +128,7 @@ class StandInStation(Diagram):
             )
             builder.ExportInput(pair.GetInputPort("valve_command"), f"{name}_valve_command")
             builder.ExportOutput(pair.GetOutputPort("piston_state"), f"{name}_piston_state")
+            builder.ExportOutput(pair.GetOutputPort("pressures"), f"{name}_pressures")
             self.cylinder_names.append(name)
             self.pairs.append(pair)
         builder.BuildInto(self)
@@ -598,12 +599,39 @@ class Linearization:
         return {name: G[2 * (j // per) + 1, j] for j, name in enumerate(self.input_names)}
 
 
+HELD_ACCELERATION = 1e-9  # [rad/s^2] at most, at rest (round-off gives about 1e-14)
+
+
+def _check_held(station, context, mass_matrix, field):
+    """A ``ConfigError`` naming ``field`` unless the rest pressures hold the crane: the
+    chambers are held inside ``[p_return, p_port_relief]``, and a load beyond what that
+    range carries leaves the joints accelerating."""
+    n = mass_matrix.shape[0]
+    plant = station.plant
+    accelerations = station.EvalTimeDerivatives(context).CopyToVector()[
+        state_indices(station, context, plant)[n:]
+    ]
+    if np.abs(accelerations).max() <= HELD_ACCELERATION:
+        return
+    torque = mass_matrix @ accelerations
+    k = int(np.argmax(np.abs(torque)))
+    name = station.cylinder_names[k]
+    p = station.GetOutputPort(f"{name}_pressures").Eval(context)
+    raise ConfigError(
+        f"{field}: the {name} cylinder cannot hold the crane there with payload_kg = "
+        f"{station.config.payload_kg:g}: at its rest pressures ({p[0] / 1e5:.1f}, "
+        f"{p[1] / 1e5:.1f}) bar {abs(torque[k]):.0f} N m of the load is left on its joint"
+    )
+
+
 def linearize(config: CraneConfig, q=None, tool=None, fields=("pose", "pose_tool")):
     """The station linearised at the held pose ``held_pose(config, q, tool)``."""
+    field = fields[1] if tool is not None else fields[0] if q is not None else "payload_kg"
     q = held_pose(config, q, tool, fields)
     station, context = held_station(config, q)
     plant_context = station.plant.GetMyContextFromRoot(context)
     M = station.plant.CalcMassMatrix(plant_context)
+    _check_held(station, context, M, field)
     a, b = symbolic(station, context), differences(station, context)
     parts = layout(station, context, a)
     modes, closed, masses, pistons = [], [], [], []
