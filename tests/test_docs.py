@@ -114,6 +114,16 @@ def _inspect(out, tmp):
     assert "lift" in out and "tilt" in out
 
 
+def _modes(*figures):
+    """A check that the printed report holds each of ``figures`` (what the README quotes)."""
+
+    def check(out, tmp):
+        for figure in figures:
+            assert figure in out, (figure, out)
+
+    return check
+
+
 def _version(out, tmp):
     assert out == f"drake-crane {importlib.metadata.version('drake_crane')}\n"
 
@@ -169,6 +179,23 @@ RUNS = {
         _png,
     ),
     "drake-crane inspect": (["inspect"], False, _inspect),
+    "drake-crane linearize": (
+        ["linearize"],
+        False,
+        _modes(
+            "lift: 13.41 Hz, damping ratio 10.2", "tilt: 32.11 Hz, damping ratio 21.4", "62.3 Pa/s"
+        ),
+    ),
+    "drake-crane linearize --payload 475": (
+        ["linearize", "--payload", "475"],
+        False,
+        _modes("lift: 3.90 Hz, damping ratio 2.94", "tilt: 4.72 Hz, damping ratio 3.13"),
+    ),
+    "drake-crane linearize --valve four_way": (
+        ["linearize", "--valve", "four_way"],
+        False,
+        _modes("lift: 13.41 Hz, damping ratio 10.2", "tilt: 32.11 Hz, damping ratio 21.4"),
+    ),
     "drake-crane --version": (["--version"], False, _version),
     # the default, realistic mode: expected to miss the ideal bounds, and the report says so
     "drake-crane verify": (["verify", "--stop-time", "0.3"], False, _verify_realistic),
