@@ -378,6 +378,7 @@ READERS = {
     "reproduce": "reproduce --stop-time 0.1 --jobs 1 --out {d}/out",
     "diagram": "diagram --out {d}/crane.svg",
     "inspect": "inspect",
+    "linearize": "linearize --out {d}/bode.png",
 }
 CASES = [
     *usage_cases(),

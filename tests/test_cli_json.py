@@ -52,6 +52,7 @@ EVERY = {
     "diagram": ["diagram", "--out", "crane.dot"],
     "animate": ["animate", "--out", "run.html", *SHORT],
     "inspect": ["inspect", "--json"],
+    "linearize": ["linearize", "--valve", "four_way"],
 }
 
 
