@@ -14,6 +14,7 @@ from pydrake import symbolic as sym
 
 from drake_crane.cli.main import main
 from drake_crane.config import ConfigError, load_config
+from drake_crane.model.plant import set_payload
 from drake_crane.studies import linearize as L
 
 SETUPS = [("smimo", "realistic"), ("four_way", "realistic"), ("smimo", "ideal")]
@@ -47,7 +48,7 @@ def loaded():
 def test_routes_agree(lin, config):
     worst = max(
         (c.friction.smoothing * abs(link.piston(q)[1]) * L.STEP) ** 2 / 3
-        for (_, c, _, _), link, q in zip(
+        for (_, c), link, q in zip(
             config.cylinders(), L.held_station(config, lin.q)[0].geometry.cylinders, lin.q
         )
     )
@@ -88,7 +89,7 @@ def by_hand(lin):
     pc = plant.GetMyMutableContextFromRoot(context)
     M = plant.CalcMassMatrix(pc)
     rows = []
-    for k, (_, cyl, _, _) in enumerate(config.cylinders()):
+    for k, (name, cyl) in enumerate(config.cylinders()):
         area_a = math.pi * cyl.bore_diameter**2 / 4
         area_b = math.pi * (cyl.bore_diameter**2 - cyl.rod_diameter**2) / 4
         x = pin_length(plant, pc, k) - cyl.dead_length
@@ -104,7 +105,8 @@ def by_hand(lin):
         v_a = cyl.dead_volume_a + area_a * x
         v_b = cyl.dead_volume_b + area_b * (cyl.stroke - x)
         stiffness = config.hydraulics.bulk_modulus * (area_a**2 / v_a + area_b**2 / v_b)
-        rows.append(dict(area_a=area_a, area_b=area_b, v_a=v_a, v_b=v_b, J=J, k_h=stiffness))
+        p = station.GetOutputPort(f"{name}_pressures").Eval(context)  # at rest
+        rows.append(dict(area_a=area_a, area_b=area_b, v_a=v_a, v_b=v_b, J=J, k_h=stiffness, p=p))
     return rows, M
 
 
@@ -113,7 +115,7 @@ def test_natural_frequency_and_damping_closed_form(lin):
     piston drives with the other joint held; zeta = c / (2 sqrt(k_h m_eq)) with c the seals'
     friction slope at rest, delta1 (F_C + F_S) + b (eq. 5, d tanh(delta1 v)/dv = delta1)."""
     rows, M = by_hand(lin)
-    for k, ((_, cyl, _, _), mode, r) in enumerate(zip(lin.config.cylinders(), lin.modes, rows)):
+    for k, ((_, cyl), mode, r) in enumerate(zip(lin.config.cylinders(), lin.modes, rows)):
         m_eq = M[k, k] / r["J"] ** 2
         f_h = math.sqrt(r["k_h"] / m_eq) / (2 * math.pi)
         assert mode.natural_frequency_hz == pytest.approx(f_h, rel=CLOSED_FORM_TOLERANCE)
@@ -149,9 +151,8 @@ def test_rest_is_held_but_for_leakage(lin):
     n = len(lin.q)
     assert np.abs(rates[lin.layout.joints[n:]]).max() < 1e-10
     rows, _ = by_hand(lin)
-    for k, ((_, cyl, _, _), p, r) in enumerate(
-        zip(config.cylinders(), L.rest_pressures(config, lin.q), rows)
-    ):
+    for k, ((_, cyl), r) in enumerate(zip(config.cylinders(), rows)):
+        p = r["p"]
         leak = config.hydraulics.bulk_modulus * cyl.leakage * (p[0] - p[1])
         expected = [-leak / r["v_a"], leak / r["v_b"]]
         got = rates[lin.layout.pressures[k]] * 1e6  # MPa/s -> Pa/s
@@ -162,13 +163,9 @@ def test_rest_is_held_but_for_leakage(lin):
 def test_pressures_that_do_not_carry_the_load_are_refused(lin):
     """The rest pressures of the empty crane under 200 kg: Drake's Linearize finds the plant
     off its equilibrium."""
-    heavy = dc.replace(lin.config, payload_kg=200.0)
-    station = L.StandInStation(heavy, L.rest_pressures(lin.config, lin.q))
-    context = station.CreateDefaultContext()
-    station.set_rest(context, lin.q)
-    for name in station.cylinder_names:
-        port = station.GetInputPort(f"{name}_valve_command")
-        port.FixValue(context, np.zeros(port.size()))
+    station, context = L.held_station(lin.config, lin.q)
+    plant = station.plant
+    set_payload(plant, plant.GetMyMutableContextFromRoot(context), 200.0)
     with pytest.raises(RuntimeError, match="equilibrium"):
         L.symbolic(station, context)
 
@@ -192,9 +189,8 @@ def test_closed_valve_gain_and_steady_velocity(lin):
     four_way = config.valve.name == "four_way"
     rows, _ = by_hand(lin)
     response = lin.velocity_response([1e-4])
-    for k, ((name, cyl, _, _), p, r) in enumerate(
-        zip(config.cylinders(), L.rest_pressures(config, lin.q), rows)
-    ):
+    for k, ((name, cyl), r) in enumerate(zip(config.cylinders(), rows)):
+        p = r["p"]
         v = cyl.valve
         q_a = mean_slope(v.c_pa, v.c_na, p[0], h)
         q_b = -mean_slope(v.c_pb, v.c_nb, p[1], h) if four_way else 0.0

@@ -11,8 +11,9 @@ order (``u``: each cylinder's ``valve_command`` rows, ``y``: each cylinder's
   Jacobians come from ``pydrake.symbolic.Jacobian`` once the bindings are
   substituted. The plant's come from Drake's ``Linearize`` (AutoDiff) with
   its applied generalized force as the input. The pieces are assembled along
-  the station's wiring: plant state into each pair, each pair's
-  ``generalized_force`` into its joint.
+  the station's wiring: each command through its entry block
+  (``<c>_valve_command_applied``) into its pair, the plant state into each
+  pair, each pair's ``generalized_force`` into its joint.
 * ``differences``: central differences of the station's
   ``EvalTimeDerivatives`` and outputs on a perturbed context, with the
   relative step ``h_j = eps^(1/3) max(|X_j|, 1)``: truncation ``O(h^2)`` and
@@ -26,9 +27,10 @@ there. Both routes take the symmetric derivative, the mean of the two
 one-sided slopes: central differences converge to it, and it is the
 describing-function gain of a small sine about null (the fundamental of a
 gain ``k+`` for ``u > 0`` and ``k-`` for ``u < 0`` is ``(k+ + k-)/2``). The
-symbolic route replaces every branch that is tied at the point
-(``if_then_else``, ``max``, ``min``, ``abs``) by the mean of its branches
-before differentiating, and every other branch by the one taken.
+symbolic route resolves every branch (``if_then_else``, ``max``, ``min``,
+``abs``) to the one taken at the point; where one is tied there, each
+derivative is the mean of the two one-sided ones along its variable, each
+from the branches taken just beyond the point on that side.
 
 Each cylinder's hydraulic natural frequency and damping ratio are those of
 its mode with the other joint held (a locked joint: ``v_j = 0`` by a
@@ -47,19 +49,19 @@ import math
 
 import numpy as np
 from pydrake import symbolic as sym
-from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPortSelection
+from pydrake.systems.framework import OutputPortSelection
 from pydrake.systems.primitives import Linearize
 
 from drake_crane.config import ConfigError, CraneConfig
+from drake_crane.control.controllers import rest_pressures
 from drake_crane.control.references import make_path
 from drake_crane.control.setups import setup_for
 from drake_crane.loop.build import validate
 from drake_crane.model.compiled_system import CompiledSystem
-from drake_crane.model.cylinders import CylinderForceApplication, CylinderMechanics
 from drake_crane.model.geometry import crane_geometry
 from drake_crane.model.hydraulics import MPA, chamber_volumes
 from drake_crane.model.plant import make_plant, set_payload
-from drake_crane.model.supplies import make_supply
+from drake_crane.model.station import CraneStation
 
 STEP = np.finfo(float).eps ** (1.0 / 3.0)  # central differences' relative step
 
@@ -75,105 +77,24 @@ class LinearModel:
     x0: np.ndarray
 
 
-# --- the stand-in station: plant, cylinder forces, one chamber pair per cylinder, supply ------
-
-
-class StandInStation(Diagram):
-    """The plant with its cylinders, chamber pairs and constant supply; valve commands in.
-
-    Exported: ``<c>_valve_command`` in, ``<c>_piston_state`` out, for each
-    cylinder ``<c>`` of ``config.cylinders()``. The pairs hold
-    ``initial_pressures`` (one ``(p_a, p_b)`` per cylinder) at a zero state.
-    """
-
-    def __init__(self, config: CraneConfig, initial_pressures):
-        super().__init__()
-        builder = DiagramBuilder()
-        plant, _ = make_plant(builder, urdf=config.crane.urdf)
-        self.plant, self.config = plant, config
-        self.geometry = crane_geometry(plant, config.hydraulics)
-        self.setup = setup_for(config.valve)
-        forces = builder.AddSystem(CylinderForceApplication(self.geometry))
-        builder.Connect(
-            forces.GetOutputPort("generalized_force"),
-            plant.get_applied_generalized_force_input_port(),
-        )
-        supply = builder.AddSystem(make_supply(config).system())
-        sections = make_supply(config).valve_sections()
-        spool = config.hydraulics.spool if config.mode == "realistic" else None
-        self.cylinder_names, self.pairs = [], []
-        for k, (name, cyl, _, _) in enumerate(config.cylinders()):
-            mechanics = CylinderMechanics(
-                self.geometry.cylinders[k], k, cyl.friction, config.hydraulics
-            )
-            pair = self.setup.chamber_pair(
-                name,
-                cyl,
-                config,
-                initial_pressures[k],
-                spool=spool,
-                mechanics=mechanics,
-                held_outputs=config.mode == "ideal",
-                **sections,
-            )
-            builder.AddSystem(pair)
-            pair.compile()
-            builder.Connect(plant.get_state_output_port(), pair.GetInputPort("plant_state"))
-            builder.Connect(
-                supply.GetOutputPort("supply_pressure"), pair.GetInputPort("supply_pressure")
-            )
-            builder.Connect(
-                pair.GetOutputPort("generalized_force"),
-                forces.GetInputPort(f"{name}_generalized_force"),
-            )
-            builder.ExportInput(pair.GetInputPort("valve_command"), f"{name}_valve_command")
-            builder.ExportOutput(pair.GetOutputPort("piston_state"), f"{name}_piston_state")
-            builder.ExportOutput(pair.GetOutputPort("pressures"), f"{name}_pressures")
-            self.cylinder_names.append(name)
-            self.pairs.append(pair)
-        builder.BuildInto(self)
-        self.set_name("crane_station")
-
-    def set_rest(self, context, q):
-        """At rest at joint angles ``q`` with the configured payload, the pairs at their
-        initial pressures."""
-        plant_context = self.plant.GetMyMutableContextFromRoot(context)
-        set_payload(self.plant, plant_context, self.config.payload_kg)
-        self.plant.SetPositions(plant_context, q)
-        self.plant.SetVelocities(plant_context, np.zeros(len(q)))
-        for pair in self.pairs:
-            pair.set_state(context, np.zeros(len(pair.definition.state)))
-
-
-def rest_pressures(config: CraneConfig, q) -> list:
-    """Each cylinder's ``(p_a, p_b)`` holding the plant at rest at ``q``, by its valve set-up.
-
-    The standstill cylinder force is the plant's own: ``J_k f_c,k`` balances
-    the gravity generalized force on joint ``k`` (at rest the seals' friction
-    is zero, eq. 5).
-    """
-    plant = make_plant(urdf=config.crane.urdf)[0]
-    geometry = crane_geometry(plant, config.hydraulics)
-    context = plant.CreateDefaultContext()
-    set_payload(plant, context, config.payload_kg)
-    plant.SetPositions(context, q)
-    tau_g = plant.CalcGravityGeneralizedForces(context)
-    f_c0 = [-tau_g[k] / cyl.piston(q[k])[1] for k, cyl in enumerate(geometry.cylinders)]
-    setup = setup_for(config.valve)
-    laws = setup.laws(config, f_c0)
-    return [
-        setup.initial_pressures(law, f_c0[k], cyl, config)
-        for k, (law, (_, cyl, _, _)) in enumerate(zip(laws, config.cylinders()))
-    ]
+# --- the held station ------------------------------------------------------------------------
 
 
 def held_station(config: CraneConfig, q):
-    """``(station, context)``: the station at rest at ``q``, its valve commands at null."""
-    station = StandInStation(config, rest_pressures(config, q))
+    """``(station, context)``: the ``CraneStation`` at rest at ``q`` with the configured
+    payload, its chambers at the valve set-up's rest pressures there, the valves closed.
+
+    Its chamber pairs are unfused (``simulation.fuse_pairs`` off: the same dynamics, one
+    block per cylinder, whose definitions the symbolic route reads).
+    """
+    config = dc.replace(config, simulation=dc.replace(config.simulation, fuse_pairs=False))
+    station = CraneStation(config, setup_for(config.valve))
+    station.Finalize(rest_pressures(config, station, q))
     context = station.CreateDefaultContext()
-    station.set_rest(context, q)
-    for name in station.cylinder_names:
-        port = station.GetInputPort(f"{name}_valve_command")
+    plant_context = station.plant.GetMyMutableContextFromRoot(context)
+    set_payload(station.plant, plant_context, config.payload_kg)
+    station.plant.SetPositions(plant_context, q)
+    for port in _input_ports(station):
         port.FixValue(context, np.zeros(port.size()))
     return station, context
 
@@ -398,6 +319,23 @@ def plant_linearization(station, root_context):
     return linear.A(), linear.B()
 
 
+def command_gain(station, context, name) -> np.ndarray:
+    """How the station's ``<name>_valve_command`` reaches its chamber pair: the Jacobian of
+    ``<name>_valve_command_applied`` (a pass-through, or a worn valve's gain: linear, so its
+    columns are its responses to unit commands)."""
+    work = context.Clone()
+    port = station.GetInputPort(f"{name}_valve_command")
+    applied = station.GetOutputPort(f"{name}_valve_command_applied")
+    eye = np.eye(port.size())
+    port.FixValue(work, np.zeros(port.size()))
+    zero = applied.Eval(work).copy()
+    columns = []
+    for e in eye:
+        port.FixValue(work, e)
+        columns.append(applied.Eval(work) - zero)
+    return np.array(columns).T
+
+
 def symbolic(station, context) -> LinearModel:
     """The symbolic route: the pairs' Jacobians and the plant's, wired as the station is."""
     x0 = context.get_continuous_state_vector().CopyToVector()
@@ -408,25 +346,26 @@ def symbolic(station, context) -> LinearModel:
     inputs = np.cumsum([0, *sizes])
     A = np.zeros((n, n))
     B = np.zeros((n, inputs[-1]))
-    C = np.zeros((2 * len(station.pairs), n))
+    C = np.zeros((2 * len(station.chambers), n))
     D = np.zeros((C.shape[0], inputs[-1]))
     A[np.ix_(plant_rows, plant_rows)] = A_p
-    for k, pair in enumerate(station.pairs):
+    for k, pair in enumerate(station.chambers):
         rows = state_indices(station, context, pair)
         u = slice(inputs[k], inputs[k + 1])
         F, G, H = pair_jacobians(pair, context)
+        gain = command_gain(station, context, station.cylinder_names[k])
         # the pair reads the plant state; its generalized force drives joint k (B_p's column k)
         A[np.ix_(rows, plant_rows)] += F["plant_state"]
         A[np.ix_(rows, rows)] += F["state"]
-        B[rows, u] += F["valve_command"]
+        B[rows, u] += F["valve_command"] @ gain
         drive = B_p[:, [k]]
         A[np.ix_(plant_rows, plant_rows)] += drive @ G["plant_state"]
         A[np.ix_(plant_rows, rows)] += drive @ G["state"]
-        B[plant_rows, u] += drive @ G["valve_command"]
+        B[plant_rows, u] += drive @ G["valve_command"] @ gain
         y = [2 * k, 2 * k + 1]
         C[np.ix_(y, plant_rows)] += H["plant_state"]
         C[np.ix_(y, rows)] += H["state"]
-        D[y, u] += H["valve_command"]
+        D[y, u] += H["valve_command"] @ gain
     return LinearModel(A, B, C, D, x0)
 
 
@@ -446,7 +385,7 @@ def layout(station, context, model: LinearModel) -> Layout:
     """The station's state layout: the plant's, each pair's pressures (the states its
     ``pressures`` output reads), and which states anything reads in ``model``."""
     pressures = []
-    for pair in station.pairs:
+    for pair in station.chambers:
         d = pair.definition
         rows = state_indices(station, context, pair)
         reads = {v.get_id() for e in dict(d.outputs)["pressures"] for v in e.GetVariables()}
@@ -636,7 +575,7 @@ def linearize(config: CraneConfig, q=None, tool=None, fields=("pose", "pose_tool
     parts = layout(station, context, a)
     modes, closed, masses, pistons = [], [], [], []
     h = config.hydraulics
-    for k, (name, cyl, _, _) in enumerate(config.cylinders()):
+    for k, (name, cyl) in enumerate(config.cylinders()):
         modes.append(held_mode(a, parts, M, k, name))
         x, J, _ = station.geometry.cylinders[k].piston(q[k])
         v_a, v_b = chamber_volumes(x, cyl)
