@@ -270,3 +270,14 @@ def test_a_load_the_rest_pressures_cannot_carry_is_refused():
     config = config_for("smimo", "realistic", payload_kg=1000.0, allow_overload=True)
     with pytest.raises(ConfigError, match=r"--pose: the lift cylinder cannot hold the crane"):
         L.linearize(config, q=(-1.1, -2.067), fields=("--pose", "--pose-tool"))
+
+
+def test_worn_valves_scale_the_command_gain(lin):
+    """Valves passing 10 % less (``faults.valve_flow_error``, eqs. 7-9 linear in the
+    opening): the station's entry block scales each command, so B is 0.9 of the nominal, by
+    both routes."""
+    faults = dc.replace(lin.config.faults, valve_flow_error=-0.1)
+    worn = L.linearize(dc.replace(lin.config, faults=faults), q=lin.q)
+    assert worn.agreement <= ROUTES_TOLERANCE
+    np.testing.assert_allclose(worn.symbolic.B, 0.9 * lin.symbolic.B, rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(worn.symbolic.A, lin.symbolic.A)
