@@ -1,8 +1,7 @@
 """``drake-crane diagram``: the closed loop's block diagram as SVG or DOT.
 
 It draws what ``simulate`` runs; ``--verify`` draws what ``verify`` runs: the
-power-flow recorder added, in ideal mode unless ``--mode`` or the file says
-otherwise.
+power-flow recorder added, in the configured mode, for VDC alone (as ``verify``).
 """
 
 import sys
@@ -10,6 +9,7 @@ import sys
 from drake_crane.cli import options
 from drake_crane.config import ConfigError
 from drake_crane.studies.outputs import check_output
+from drake_crane.verification.checks import require_certified
 from drake_crane.viz.block_diagram import INSTALL_HINT, build_full, export, find_system
 
 OUT = options.Output("file", "FILE.svg or FILE.dot", suffixes=(".svg", ".dot"), required=True)
@@ -42,6 +42,8 @@ def run(args) -> int:
     if args.max_depth < 0:
         raise ConfigError(f"--max-depth {args.max_depth}: must be >= 0")
     config = options.config_from_args(args)
+    if args.verify:
+        require_certified(config)
     options.check_out(args)
     check_output(args.out.with_suffix(".dot"))  # written instead when Graphviz is missing
     with options.holding_out(args):
