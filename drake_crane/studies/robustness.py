@@ -22,6 +22,7 @@ import math
 from collections.abc import Callable
 
 from drake_crane.config import CYLINDERS, ConfigError, CraneConfig, dump_config
+from drake_crane.control.controllers import controller_for
 from drake_crane.studies.case import run_case
 from drake_crane.studies.pool import local_pool
 
@@ -146,9 +147,22 @@ NAMES = tuple(s.name for s in SCENARIOS)
 OUTCOMES = {"simulation_error": "diverged", "config_error": "not run", "error": "failed"}
 
 
-def run_scenario(base_text: str, overrides: dict) -> dict:
-    """One scenario's metrics, with its verification residual (a process-pool worker)."""
-    return run_case(base_text, overrides, verified=True)
+def run_scenario(base_text: str, overrides: dict, verified=True) -> dict:
+    """One scenario's metrics, with its verification residual where the controller is one
+    ``verify`` checks (a process-pool worker)."""
+    return run_case(base_text, overrides, verified=verified)
+
+
+def _settings_of(config: CraneConfig, s: Scenario):
+    """``(overrides, None)`` of scenario ``s`` on ``config``, or ``(None, why)`` where it sets
+    a field the configured plug-ins have not (a VDC model error for another controller)."""
+    try:
+        overrides = s.overrides(config)
+        for dotted in overrides:
+            functools.reduce(getattr, dotted.split("."), config)
+    except AttributeError:
+        return None, f"controller = {config.controller.name!r} has no such model error"
+    return overrides, None
 
 
 def _worst_indicator(row):
@@ -180,12 +194,17 @@ def run_scenarios(config: CraneConfig, names=NAMES, jobs=None) -> list:
     hold = {} if short else {"simulation.settle_time": 0.25 * config.trajectory.duration()}
     base_text = dump_config(config)
     chosen = [s for s in SCENARIOS if s.name == "nominal" or s.name in names]
+    verified = controller_for(config.controller).certified
+    settings = [_settings_of(config, s) for s in chosen]
     with local_pool(jobs) as executor:
         futures = [
-            executor.submit(run_scenario, base_text, {**hold, **s.overrides(config)})
-            for s in chosen
+            None if why else executor.submit(run_scenario, base_text, {**hold, **o}, verified)
+            for o, why in settings
         ]
-        rows = [f.result() for f in futures]
+        rows = [
+            {"status": "config_error", "message": why} if f is None else f.result()
+            for f, (_, why) in zip(futures, settings)
+        ]
     nominal = rows[0]
     if nominal["status"] != "ok":
         raise ConfigError(f"the nominal run failed: {nominal['message']}")
