@@ -1,0 +1,190 @@
+"""The baseline controllers' laws against hand-computed flows and the plant's own valves."""
+
+import math
+
+import pytest
+
+from drake_crane.config import HydraulicsConfig
+from drake_crane.control import baseline_laws as laws
+from drake_crane.model.hydraulics import chamber_rates, four_way_flows, smimo_flows
+
+H = HydraulicsConfig()
+PS, PR = H.supply_pressure, H.return_pressure
+FLOOR = 3.0e6  # the SMIMO set-up's default meter-out pressure
+BAND = 1.0e3
+
+
+def constants(name):
+    return laws.law_constants(getattr(H, name), H)
+
+
+def steady_pressures(cyl, v, p_in):
+    """Chamber pressures at which the plant's 4-way valve passes the piston flows of ``v``.
+
+    Built from the orifice law alone (eq. 7-8 with ``v(dp) = sqrt(dp)``): the meter-in
+    chamber at ``p_in`` fixes ``u`` (``A v = c_p u sqrt(p_s - p_in)``), and the meter-out
+    chamber's pressure is the one at which the same ``u`` passes its flow."""
+    a, b, valve = cyl.area_a, cyl.area_b, cyl.valve
+    if v >= 0:  # P->A, B->T
+        u = a * v / (valve.c_pa * math.sqrt(PS - p_in))
+        return u, p_in, PR + (b * v / (valve.c_nb * u)) ** 2
+    u = b * v / (valve.c_pb * math.sqrt(PS - p_in))  # P->B, A->T
+    return u, PR + (a * v / (valve.c_na * u)) ** 2, p_in
+
+
+def test_four_way_command_by_hand():
+    # Lift extending at 50 mm/s with p_a = 10 MPa: u = A_a v / (c_pa sqrt(9e6))
+    # = 2.51327e-4 / (6.5e-8 * 3000) = 1.288859 V; then chamber b passes A_b v = 1.718058e-4
+    # at p_b = 1e6 + (1.718058e-4 / (7.5e-8 * 1.288859))^2 = 1e6 + 1777.344^2 = 4.158951e6 Pa.
+    c = constants("lift")
+    u = laws.four_way_command(c, 0.05, 10.0e6, 4.158951e6, PS)
+    assert u == pytest.approx(1.288859, rel=1e-6)
+
+
+@pytest.mark.parametrize("name", ["lift", "tilt"])
+@pytest.mark.parametrize("v, p_in", [(0.05, 10e6), (0.12, 4e6), (-0.05, 8e6), (-0.1, 3e6)])
+def test_four_way_command_passes_the_piston_flows(name, v, p_in):
+    """At steady pressures the command gives back, through the plant's valve, the flows of
+    eqs. 10-11 at rest: ``Q_a = A_a v``, ``Q_b = -A_b v``."""
+    cyl = getattr(H, name)
+    u, p_a, p_b = steady_pressures(cyl, v, p_in)
+    command = laws.four_way_command(constants(name), v, p_a, p_b, PS)
+    assert command == pytest.approx(u, rel=1e-12)
+    q_a, q_b, _, _ = four_way_flows(command, p_a, p_b, cyl, H)
+    assert q_a == pytest.approx(cyl.area_a * v, rel=1e-12)
+    assert q_b == pytest.approx(-cyl.area_b * v, rel=1e-12)
+
+
+def test_four_way_command_reads_the_pressures_through_the_load_only():
+    """The same pressure force, at other chamber pressures, asks the same opening; a higher
+    resisting load asks more opening, an overrunning one less."""
+    c = constants("lift")
+    u = laws.four_way_command(c, 0.05, 8e6, 4e6, PS)
+    dp = 1e6  # p_a up by dp and p_b by A_a dp / A_b: f_p unchanged
+    assert laws.four_way_command(c, 0.05, 8e6 + dp, 4e6 + c.area_a / c.area_b * dp, PS) == (
+        pytest.approx(u, rel=1e-12)
+    )
+    assert laws.four_way_command(c, 0.05, 12e6, 4e6, PS) > u
+    assert abs(laws.four_way_command(c, -0.05, 12e6, 4e6, PS)) < abs(
+        laws.four_way_command(c, -0.05, 8e6, 4e6, PS)
+    )
+
+
+@pytest.mark.parametrize("q", [3e-4, -2e-4])
+@pytest.mark.parametrize("chamber", ["a", "b"])
+def test_three_way_inversion_passes_the_flow_through_the_plant_valve(q, chamber):
+    cyl = H.tilt
+    c = constants("tilt")
+    p = 7e6
+    c_p, c_n = (c.c_pa, c.c_na) if chamber == "a" else (c.c_pb, c.c_nb)
+    u = laws.three_way_command(q, p, PS, c_p, c_n, PR, H.laminar_pressure)
+    assert (u > 0) == (q > 0)  # from supply to fill, to return to empty (eqs. 7-8)
+    commands = (u, 0.0) if chamber == "a" else (0.0, u)
+    flows = smimo_flows(*commands, p, p, cyl, H)
+    assert flows[0 if chamber == "a" else 1] == pytest.approx(q, rel=1e-12)
+
+
+def test_load_weight_picks_the_loaded_chamber():
+    c = constants("lift")
+    at_floor = (c.area_a - c.area_b) * FLOOR  # both chambers at the floor
+    p_b = FLOOR
+    p_a = (at_floor + c.area_b * p_b) / c.area_a
+    assert laws.load_weight(c, p_a, p_b, FLOOR, BAND) == pytest.approx(0.5)
+    assert laws.load_weight(c, p_a + BAND / c.area_a, p_b, FLOOR, BAND) == 1.0
+    assert laws.load_weight(c, p_a - BAND / c.area_a, p_b, FLOOR, BAND) == 0.0
+    # C1 at the band's edge: the smoothstep's slope vanishes there
+    near = laws.load_weight(c, p_a + 0.999 * BAND / c.area_a, p_b, FLOOR, BAND)
+    assert 1.0 - near < 1e-5
+
+
+@pytest.mark.parametrize(
+    "v, p_a, p_b, signs",
+    [
+        # lift-like load, chamber a carries it (f_p = 30 kN > (A_a - A_b) floor + band)
+        (0.05, 8e6, FLOOR, (1, -1)),  # resistive extension: meter-in P->A, b to return
+        (-0.05, 8e6, FLOOR, (-1, 1)),  # overrunning retraction: A->T meters, b filled
+        # chamber b carries (f_p < 0): the mirror image
+        (-0.05, FLOOR, 8e6, (-1, 1)),  # resistive retraction: meter-in P->B, a to return
+        (0.05, FLOOR, 8e6, (1, -1)),  # overrunning extension: B->T meters, a filled
+    ],
+)
+def test_smimo_valves_by_quadrant(v, p_a, p_b, signs):
+    """The loaded chamber passes ``A v`` through its own valve; the other, at its floor,
+    passes the flow of the piston's motion the other way."""
+    c = constants("lift")
+    u_a, u_b = laws.smimo_command(c, v, 0.3, p_a, p_b, PS, FLOOR, 20.0, BAND)
+    assert (math.copysign(1, u_a), math.copysign(1, u_b)) == signs
+    q_a, q_b, _, _ = smimo_flows(u_a, u_b, p_a, p_b, H.lift, H)
+    assert q_a == pytest.approx(c.area_a * v, rel=1e-12)
+    assert q_b == pytest.approx(-c.area_b * v, rel=1e-12)
+
+
+def _meter_out_transient(k_pp, p_b0, duration, period=1e-3, substeps=50):
+    """Chamber b's pressure under the meter-out loop, the piston extending at 50 mm/s.
+
+    The plant is the model's own: eq. 8 (``smimo_flows``) and eq. 11
+    (``chamber_rates``), integrated by RK4 between samples, the command held
+    (zero-order hold); chamber a at 8 MPa carries the load. Returns ``(t, p_b)`` samples.
+    """
+    c, cyl = constants("lift"), H.lift
+    v, x, p_a, p_b = 0.05, 0.2, 8e6, p_b0
+    out, t = [(0.0, p_b)], 0.0
+    dt = period / substeps
+
+    def rate(p, x):
+        _, q_b, _, _ = smimo_flows(u_a, u_b, p_a, p, cyl, H)
+        return chamber_rates(p_a, p, 0.0, q_b, x, v, cyl, H.bulk_modulus)[1]
+
+    while t < duration - 1e-12:
+        u_a, u_b = laws.smimo_command(c, v, x, p_a, p_b, PS, FLOOR, k_pp, BAND)
+        for _ in range(substeps):
+            k1 = rate(p_b, x)
+            k2 = rate(p_b + 0.5 * dt * k1, x + 0.5 * dt * v)
+            k3 = rate(p_b + 0.5 * dt * k2, x + 0.5 * dt * v)
+            k4 = rate(p_b + dt * k3, x + dt * v)
+            p_b += dt * (k1 + 2 * k2 + 2 * k3 + k4) / 6
+            x += dt * v
+        t += period
+        out.append((t, p_b))
+    return out
+
+
+def test_meter_out_loop_drives_its_chamber_to_the_floor():
+    """``p_b - floor`` decays as ``exp(-k_pp t)`` (eq. 11 with the loop's flow), from above
+    and from below; without the loop (``k_pp = 0``) the chamber keeps its pressure."""
+    k = 20.0
+    for p0 in (5e6, 2e6):
+        samples = dict(_meter_out_transient(k, p0, 0.2))
+        for t in (0.05, 0.1, 0.2):
+            t_key = min(samples, key=lambda s, t=t: abs(s - t))
+            ratio = (samples[t_key] - FLOOR) / (p0 - FLOOR)
+            assert ratio == pytest.approx(math.exp(-k * t), rel=0.05)
+    held = _meter_out_transient(0.0, 5e6, 0.1)[-1][1]
+    assert held == pytest.approx(5e6, rel=1e-3)  # the feedforward alone holds, never corrects
+
+
+def test_low_pass_steps_are_the_sampled_first_order_filter():
+    """After ``n`` samples of a unit step the low-pass is ``1 - exp(-2 pi f n T)`` exactly, so
+    the high-pass (value minus low-pass) of a static load decays to zero."""
+    g = laws.filter_gain(2.0, 1e-3)
+    z = 0.0
+    for _ in range(100):
+        z = laws.low_pass_step(z, 1.0, g)
+    assert z == pytest.approx(1.0 - math.exp(-2 * math.pi * 2.0 * 0.1), rel=1e-12)
+    assert 1.0 - z == pytest.approx(math.exp(-0.4 * math.pi), rel=1e-12)
+
+
+def test_required_velocity_signs():
+    """A piston behind its path speeds up; a rising load pressure slows it (the damping
+    of load-pressure feedback)."""
+    base = laws.required_velocity(0.2, 0.2, 0.05, 0.0, 1.0, 10.0, 1e-9)
+    assert base == 0.05
+    assert laws.required_velocity(0.199, 0.2, 0.05, 0.0, 1.0, 10.0, 1e-9) == pytest.approx(0.06)
+    assert laws.required_velocity(0.2, 0.2, 0.05, 1e6, 1.0, 10.0, 1e-9) == pytest.approx(0.049)
+
+
+def test_load_pressure_is_the_pressure_force_over_the_piston_area():
+    c = constants("lift")
+    assert laws.load_pressure(c, 8e6, 3e6) * c.area_a == pytest.approx(
+        c.area_a * 8e6 - c.area_b * 3e6, rel=1e-14
+    )
