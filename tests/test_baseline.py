@@ -1,12 +1,22 @@
 """The baseline controllers' laws against hand-computed flows and the plant's own valves."""
 
+import concurrent.futures as cf
 import math
 
+import numpy as np
 import pytest
+from pydrake.systems.analysis import Simulator
 
-from drake_crane.config import HydraulicsConfig
+from drake_crane import simulate, summary
+from drake_crane.config import ConfigError, HydraulicsConfig, load_config
 from drake_crane.control import baseline_laws as laws
+from drake_crane.control.controllers import controller_for
+from drake_crane.control.controllers.base import standstill_forces
+from drake_crane.control.references import make_path
+from drake_crane.control.setups import setup_for
 from drake_crane.model.hydraulics import chamber_rates, four_way_flows, smimo_flows
+from drake_crane.model.station import CraneStation
+from drake_crane.studies import baseline_tuning as tuning
 
 H = HydraulicsConfig()
 PS, PR = H.supply_pressure, H.return_pressure
@@ -112,7 +122,7 @@ def test_smimo_valves_by_quadrant(v, p_a, p_b, signs):
     """The loaded chamber passes ``A v`` through its own valve; the other, at its floor,
     passes the flow of the piston's motion the other way."""
     c = constants("lift")
-    u_a, u_b = laws.smimo_command(c, v, 0.3, p_a, p_b, PS, FLOOR, 20.0, BAND)
+    u_a, u_b = laws.smimo_command(c, v, 0.3, p_a, p_b, p_a, p_b, PS, FLOOR, 20.0, BAND)
     assert (math.copysign(1, u_a), math.copysign(1, u_b)) == signs
     q_a, q_b, _, _ = smimo_flows(u_a, u_b, p_a, p_b, H.lift, H)
     assert q_a == pytest.approx(c.area_a * v, rel=1e-12)
@@ -136,7 +146,7 @@ def _meter_out_transient(k_pp, p_b0, duration, period=1e-3, substeps=50):
         return chamber_rates(p_a, p, 0.0, q_b, x, v, cyl, H.bulk_modulus)[1]
 
     while t < duration - 1e-12:
-        u_a, u_b = laws.smimo_command(c, v, x, p_a, p_b, PS, FLOOR, k_pp, BAND)
+        u_a, u_b = laws.smimo_command(c, v, x, p_a, p_b, p_a, p_b, PS, FLOOR, k_pp, BAND)
         for _ in range(substeps):
             k1 = rate(p_b, x)
             k2 = rate(p_b + 0.5 * dt * k1, x + 0.5 * dt * v)
@@ -188,3 +198,154 @@ def test_load_pressure_is_the_pressure_force_over_the_piston_area():
     assert laws.load_pressure(c, 8e6, 3e6) * c.area_a == pytest.approx(
         c.area_a * 8e6 - c.area_b * 3e6, rel=1e-14
     )
+
+
+# The controller plug-in: its settings, its systems on the station's ports, the loop.
+
+
+def baseline_config(valve="smimo", mode="realistic", text=""):
+    return load_config(text=f"controller: baseline\nvalve: {valve}\nmode: {mode}\n{text}")
+
+
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        (
+            "controller: !Baseline {lift: {smimo: {k_p: -1.0}}}",
+            ["controller.lift.smimo.k_p", "> 0"],
+        ),
+        (
+            "controller: !Baseline {tilt: {four_way: {k_pl: -1.0e-9}}}",
+            ["tilt.four_way.k_pl", ">= 0"],
+        ),
+        ("controller: !Baseline {velocity_feedforward: 3.0}", ["velocity_feedforward", "[0, 2]"]),
+        ("controller: !Baseline {switch_band: 0.0}", ["controller.switch_band", "> 0"]),
+        (
+            "controller: !Baseline {lift: {smimo: {pressure_filter_hz: 600.0}}}",
+            ["controller.lift.smimo.pressure_filter_hz", "< 1 / (2 controller.sample_period)"],
+        ),
+        ("controller: !Baseline {lambda_: 3.0}", ["controller.lambda_", "unknown key"]),
+        ("controller: baseline\nsupply: on_demand", ["supply", "no pressure setpoint"]),
+    ],
+)
+def test_settings_refuse_bad_values(text, words):
+    with pytest.raises(ConfigError) as e:
+        load_config(text=text)
+    assert all(w in str(e.value) for w in words), str(e.value)
+
+
+def _sampled_once(config, inputs, samples=1):
+    """The sampled controller alone, its inputs fixed; its outputs after ``samples``."""
+    station = CraneStation(config, setup_for(config.valve))
+    system = controller_for(config.controller).prepare(config, station, (0.0, 0.0)).system
+    context = system.CreateDefaultContext()
+    for name, value in inputs.items():
+        system.GetInputPort(name).FixValue(context, value)
+    simulator = Simulator(system, context)
+    simulator.AdvanceTo((samples - 0.5) * config.controller.sample_period)
+    return system, simulator.get_context()
+
+
+def _inputs(names, x, p, ps, desired):
+    values = {"supply_pressure_measured": [ps], "desired_piston": desired}
+    for k, c in enumerate(names):
+        values[f"{c}_piston_position_measured"] = [x[k]]
+        values[f"{c}_pressures_measured"] = list(p[k])
+    return values
+
+
+def test_sampled_controller_reads_each_cylinder_its_own_ports():
+    """Its commands are the laws' at the first sample (no high-pass kick: ``p_hp = 0``),
+    the desired positions and velocities read per cylinder from ``desired_piston``."""
+    config = baseline_config("four_way")
+    names = ("lift", "tilt")
+    x, p = (0.30, 0.25), ((8e6, 3e6), (4e6, 6e6))
+    desired = [0.301, 0.249, 0.02, -0.03, 0.0, 0.0, 0.0, 0.0]  # x_d, xdot_d, xddot_d, xdddot_d
+    system, context = _sampled_once(config, _inputs(names, x, p, PS, desired))
+    for k, c in enumerate(names):
+        gains = getattr(config.controller, c).four_way
+        v = desired[2 + k] + gains.k_p * (desired[k] - x[k])
+        u = laws.four_way_command(constants(c), v, *p[k], PS)
+        assert system.GetOutputPort(f"{c}_valve_command").Eval(context)[0] == pytest.approx(u)
+    assert system.GetOutputPort("command_saturations").Eval(context)[0] == 0
+
+
+def test_sampled_controller_saturates_and_counts():
+    """A position error far beyond what the valves pass holds both SMIMO valves of the lift
+    at the limit and counts two saturations per sample."""
+    config = baseline_config("smimo")
+    names = ("lift", "tilt")
+    x, p = (0.10, 0.25), ((8e6, 3e6), (4e6, 3e6))
+    desired = [0.40, 0.25, 0, 0, 0, 0, 0, 0]  # the lift 0.3 m behind
+    system, context = _sampled_once(config, _inputs(names, x, p, PS, desired), samples=3)
+    limit = config.hydraulics.command_limit
+    u = system.GetOutputPort("lift_valve_command").Eval(context)
+    assert (u[0], u[1]) == (limit, -limit)  # P->A and B->T fully open: extending
+    assert system.GetOutputPort("command_saturations").Eval(context)[0] == 2 * 3
+
+
+@pytest.fixture(scope="module", params=["four_way", "smimo"])
+def short_run(request):
+    config = baseline_config(request.param, text="simulation: {stop_time: 1.5}")
+    return simulate(config)
+
+
+def test_short_run_tracks_and_holds_the_floor(short_run):
+    """Over the first 1.5 s the pistons stay on the path (mm), no command saturates; with
+    two 3-way valves each cylinder's unloaded chamber sits at the floor while it moves (the
+    pressure forces stay clear of the switch band there)."""
+    report = summary(short_run)
+    assert report["health"]["healthy"]
+    assert report["health"]["max_tracking_error_mm"] < 2.0
+    assert report["command_saturations"] == 0
+    if short_run.config.valve.name == "smimo":
+        moving = (short_run.times > 0.5) & (short_run.times < 1.5)
+        floor = short_run.config.valve.meter_out_pressure
+        for c in ("lift", "tilt"):
+            unloaded = np.min(short_run.logs[f"{c}_pressures"], axis=0)[moving]
+            assert np.max(np.abs(unloaded - floor)) < 0.2e6  # 2 bar: 10x the noise
+
+
+def test_rest_pressures_carry_the_standstill_force():
+    """With two 3-way valves the run starts with the loaded chamber carrying the plant's
+    standstill force (Drake's gravity forces over the lever) and the other at the floor."""
+    config = baseline_config("smimo")
+    station = CraneStation(config, setup_for(config.valve))
+    q0 = station.geometry.joint_angles(make_path(station.geometry, config.trajectory).start)
+    prepared = controller_for(config.controller).prepare(config, station, q0)
+    floor = config.valve.meter_out_pressure
+    for (p_a, p_b), f, (_, cyl) in zip(
+        prepared.initial_pressures, standstill_forces(config, station, q0), config.cylinders()
+    ):
+        assert cyl.area_a * p_a - cyl.area_b * p_b == pytest.approx(f, rel=1e-9)
+        assert min(p_a, p_b) == pytest.approx(floor)
+
+
+class _Landscape:
+    """A stand-in for the simulations: a synthetic score of the gains, so that the search
+    itself is tested. The lift's indicator falls as ``k_p`` rises, until at
+    ``k_p > 15`` the loop rings (twenty times worse); every other gain is indifferent."""
+
+    def submit(self, fn, base_text, overrides):
+        k_p = overrides["controller.lift.four_way.k_p"]
+        lift = 0.003 - 1e-4 * k_p if k_p <= 15.0 else 0.05
+        row = {"status": "ok", "healthy": True, "lift_indicator_s": lift}
+        row.update(tilt_indicator_s=0.002, saturated_fraction=0.0)
+        future = cf.Future()
+        future.set_result(row)
+        return future
+
+
+def test_search_finds_the_edge_and_backs_off_it():
+    """The grid picks ``k_p = 10``, the coordinate search climbs to ``10 sqrt(2)`` (just
+    below the cliff at 15), and the margin stage steps back to 10, where a sqrt(2)
+    change either way costs at most twice the score."""
+    tried = []
+    search = tuning.Search("four_way", _Landscape(), lambda *row: tried.append(row))
+    edge = search.coordinates(search.grid())
+    assert edge[("lift", "k_p")] == pytest.approx(10.0 * math.sqrt(2.0))
+    winner = search.margin(edge)
+    assert winner[("lift", "k_p")] == pytest.approx(10.0)
+    assert {stage for _, stage, *_ in tried} >= {"grid", "x2 pass 1", "x1.41 pass 1", "margin"}
+    assert tuning.score({"status": "simulation_error"}) == math.inf
+    assert tuning.score({"status": "ok", "healthy": False}) == math.inf

@@ -17,7 +17,9 @@ the piston areas and the chamber volumes (eqs. 10-11).
   pressure feedback, as damping of a valve-controlled actuator).
 * 4-way valve: ``v`` inverted through the steady-state flow of a
   valve-controlled differential cylinder (``four_way_command``): the
-  nonlinear flow-gain and load compensation of Jelali & Kroll (2003).
+  nonlinear flow-gain and load compensation of Jelali & Kroll (2003), at
+  the static load (the pressures low-passed by the same filter), so that
+  the orifices' own pressure-flow slope still damps the fast part.
 * Two 3-way valves (independent metering): the chamber that carries the
   load (the higher pressure) takes the flow ``A v``: meter-in flow control
   under a resistive load, meter-out flow control under an overrunning one
@@ -28,7 +30,7 @@ the piston areas and the chamber volumes (eqs. 10-11).
   901583, 1990); the load-dependent choice of which side controls flow and
   which side pressure, Eriksson & Palmberg's review of individual metering
   (Proc. IMechE Part I, 2011). Each chamber's 3-way valve is then the
-  inversion of eq. 7 (8) at its measured pressure (``three_way_command``).
+  inversion of eq. 7 (8) at its low-passed pressure (``three_way_command``).
 
 Every function is ``register_jitable``: plain Python here, compilable by numba.
 """
@@ -158,9 +160,9 @@ def load_weight(c, p_a, p_b, floor, band):
 
 
 @register_jitable
-def smimo_flows_required(c, v, x, p_a, p_b, floor, k_pp, band):
-    """``(Q_a, Q_b, w)``: the chamber inflows for velocity ``v`` with the unloaded chamber
-    at ``floor``; ``w`` is ``load_weight``.
+def smimo_flows_required(c, v, x, p_a, p_b, w, floor, k_pp):
+    """``(Q_a, Q_b)``: the chamber inflows for velocity ``v`` with the unloaded chamber
+    at ``floor``; ``w``: how much chamber a carries the load (``load_weight``).
 
     Each chamber gets the flow of the piston's motion (``A_a v``, ``-A_b v``:
     eqs. 10-11 at constant pressure); the chamber that does not carry the
@@ -169,19 +171,24 @@ def smimo_flows_required(c, v, x, p_a, p_b, floor, k_pp, band):
     to the floor at the rate ``k_pp`` [1/s]. Across the switch band both
     chambers get their share ``1 - w`` and ``w`` of that correction.
     """
-    w = load_weight(c, p_a, p_b, floor, band)
     v_a, v_b = chamber_volumes(x, c)
     gain = k_pp / c.bulk_modulus
     q_a = c.area_a * v + (1.0 - w) * gain * v_a * (floor - p_a)
     q_b = -c.area_b * v + w * gain * v_b * (floor - p_b)
-    return q_a, q_b, w
+    return q_a, q_b
 
 
 @register_jitable
-def smimo_command(c, v, x, p_a, p_b, ps, floor, k_pp, band):
-    """``(u_a, u_b)`` [V]: ``smimo_flows_required`` through each 3-way valve's inversion."""
-    q_a, q_b, _ = smimo_flows_required(c, v, x, p_a, p_b, floor, k_pp, band)
+def smimo_command(c, v, x, p_a, p_b, slow_a, slow_b, ps, floor, k_pp, band):
+    """``(u_a, u_b)`` [V]: ``smimo_flows_required`` through each 3-way valve's inversion.
+
+    ``slow_a``, ``slow_b``: the chamber pressures low-passed (the static load). They pick
+    the loaded chamber and compensate the orifices' pressure drops; the floor loop reads
+    the measured ``p_a``, ``p_b``.
+    """
+    w = load_weight(c, slow_a, slow_b, floor, band)
+    q_a, q_b = smimo_flows_required(c, v, x, p_a, p_b, w, floor, k_pp)
     pr, dl = c.return_pressure, c.laminar_pressure
-    u_a = three_way_command(q_a, p_a, ps, c.c_pa, c.c_na, pr, dl)
-    u_b = three_way_command(q_b, p_b, ps, c.c_pb, c.c_nb, pr, dl)
+    u_a = three_way_command(q_a, slow_a, ps, c.c_pa, c.c_na, pr, dl)
+    u_b = three_way_command(q_b, slow_b, ps, c.c_pb, c.c_nb, pr, dl)
     return u_a, u_b

@@ -5,6 +5,7 @@ Add one: a module with a ``ControllerPlugin`` subclass decorated with
 """
 
 from drake_crane.control.controllers import vdc  # noqa: F401, I001  (registers "vdc" first)
+from drake_crane.control.controllers import baseline  # noqa: F401, I001  (registers "baseline")
 from drake_crane.control.controllers.base import ControllerPlugin, Prepared, rest_pressures
 from drake_crane.control.controllers.registry import (
     CONTROLLERS,
