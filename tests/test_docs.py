@@ -315,7 +315,7 @@ def python_blocks():
 
 
 def test_readme_python_example_prints_what_it_says(tmp_path, monkeypatch):
-    (snippet,) = [t for d, t in python_blocks() if d == "README.md"]
+    snippet, _ = [t for d, t in python_blocks() if d == "README.md"]
     monkeypatch.chdir(tmp_path)
     my = with_overrides(config_blocks()[0], {"simulation.stop_time": 0.3})
     (tmp_path / "my.yaml").write_text(my)
@@ -324,6 +324,32 @@ def test_readme_python_example_prints_what_it_says(tmp_path, monkeypatch):
         exec(compile(snippet, "README.md", "exec"), {})
     lines = out.getvalue().splitlines()
     assert lines[-1] == "True", out.getvalue()
+
+
+def test_readme_own_controller_runs_beside_vdc_and_the_baseline():
+    """The controller of "Your own controller", registered and run (shortened) beside VDC and
+    the baseline on the same station: one line per controller with both cylinders' errors."""
+    from drake_crane.config import SLOTS  # noqa: PLC0415
+    from drake_crane.control.controllers import CONTROLLERS  # noqa: PLC0415
+
+    _, snippet = [t for d, t in python_blocks() if d == "README.md"]
+    assert "stop_time = 3.0" in snippet
+    saved = dict(CONTROLLERS), dict(SLOTS["controller"].types)
+    out = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(out):
+            exec(
+                compile(snippet.replace("stop_time = 3.0", "stop_time = 0.4"), "README.md", "exec"),
+                {},
+            )
+    finally:
+        for registry, before in zip((CONTROLLERS, SLOTS["controller"].types), saved):
+            registry.clear()
+            registry.update(before)
+    lines = out.getvalue().splitlines()
+    assert [line.split(":")[0] for line in lines] == ["vdc", "baseline", "piston_p"]
+    errors = [[float(w) for w in re.findall(r"([\d.]+) mm", line)] for line in lines]
+    assert all(len(e) == 2 and 0 < min(e) and max(e) < 10 for e in errors), lines
 
 
 def test_design_example_is_the_tested_plugin():
