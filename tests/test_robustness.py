@@ -204,3 +204,16 @@ def test_full_table_is_stable_and_adaptation_helps(base):
     assert all(r["outcome"] == "stable" for r in table), bad
     # Measured: 97 % (the indicator from 135x to 3.9x nominal at t_f = 2.5 s).
     assert adaptation_gain(table) > 0.9
+
+
+def test_another_controller_runs_the_scenarios_it_has():
+    """The baseline has no model of the plant to get wrong: VDC's model-error scenarios are
+    not run, with the reason; the plant's run, unverified (``verify`` checks VDC alone)."""
+    config = load_config()
+    config.controller, config.trajectory.t_f, config.simulation.stop_time = "baseline", 2.5, 0.2
+    table = {r["scenario"]: r for r in run_scenarios(config, ("mass -20%", "bulk x0.5"), jobs=2)}
+    assert table["mass -20%"]["outcome"] == "not run"
+    assert "controller = 'baseline' has no such model error" in table["mass -20%"]["message"]
+    bulk = table["bulk x0.5"]
+    assert bulk["status"] == "ok" and "residual" not in bulk
+    assert bulk["lift_indicator_s"] > 0

@@ -45,6 +45,7 @@ class Scenario:
     overrides: Callable[[CraneConfig], dict]
     max_ratio: float
     max_final_m: float = SETTLED_M
+    model_error: bool = False  # an error of the controller's model alone (VDC's ``model_*``)
 
 
 def _mid_run(c: CraneConfig) -> float:
@@ -90,12 +91,14 @@ SCENARIOS = (
         "controller model masses x0.8",
         _scaled(0.8, "controller.model_mass_scale"),
         2.0,
+        model_error=True,
     ),
     Scenario(
         "mass +20%",
         "controller model masses x1.2",
         _scaled(1.2, "controller.model_mass_scale"),
         2.0,
+        model_error=True,
     ),
     Scenario(
         "payload 475 kg",
@@ -109,18 +112,21 @@ SCENARIOS = (
         "unknown 475 kg payload, inertial adaptation (P-function)",
         _unknown_payload(True),
         8.0,
+        model_error=True,
     ),
     Scenario(
         "flow -20%",
         "controller valve coefficients x0.8",
         _scaled(0.8, "controller.model_flow_scale"),
         15.0,
+        model_error=True,
     ),
     Scenario(
         "flow +20%",
         "controller valve coefficients x1.2",
         _scaled(1.2, "controller.model_flow_scale"),
         15.0,
+        model_error=True,
     ),
     Scenario("bulk x0.5", "plant bulk modulus x0.5, controller nominal", _bulk(0.5), 1.5),
     Scenario("bulk x2", "plant bulk modulus x2, controller nominal", _bulk(2.0), 1.5),
@@ -154,15 +160,28 @@ def run_scenario(base_text: str, overrides: dict, verified=True) -> dict:
 
 
 def _settings_of(config: CraneConfig, s: Scenario):
-    """``(overrides, None)`` of scenario ``s`` on ``config``, or ``(None, why)`` where it sets
-    a field the configured plug-ins have not (a VDC model error for another controller)."""
+    """``(overrides, None)`` of scenario ``s`` on ``config``, or ``(None, why)``.
+
+    A controller without a field the scenario sets (VDC's ``model_*``) has no such model
+    to get wrong: a scenario that is about that model (``model_error``) is not run, and
+    another drops the field (the controller stays as it is, nominal)."""
     try:
         overrides = s.overrides(config)
-        for dotted in overrides:
+    except AttributeError:  # a scaled field the controller has not
+        overrides = None
+    kept = {}
+    for dotted, value in (overrides or {}).items():
+        try:
             functools.reduce(getattr, dotted.split("."), config)
-    except AttributeError:
+        except AttributeError:
+            if s.model_error:
+                overrides = None
+                break
+            continue
+        kept[dotted] = value
+    if overrides is None:
         return None, f"controller = {config.controller.name!r} has no such model error"
-    return overrides, None
+    return kept, None
 
 
 def _worst_indicator(row):
