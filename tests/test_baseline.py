@@ -12,6 +12,7 @@ from drake_crane.config import ConfigError, HydraulicsConfig, load_config
 from drake_crane.control import baseline_laws as laws
 from drake_crane.control.controllers import controller_for
 from drake_crane.control.controllers.base import standstill_forces
+from drake_crane.control.controllers.baseline import floor_split
 from drake_crane.control.references import make_path
 from drake_crane.control.setups import setup_for
 from drake_crane.model.hydraulics import chamber_rates, four_way_flows, smimo_flows
@@ -99,11 +100,12 @@ def test_load_weight_picks_the_loaded_chamber():
     at_floor = (c.area_a - c.area_b) * FLOOR  # both chambers at the floor
     p_b = FLOOR
     p_a = (at_floor + c.area_b * p_b) / c.area_a
-    assert laws.load_weight(c, p_a, p_b, FLOOR, BAND) == pytest.approx(0.5)
-    assert laws.load_weight(c, p_a + BAND / c.area_a, p_b, FLOOR, BAND) == 1.0
-    assert laws.load_weight(c, p_a - BAND / c.area_a, p_b, FLOOR, BAND) == 0.0
+    floors = (FLOOR, FLOOR)
+    assert laws.load_weight(c, p_a, p_b, *floors, BAND) == pytest.approx(0.5)
+    assert laws.load_weight(c, p_a + BAND / c.area_a, p_b, *floors, BAND) == 1.0
+    assert laws.load_weight(c, p_a - BAND / c.area_a, p_b, *floors, BAND) == 0.0
     # C1 at the band's edge: the smoothstep's slope vanishes there
-    near = laws.load_weight(c, p_a + 0.999 * BAND / c.area_a, p_b, FLOOR, BAND)
+    near = laws.load_weight(c, p_a + 0.999 * BAND / c.area_a, p_b, *floors, BAND)
     assert 1.0 - near < 1e-5
 
 
@@ -122,11 +124,26 @@ def test_smimo_valves_by_quadrant(v, p_a, p_b, signs):
     """The loaded chamber passes ``A v`` through its own valve; the other, at its floor,
     passes the flow of the piston's motion the other way."""
     c = constants("lift")
-    u_a, u_b = laws.smimo_command(c, v, 0.3, p_a, p_b, p_a, p_b, PS, FLOOR, 20.0, BAND)
+    u_a, u_b = laws.smimo_command(c, v, 0.3, p_a, p_b, p_a, p_b, PS, (FLOOR, FLOOR), 20.0, BAND)
     assert (math.copysign(1, u_a), math.copysign(1, u_b)) == signs
     q_a, q_b, _, _ = smimo_flows(u_a, u_b, p_a, p_b, H.lift, H)
     assert q_a == pytest.approx(c.area_a * v, rel=1e-12)
     assert q_b == pytest.approx(-c.area_b * v, rel=1e-12)
+
+
+def test_meter_out_floor_rises_so_that_its_valve_passes_the_flow():
+    """Extending the tilt at 0.25 m/s, chamber b meters out A_b v = 8.5903e-4 m^3/s; at
+    70 % of its opening (VDC's planned headroom, 7 V) its orifice passes that at
+    p_b - p_r = (8.5903e-4 / (4.5e-8 * 7))^2 = 2727.077^2 Pa: the floor rises to 8.4369 MPa,
+    and held there its valve opens 7 V; chamber a, metering in, keeps the 3 MPa floor."""
+    config = baseline_config("smimo")
+    c = constants("tilt")
+    floors = floor_split(config, 1).floors(0.25, c)
+    assert floors == pytest.approx((FLOOR, PR + 2727.077**2), rel=1e-6)
+    assert floors[1] == pytest.approx(8.4369e6, rel=1e-4)
+    p_b = floors[1]
+    _, u_b = laws.smimo_command(c, 0.25, 0.3, 12e6, p_b, 12e6, p_b, PS, floors, 20, BAND)
+    assert u_b == pytest.approx(-7.0, rel=1e-9)
 
 
 def _meter_out_transient(k_pp, p_b0, duration, period=1e-3, substeps=50):
@@ -146,7 +163,7 @@ def _meter_out_transient(k_pp, p_b0, duration, period=1e-3, substeps=50):
         return chamber_rates(p_a, p, 0.0, q_b, x, v, cyl, H.bulk_modulus)[1]
 
     while t < duration - 1e-12:
-        u_a, u_b = laws.smimo_command(c, v, x, p_a, p_b, p_a, p_b, PS, FLOOR, k_pp, BAND)
+        u_a, u_b = laws.smimo_command(c, v, x, p_a, p_b, p_a, p_b, PS, (FLOOR,) * 2, k_pp, BAND)
         for _ in range(substeps):
             k1 = rate(p_b, x)
             k2 = rate(p_b + 0.5 * dt * k1, x + 0.5 * dt * v)

@@ -25,7 +25,10 @@ the piston areas and the chamber volumes (eqs. 10-11).
   under a resistive load, meter-out flow control under an overrunning one
   (the classic meter-in/meter-out rule, e.g. Womack's *Fluid Power Basics*,
   "Flow control circuits"); the other chamber is held at a pressure floor
-  by a P loop on its pressure (``smimo_flows_required``). Separate control
+  by a P loop on its pressure (``smimo_flows_required``), the floor raised
+  while that chamber meters out so that its valve passes the flow, as in
+  VDC's ``min_pressure`` split: the same pressure policy, on measured
+  pressures instead of a model's required force. Separate control
   of the meter-in and meter-out orifices is Jansson & Palmberg's (SAE
   901583, 1990); the load-dependent choice of which side controls flow and
   which side pressure, Eriksson & Palmberg's review of individual metering
@@ -146,11 +149,11 @@ def three_way_command(q, p, ps, c_p, c_n, pr, dl):
 
 
 @register_jitable
-def load_weight(c, p_a, p_b, floor, band):
+def load_weight(c, p_a, p_b, floor_a, floor_b, band):
     """How much chamber a carries the load, in ``[0, 1]``: 1 if it is chamber a (the
-    pressure force exceeds ``(A_a - A_b) floor``, what both chambers at the floor give),
-    0 if it is chamber b, a C1 smoothstep across ``+-band`` [N] between."""
-    r = c.area_a * p_a - c.area_b * p_b - (c.area_a - c.area_b) * floor
+    pressure force exceeds ``A_a floor_a - A_b floor_b``, what both chambers at their
+    floors give), 0 if it is chamber b, a C1 smoothstep across ``+-band`` [N] between."""
+    r = c.area_a * p_a - c.area_b * p_b - (c.area_a * floor_a - c.area_b * floor_b)
     t = 0.5 * (1.0 + r / band)
     if t <= 0.0:
         return 0.0
@@ -160,9 +163,9 @@ def load_weight(c, p_a, p_b, floor, band):
 
 
 @register_jitable
-def smimo_flows_required(c, v, x, p_a, p_b, w, floor, k_pp):
+def smimo_flows_required(c, v, x, p_a, p_b, w, floor_a, floor_b, k_pp):
     """``(Q_a, Q_b)``: the chamber inflows for velocity ``v`` with the unloaded chamber
-    at ``floor``; ``w``: how much chamber a carries the load (``load_weight``).
+    at its floor; ``w``: how much chamber a carries the load (``load_weight``).
 
     Each chamber gets the flow of the piston's motion (``A_a v``, ``-A_b v``:
     eqs. 10-11 at constant pressure); the chamber that does not carry the
@@ -173,21 +176,24 @@ def smimo_flows_required(c, v, x, p_a, p_b, w, floor, k_pp):
     """
     v_a, v_b = chamber_volumes(x, c)
     gain = k_pp / c.bulk_modulus
-    q_a = c.area_a * v + (1.0 - w) * gain * v_a * (floor - p_a)
-    q_b = -c.area_b * v + w * gain * v_b * (floor - p_b)
+    q_a = c.area_a * v + (1.0 - w) * gain * v_a * (floor_a - p_a)
+    q_b = -c.area_b * v + w * gain * v_b * (floor_b - p_b)
     return q_a, q_b
 
 
 @register_jitable
-def smimo_command(c, v, x, p_a, p_b, slow_a, slow_b, ps, floor, k_pp, band):
+def smimo_command(c, v, x, p_a, p_b, slow_a, slow_b, ps, floors, k_pp, band):
     """``(u_a, u_b)`` [V]: ``smimo_flows_required`` through each 3-way valve's inversion.
 
     ``slow_a``, ``slow_b``: the chamber pressures low-passed (the static load). They pick
     the loaded chamber and compensate the orifices' pressure drops; the floor loop reads
-    the measured ``p_a``, ``p_b``.
+    the measured ``p_a``, ``p_b``. ``floors``: each chamber's floor at ``v``, raised while
+    it meters out so that its valve passes the outflow (VDC's ``MinPressureSplit.floors``:
+    one source for both controllers' pressure policy).
     """
-    w = load_weight(c, slow_a, slow_b, floor, band)
-    q_a, q_b = smimo_flows_required(c, v, x, p_a, p_b, w, floor, k_pp)
+    floor_a, floor_b = floors
+    w = load_weight(c, slow_a, slow_b, floor_a, floor_b, band)
+    q_a, q_b = smimo_flows_required(c, v, x, p_a, p_b, w, floor_a, floor_b, k_pp)
     pr, dl = c.return_pressure, c.laminar_pressure
     u_a = three_way_command(q_a, slow_a, ps, c.c_pa, c.c_na, pr, dl)
     u_b = three_way_command(q_b, slow_b, ps, c.c_pb, c.c_nb, pr, dl)

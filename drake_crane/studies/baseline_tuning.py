@@ -138,8 +138,10 @@ def tune(valve: str, executor, report) -> tuple:
     return winner, search.tried[tuple(sorted(winner.items()))][1]
 
 
-def _gains_text(gains: dict) -> str:
-    return " ".join(f"{c}.{g}={v:.4g}" for (c, g), v in sorted(gains.items()))
+def _gains_text(gains: dict, exact=False) -> str:
+    return " ".join(
+        f"{c}.{g}={v!r}" if exact else f"{c}.{g}={v:.4g}" for (c, g), v in sorted(gains.items())
+    )
 
 
 def _print_row(valve, stage, gains, row, value):
@@ -169,7 +171,7 @@ def main(argv=None) -> int:
         for valve in valves:
             winners[valve] = tune(valve, executor, _print_row)
     for valve, (gains, row) in winners.items():
-        print(f"winner {valve}: {_gains_text(gains)}  score {score(row):.5f}")
+        print(f"winner {valve}: {_gains_text(gains, exact=True)}  score {score(row):.5f}")
     return 0
 
 

@@ -41,26 +41,27 @@ from drake_crane.control.controllers.base import (
 from drake_crane.control.controllers.registry import register_controller
 from drake_crane.model.supplies import make_supply
 
-TUNED = "[D] python -m drake_crane.studies.baseline_tuning"  # where the tuned gains come from
+TUNED = "[D] winner of python -m drake_crane.studies.baseline_tuning"
 
 
 @dc.dataclass
 class FourWayBaselineGains:
-    """One cylinder's gains with a 4-way valve."""
+    """One cylinder's gains with a 4-way valve (the lift's by default)."""
 
-    k_p: float = positive(10.0, f"{TUNED}: position gain [1/s]")
-    k_pl: float = non_negative(1.0e-8, f"{TUNED}: load-pressure feedback [(m/s)/Pa]")
-    pressure_filter_hz: float = positive(0.5, f"{TUNED}: its high-pass corner [Hz]")
+    k_p: float = positive(7.071067811865475, f"{TUNED}: position gain [1/s]")
+    k_pl: float = non_negative(7.5e-10, f"{TUNED}: load-pressure feedback [(m/s)/Pa]")
+    pressure_filter_hz: float = positive(1.0, f"{TUNED}: the pressures' filter corner [Hz]")
 
 
 @dc.dataclass
 class SmimoBaselineGains:
-    """One cylinder's gains with two 3-way valves: ``k_pp`` is the floor loop's rate."""
+    """One cylinder's gains with two 3-way valves (the lift's by default); ``k_pp`` is the
+    floor loop's rate."""
 
-    k_p: float = positive(10.0, f"{TUNED}: position gain [1/s]")
+    k_p: float = positive(28.2842712474619, f"{TUNED}: position gain [1/s]")
     k_pl: float = non_negative(1.0e-8, f"{TUNED}: load-pressure feedback [(m/s)/Pa]")
-    pressure_filter_hz: float = positive(0.5, f"{TUNED}: its high-pass corner [Hz]")
-    k_pp: float = positive(50.0, f"{TUNED}: rate of the floor pressure loop [1/s]")
+    pressure_filter_hz: float = positive(1.0, f"{TUNED}: the pressures' filter corner [Hz]")
+    k_pp: float = positive(12.5, f"{TUNED}: rate of the floor pressure loop [1/s]")
 
 
 @dc.dataclass
@@ -69,6 +70,16 @@ class BaselineGains:
 
     four_way: FourWayBaselineGains = section(FourWayBaselineGains, "with valve: four_way")
     smimo: SmimoBaselineGains = section(SmimoBaselineGains, "with valve: smimo")
+
+
+def _tilt_gains():
+    # [D] winner of python -m drake_crane.studies.baseline_tuning
+    return BaselineGains(
+        four_way=FourWayBaselineGains(
+            k_p=20.0, k_pl=1.0606601717798212e-09, pressure_filter_hz=2.8284271247461903
+        ),
+        smimo=SmimoBaselineGains(k_p=80.0, k_pl=2.5e-09, pressure_filter_hz=1.0, k_pp=25.0),
+    )
 
 
 @dc.dataclass
@@ -96,7 +107,7 @@ class Baseline(Settings):
         1.0e3, "[D] N: 8x the noise of the pressure force (0.2 bar in each chamber: 122 N)"
     )
     lift: BaselineGains = section(BaselineGains, TUNED)
-    tilt: BaselineGains = section(BaselineGains, TUNED)
+    tilt: BaselineGains = section(_tilt_gains, TUNED)
 
     def validate(self, config):
         kind = config.valve.name
@@ -125,7 +136,7 @@ class PositionLoop:
 
     COMMANDS = 0
 
-    def __init__(self, constants, gains, settings: Baseline, config):
+    def __init__(self, constants, gains, settings: Baseline, config, k):
         self.c, self.g, self.ff = constants, gains, settings.velocity_feedforward
 
     def velocity(self, x, x_d, xdot_d, p, slow):
@@ -149,18 +160,27 @@ class FourWayLaw(PositionLoop):
 
 
 class SmimoLaw(PositionLoop):
-    """Two 3-way valves' commands (``baseline_laws.smimo_command``)."""
+    """Two 3-way valves' commands (``baseline_laws.smimo_command``), the unloaded chamber
+    at the floors of VDC's ``min_pressure`` split (``floor_split``), capped ``pressure_margin``
+    below the measured supply."""
 
     COMMANDS = 2
 
-    def __init__(self, constants, gains, settings: Baseline, config):
-        super().__init__(constants, gains, settings, config)
-        self.floor, self.band = config.valve.meter_out_pressure, settings.switch_band
+    def __init__(self, constants, gains, settings: Baseline, config, k):
+        super().__init__(constants, gains, settings, config, k)
+        self.split, self.band = floor_split(config, k), settings.switch_band
 
     def commands(self, x, x_d, xdot_d, p, slow, ps):
         v = self.velocity(x, x_d, xdot_d, p, slow)
-        k_pp = self.g.k_pp
-        return laws.smimo_command(self.c, v, x, *p, *slow, ps, self.floor, k_pp, self.band)
+        top = self.split.bounds.under(ps)  # no floor above what the supply can hold
+        floors = tuple(min(f, top) for f in self.split.floors(v, self.c))
+        return laws.smimo_command(self.c, v, x, *p, *slow, ps, floors, self.g.k_pp, self.band)
+
+
+def floor_split(config, k):
+    """Cylinder ``k``'s ``min_pressure`` split of the SMIMO settings (``vdc.make_split``),
+    whatever their ``split_policy``: its floors and its split at rest."""
+    return vdc.make_split(config, dc.replace(config.valve, split_policy="min_pressure"), k, 0.0)
 
 
 LAWS = {"four_way": FourWayLaw, "smimo": SmimoLaw}  # the valve set-up's name -> its law
@@ -177,8 +197,9 @@ def cylinder_laws(config, settings: Baseline, names) -> list:
             getattr(getattr(settings, name), kind),
             settings,
             config,
+            k,
         )
-        for name in names
+        for k, name in enumerate(names)
     ]
 
 
@@ -316,9 +337,8 @@ def initial_pressures(config, station, q0) -> list:
     force and the other at the floor (VDC's ``min_pressure`` split at rest, the same rule)."""
     if config.valve.name != "smimo":
         return rest_pressures(config, station, q0)
-    floor_split = dc.replace(config.valve, split_policy="min_pressure")
     return [
-        vdc.make_split(config, floor_split, k, f).split(f, 0.0, cyl)
+        floor_split(config, k).split(f, 0.0, cyl)
         for k, (f, (_, cyl)) in enumerate(
             zip(standstill_forces(config, station, q0), config.cylinders())
         )
