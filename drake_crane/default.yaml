@@ -204,7 +204,7 @@ supply: !Constant {}          # one of !Constant, !FixedPump, !LoadSensing, !OnD
 #     valve_time_constant: 0.001 # [H] tao_v
 #     stroke_up_time: 0.15    # [H] t_p
 #     stroke_down_time: 0.12  # [H] t_m
-controller: !Vdc              # one of !Vdc, or a name: vdc
+controller: !Vdc              # one of !Vdc, !Baseline, or a name: vdc, baseline
   K_A: 500.0                  # [P] Table I: K_A = 500 I6 for all rigid links and objects
   sample_period: 0.001        # [R] 1 ms; [P] Sec. VI
   rate_filter_hz: 100.0       # [D] first-order filter on velocity and dp_r/dt differences
@@ -239,6 +239,30 @@ controller: !Vdc              # one of !Vdc, or a name: vdc
     rho: [2000.0, 4000.0, 1500.0, 8000.0]
     theta_min: [30.0, 15.0, 5.0, 20.0]
     theta_max: [700.0, 1400.0, 550.0, 3000.0]
+# controller: !Baseline
+#   sample_period: 0.001      # [P] Sec. VI: 1 ms, as VDC's
+#   velocity_feedforward: 1.0 # [D] the whole desired velocity (Jelali & Kroll 2003)
+#   switch_band: 1000.0       # [D] N: 8x the noise of the pressure force (0.2 bar in each chamber: 122 N)
+#   lift:                     # [D] winner of python -m drake_crane.studies.baseline_tuning
+#     four_way:               # with valve: four_way
+#       k_p: 7.071067811865475 # [D] winner of python -m drake_crane.studies.baseline_tuning: position gain [1/s]
+#       k_pl: 7.5e-10         # [D] winner of python -m drake_crane.studies.baseline_tuning: load-pressure feedback [(m/s)/Pa]
+#       pressure_filter_hz: 1.0 # [D] winner of python -m drake_crane.studies.baseline_tuning: the pressures' filter corner [Hz]
+#     smimo:                  # with valve: smimo
+#       k_p: 28.2842712474619 # [D] winner of python -m drake_crane.studies.baseline_tuning: position gain [1/s]
+#       k_pl: 1.0e-8          # [D] winner of python -m drake_crane.studies.baseline_tuning: load-pressure feedback [(m/s)/Pa]
+#       pressure_filter_hz: 1.0 # [D] winner of python -m drake_crane.studies.baseline_tuning: the pressures' filter corner [Hz]
+#       k_pp: 12.5            # [D] winner of python -m drake_crane.studies.baseline_tuning: rate of the floor pressure loop [1/s]
+#   tilt:                     # [D] winner of python -m drake_crane.studies.baseline_tuning
+#     four_way:               # with valve: four_way
+#       k_p: 20.0             # [D] winner of python -m drake_crane.studies.baseline_tuning: position gain [1/s]
+#       k_pl: 1.0606601717798212e-9 # [D] winner of python -m drake_crane.studies.baseline_tuning: load-pressure feedback [(m/s)/Pa]
+#       pressure_filter_hz: 2.8284271247461903 # [D] winner of python -m drake_crane.studies.baseline_tuning: the pressures' filter corner [Hz]
+#     smimo:                  # with valve: smimo
+#       k_p: 80.0             # [D] winner of python -m drake_crane.studies.baseline_tuning: position gain [1/s]
+#       k_pl: 2.5e-9          # [D] winner of python -m drake_crane.studies.baseline_tuning: load-pressure feedback [(m/s)/Pa]
+#       pressure_filter_hz: 1.0 # [D] winner of python -m drake_crane.studies.baseline_tuning: the pressures' filter corner [Hz]
+#       k_pp: 25.0            # [D] winner of python -m drake_crane.studies.baseline_tuning: rate of the floor pressure loop [1/s]
 sensors:
   encoder_resolution: 1.2e-6  # [P] Sec. VI: piston position resolution < 1.2e-3 mm
   pressure_noise_std: 20000.0 # [D] 0.2 bar, about 0.1 % of a 250 bar transducer's range

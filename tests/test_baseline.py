@@ -366,3 +366,16 @@ def test_search_finds_the_edge_and_backs_off_it():
     assert {stage for _, stage, *_ in tried} >= {"grid", "x2 pass 1", "x1.41 pass 1", "margin"}
     assert tuning.score({"status": "simulation_error"}) == math.inf
     assert tuning.score({"status": "ok", "healthy": False}) == math.inf
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "valve, indicators", [("four_way", (0.00252, 0.00184)), ("smimo", (0.00368, 0.00108))]
+)
+def test_defaults_are_the_tuning_winner(valve, indicators):
+    """The default gains give the winner's row of ``python -m
+    drake_crane.studies.baseline_tuning`` (Table II's indicator at t_f = 5 s, realistic)."""
+    report = summary(simulate(baseline_config(valve)))
+    assert report["health"]["healthy"] and report["command_saturations"] == 0
+    got = tuple(c["indicator_s"] for c in report["cylinders"])
+    assert got == pytest.approx(indicators, abs=5e-6)
