@@ -86,6 +86,14 @@ def _supply_tables(out, tmp):
     assert list(tmp.glob("reproduce_supply_*.json"))
 
 
+def _versus(out, tmp):
+    """The baseline's tables, then VDC beside it: one row per t_f, set-up and controller."""
+    assert "Table II" in out and "Table III" in out
+    assert "What VDC buys: baseline against VDC on the same station" in out
+    rows = [line.split() for line in out.splitlines() if re.match(r"^(2\.5|5|10) ", line)]
+    assert sum(r[2] in ("VDC", "baseline") for r in rows if len(r) > 2) == 12
+
+
 def _svg(out, tmp):
     assert (tmp / "crane.svg").read_text().lstrip().startswith(("<?xml", "<svg"))
 
@@ -151,6 +159,11 @@ RUNS = {
         True,
         _supply_tables,
     ),
+    "drake-crane reproduce --controller baseline": (
+        ["reproduce", "--controller", "baseline", "--stop-time", SHORT, "--jobs", "2", "--quiet"],
+        False,
+        _versus,
+    ),
     "drake-crane diagram --out crane.svg": (
         ["diagram", "--out", "OUT/crane.svg"],
         False,
@@ -213,6 +226,8 @@ RUNS = {
     # the benchmark's CLI is checked by its --smoke run in CI; the study by its own tests
     "python benchmarks/bench_closed_loop.py [--json] [--repeats N]": (None, False, None),
     "python -m drake_crane.studies.supply_stability --out docs/supplies": (None, False, None),
+    # its search by tests/test_baseline.py, its winners (the defaults) there in the slow suite
+    "python -m drake_crane.studies.baseline_tuning": (None, False, None),
 }
 
 

@@ -118,7 +118,13 @@ def _run_versus(args, config) -> int:
         return 0
     own = reps[config.controller.name]
     parts = [format_paper_omitted(own), format_table_ii(own), format_table_iii(own)]
-    parts += [format_versus(reps), format_timing(own)]
+    vdc = reps["vdc"]
+    runs = sum(len(r.cases) for r in reps.values())
+    parts += [
+        format_versus(reps),
+        f"{runs} runs ({vdc.mode} mode, payload {vdc.payload_kg:g} kg) in "
+        f"{vdc.wall_time_s:.0f} s wall on {vdc.jobs} processes",
+    ]
     if args.out is not None:
         parts.append("wrote " + ", ".join(str(p) for p in paths))
     print("\n\n".join(parts))
