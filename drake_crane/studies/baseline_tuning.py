@@ -158,10 +158,10 @@ def _print_row(valve, stage, gains, row, value):
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m drake_crane.studies.baseline_tuning")
-    parser.add_argument("--valve", choices=(*GAINS, "all"), default="all")
+    parser.add_argument("--valve", dest="setups", choices=(*GAINS, "all"), default="all")
     parser.add_argument("--jobs", type=int, default=None)
     args = parser.parse_args(argv)
-    valves = tuple(GAINS) if args.valve == "all" else (args.valve,)
+    valves = tuple(GAINS) if args.setups == "all" else (args.setups,)
     print(
         f"Baseline tuning: sum of Table II's indicators [s] at t_f = {T_F:g} s, realistic mode\n"
         f"{'valve':<9}{'stage':<16}{'score':>9}  gains  indicators lift tilt, health"

@@ -148,6 +148,11 @@ class PositionLoop:
     def commands(self, x, x_d, xdot_d, p, slow, ps) -> tuple:
         raise NotImplementedError
 
+    @staticmethod
+    def initial_pressures(config, station, q0) -> list:
+        """Each cylinder's ``(p_a, p_b)`` at rest at ``q0``: the valve set-up's."""
+        return rest_pressures(config, station, q0)
+
 
 class FourWayLaw(PositionLoop):
     """The 4-way valve's command (``baseline_laws.four_way_command``) at the static load."""
@@ -175,6 +180,16 @@ class SmimoLaw(PositionLoop):
         top = self.split.bounds.under(ps)  # no floor above what the supply can hold
         floors = tuple(min(f, top) for f in self.split.floors(v, self.c))
         return laws.smimo_command(self.c, v, x, *p, *slow, ps, floors, self.g.k_pp, self.band)
+
+    @staticmethod
+    def initial_pressures(config, station, q0):
+        """The loaded chamber carrying the standstill force, the other at the floor (the
+        ``min_pressure`` split at rest: the same rule as the law's)."""
+        forces = standstill_forces(config, station, q0)
+        return [
+            floor_split(config, k).split(f, 0.0, cyl)
+            for k, (f, (_, cyl)) in enumerate(zip(forces, config.cylinders()))
+        ]
 
 
 def floor_split(config, k):
@@ -331,20 +346,6 @@ class IdealBaseline(LeafSystem):
         return [min(max(v, -self.limit), self.limit) for v in u]
 
 
-def initial_pressures(config, station, q0) -> list:
-    """Each cylinder's ``(p_a, p_b)`` at rest at ``q0``: the 4-way valve's null leakage
-    (the set-up's), or with two 3-way valves the loaded chamber carrying the standstill
-    force and the other at the floor (VDC's ``min_pressure`` split at rest, the same rule)."""
-    if config.valve.name != "smimo":
-        return rest_pressures(config, station, q0)
-    return [
-        floor_split(config, k).split(f, 0.0, cyl)
-        for k, (f, (_, cyl)) in enumerate(
-            zip(standstill_forces(config, station, q0), config.cylinders())
-        )
-    ]
-
-
 @register_controller
 class BaselinePlugin(ControllerPlugin):
     """The baseline controller (``controller: baseline``): ``Baseline``'s laws, sampled in
@@ -364,5 +365,5 @@ class BaselinePlugin(ControllerPlugin):
                 settings,
                 config.hydraulics.command_limit,
             ),
-            initial_pressures(config, station, q0),
+            LAWS[config.valve.name].initial_pressures(config, station, q0),
         )
