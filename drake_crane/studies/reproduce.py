@@ -284,37 +284,12 @@ def reproduce_supplies(
 ) -> dict:
     """``reproduce`` once per supply kind, all cases in one process pool: ``{kind: rep}``."""
     validate(config)
-    policies = policies or (settings_for(config, CANDIDATE).split_policy,)
-    own = policies[0]  # the tables' SMIMO policy
-    configs, owner = [], []
-    omitted = {}
+    bases = {}
     for kind in kinds:
         # the configured supply's settings if it is this one, else this one's defaults
-        base = dc.replace(config)
-        base.supply = kind
-        omitted[kind] = paper_data.not_the_papers(base, t_fs)
-        batch = [case_config(base, BASELINE, t) for t in t_fs]
-        batch += [case_config(base, CANDIDATE, t, p) for p in policies for t in t_fs]
-        configs += batch
-        owner += [kind] * len(batch)
-    jobs = resolve_jobs(jobs)
-    start = time.perf_counter()
-    cases = run_cases(configs, jobs, quiet, keep_traces)
-    wall = time.perf_counter() - start
-    return {
-        kind: Reproduction(
-            mode=config.mode,
-            payload_kg=config.payload_kg,
-            policy=own,
-            cases=[c for c, k in zip(cases, owner) if k == kind],
-            wall_time_s=wall,
-            jobs=min(jobs, len(configs)),
-            supply=kind,
-            at_pump_shaft=at_pump_shaft,
-            paper_omitted=omitted[kind],
-        )
-        for kind in kinds
-    }
+        bases[kind] = dc.replace(config)
+        bases[kind].supply = kind
+    return _reproductions(bases, t_fs, policies, jobs, quiet, keep_traces, at_pump_shaft)
 
 
 def versus_vdc(
@@ -325,31 +300,40 @@ def versus_vdc(
     settings, VDC's defaults)."""
     validate(config)
     vdc = dc.replace(config, controller=CONTROLLERS["vdc"].settings())
-    runs = {"vdc": vdc, config.controller.name: config}
-    policy = settings_for(config, CANDIDATE).split_policy
+    bases = {"vdc": vdc, config.controller.name: config}
+    return _reproductions(bases, t_fs, None, jobs, quiet, keep_traces, False)
+
+
+def _reproductions(bases: dict, t_fs, policies, jobs, quiet, keep_traces, at_pump_shaft):
+    """The six cases of each configuration in ``bases`` (SMIMO once per policy in
+    ``policies``, default: the first's configured one), all in one process pool:
+    ``{key: Reproduction}``."""
+    first = next(iter(bases.values()))
+    policies = policies or (settings_for(first, CANDIDATE).split_policy,)
     configs, owner = [], []
-    for name, base in runs.items():
+    for key, base in bases.items():
         batch = [case_config(base, BASELINE, t) for t in t_fs]
-        batch += [case_config(base, CANDIDATE, t) for t in t_fs]
+        batch += [case_config(base, CANDIDATE, t, p) for p in policies for t in t_fs]
         configs += batch
-        owner += [name] * len(batch)
+        owner += [key] * len(batch)
     jobs = resolve_jobs(jobs)
     start = time.perf_counter()
     cases = run_cases(configs, jobs, quiet, keep_traces)
     wall = time.perf_counter() - start
     return {
-        name: Reproduction(
-            mode=config.mode,
-            payload_kg=config.payload_kg,
-            policy=policy,
-            cases=[c for c, k in zip(cases, owner) if k == name],
+        key: Reproduction(
+            mode=base.mode,
+            payload_kg=base.payload_kg,
+            policy=policies[0],  # the tables' SMIMO policy
+            cases=[c for c, k in zip(cases, owner) if k == key],
             wall_time_s=wall,
             jobs=min(jobs, len(configs)),
-            supply=config.supply.name,
+            supply=base.supply.name,
+            at_pump_shaft=at_pump_shaft,
             paper_omitted=paper_data.not_the_papers(base, t_fs),
-            controller=name,
+            controller=base.controller.name,
         )
-        for name, base in runs.items()
+        for key, base in bases.items()
     }
 
 
