@@ -15,7 +15,6 @@ and ``control_log``, whose fields ``control_log_fields(setup)`` names (a
 ``namedview`` reads it by name).
 """
 
-import dataclasses as dc
 import math
 
 import numpy as np
@@ -217,23 +216,6 @@ class IdealVdcController(LeafSystem):
         )
 
 
-@dc.dataclass
-class Held:
-    """What a sampled controller holds after its last sample, by name.
-
-    ``rows``: per cylinder ``{field: value}`` over ``setup.log_fields()``;
-    ``x``/``xdot``: the measured piston positions and filtered velocities;
-    ``theta``: O2's adapted parameters (``None`` without adaptation).
-    """
-
-    started: bool
-    x: tuple
-    xdot: tuple
-    theta: tuple | None
-    rows: list
-    saturations: int
-
-
 def sampled_state_slices(setup: ValveSetup) -> tuple:
     """The sampled controller's discrete state as named slices ``(slice, fields)``, in order:
     the log row, the measured positions and filtered velocities, the references' previous
@@ -279,7 +261,6 @@ class SampledVdcController(LeafSystem):
         self.law = law
         setup = law.setup
         self.T = law.period
-        self.filter = law.filter
         self.inputs = _Inputs(self, measured=True)
         self.fields = sampled_state_fields(setup)
         self.State = namedview("SampledControllerState", self.fields)
@@ -366,21 +347,6 @@ class SampledVdcController(LeafSystem):
         T = self.T
         t_k = max(0.0, T * (math.ceil(context.get_time() / T - 1e-6) - 1))
         out.SetAtIndex(0, t_k if started else -1.0)
-
-    def held(self, z) -> Held:
-        """The named contents of a ``controller_state`` vector ``z``."""
-        s = self.State(z)
-        fields = self.law.setup.log_fields()
-        rows = [{f: getattr(s, f"{c}_{f}") for f in fields} for c in CYLINDERS]
-        adapting = self.law.adaptation.enabled
-        return Held(
-            started=s.started > 0.5,
-            x=tuple(getattr(s, f"{c}_x") for c in CYLINDERS),
-            xdot=tuple(getattr(s, f"{c}_xdot") for c in CYLINDERS),
-            theta=tuple(getattr(s, f) for f in THETA_FIELDS) if adapting else None,
-            rows=rows,
-            saturations=int(s.saturations),
-        )
 
     def _update(self, context, discrete_state):
         inputs, law = self.inputs, self.law

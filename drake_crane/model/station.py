@@ -259,15 +259,15 @@ class CraneStation(Diagram):
                     builder.ExportOutput(system.GetOutputPort(output), f"{name}_{output}")
         # The compiled blocks' kernel vectors, which carry every output of a block in one or
         # two ports, so that a logger reads a block's outputs in one or two lookups.
-        self._kernel_ports = {}
+        exported = set()
         for system in (*self.chambers, self.supply):
             if not hasattr(system, "output_rows"):
                 continue
             for output in system.output_names():
                 kernel, _, _ = system.output_rows(output)
                 key = f"{system.get_name()}_{kernel}"  # fused members share their block's
-                if key not in self._kernel_ports:
-                    self._kernel_ports[key] = True
+                if key not in exported:
+                    exported.add(key)
                     builder.ExportOutput(system.GetOutputPort(kernel), key)
         for port in output_names(self.supply):
             label = port if port == "supply_pressure" else f"supply_{port}"
