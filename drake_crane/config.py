@@ -172,6 +172,30 @@ def register_settings(field: str):
     return SLOTS[field].register
 
 
+def register_plugin(field: str, registry: dict, key: str = "name"):
+    """The class decorator of the plug-ins of ``field``: it makes ``cls`` available as
+    ``<field>: <name>`` or as its settings' tag (``<field>: !<Settings class> {...}``),
+    ``cls.settings`` being its ``Settings`` dataclass, and keys ``cls`` in ``registry`` by
+    that name (also set as ``cls.<key>``)."""
+
+    def register(cls):
+        register_settings(field)(cls.settings)
+        setattr(cls, key, cls.settings.name)
+        registry[cls.settings.name] = cls
+        return cls
+
+    return register
+
+
+def plugin_for(field: str, registry: dict, choice):
+    """A new plug-in of ``registry`` for ``choice`` (its settings or its name); a
+    ``ConfigError`` naming ``field`` and the choices otherwise."""
+    try:
+        return registry[str(choice)]()
+    except (KeyError, TypeError):
+        raise ConfigError(f"{field} = {str(choice)!r}: must be one of {tuple(registry)}") from None
+
+
 def _slot_default(field):
     return dc.field(default_factory=lambda: SLOTS[field].default())
 

@@ -1,17 +1,12 @@
 """The reference paths by the config's ``trajectory``: its settings choose the path."""
 
-from drake_crane.config import ConfigError, register_settings
+from drake_crane.config import ConfigError, register_plugin
 
 PATHS = {}
 
 
-def register_path(cls):
-    """Class decorator: make ``cls`` available as ``trajectory: <name>`` or as its settings'
-    tag (``trajectory: !<Settings class> {...}``); ``cls.settings`` is its ``PathSettings``."""
-    register_settings("trajectory")(cls.settings)
-    cls.kind = cls.settings.name
-    PATHS[cls.kind] = cls
-    return cls
+# Class decorator: ``cls`` (its ``settings`` a ``Settings`` dataclass) as a ``trajectory`` choice.
+register_path = register_plugin("trajectory", PATHS, key="kind")
 
 
 def make_path(geometry, trajectory):

@@ -4,24 +4,16 @@ The only place that maps a valve name to its set-up: everything else asks
 ``setup_for(config.valve)``.
 """
 
-from drake_crane.config import ConfigError, register_settings
+from drake_crane.config import plugin_for, register_plugin
 
 SETUPS = {}
 
 
-def register_setup(cls):
-    """Class decorator: make ``cls`` available as ``valve: <name>`` or as its settings'
-    tag (``valve: !<Settings class> {...}``); ``cls.settings`` is its ``Settings`` dataclass."""
-    register_settings("valve")(cls.settings)
-    cls.name = cls.settings.name
-    SETUPS[cls.name] = cls
-    return cls
+# Class decorator: ``cls`` (its ``settings`` a ``Settings`` dataclass) as a ``valve`` choice.
+register_setup = register_plugin("valve", SETUPS)
 
 
 def setup_for(valve):
     """The set-up of ``valve`` (its settings or its name); a ``ConfigError`` naming the
     choices otherwise."""
-    try:
-        return SETUPS[str(valve)]()
-    except (KeyError, TypeError):
-        raise ConfigError(f"valve = {str(valve)!r}: must be one of {tuple(SETUPS)}") from None
+    return plugin_for("valve", SETUPS, valve)

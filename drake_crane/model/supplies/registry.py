@@ -1,17 +1,12 @@
 """The supplies by the config's ``supply``: the one place that maps a choice to its class."""
 
-from drake_crane.config import ConfigError, register_settings
+from drake_crane.config import ConfigError, register_plugin
 
 SUPPLIES = {}
 
 
-def register_supply(cls):
-    """Class decorator: make ``cls`` available as ``supply: <name>`` or as its settings' tag
-    (``supply: !<Settings class> {...}``); ``cls.settings`` is its ``Settings`` dataclass."""
-    register_settings("supply")(cls.settings)
-    cls.kind = cls.settings.name
-    SUPPLIES[cls.kind] = cls
-    return cls
+# Class decorator: ``cls`` (its ``settings`` a ``Settings`` dataclass) as a ``supply`` choice.
+register_supply = register_plugin("supply", SUPPLIES, key="kind")
 
 
 def make_supply(config):
