@@ -16,12 +16,15 @@ exceed ``MAX_SAMPLES`` samples.
 """
 
 import dataclasses as dc
+import functools
 import math
 import os
 import re
 import stat
 import typing
+import xml.etree.ElementTree as ET
 from pathlib import Path
+from xml.parsers import expat
 
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
@@ -271,6 +274,18 @@ def _tilt_cylinder() -> CylinderConfig:
     )
 
 
+def _extension_cylinder() -> CylinderConfig:
+    """The telescope's cylinder T2 of the 3-DOF crane."""
+    extension_valve = 2.52e-8  # [R] Q_N / sqrt(dp_N) = (40 L/min) / sqrt(70 bar), per volt
+    return CylinderConfig(
+        bore_diameter=0.050,  # [R] 50 mm
+        rod_diameter=0.030,  # [R] 30 mm
+        stroke=1.1,  # [R] 1.1 m
+        dead_length=1.241,  # [R] pins 0.041 + 1.2 m apart retracted (the crane file sets it)
+        valve=ValveConfig(*(extension_valve,) * 4),
+    )
+
+
 @dc.dataclass
 class SpoolConfig:
     """Second-order spool dynamics between command and orifice opening."""
@@ -318,6 +333,11 @@ class HydraulicsConfig:
     spool: SpoolConfig = dc.field(default_factory=SpoolConfig)
     lift: CylinderConfig = dc.field(default_factory=CylinderConfig)
     tilt: CylinderConfig = dc.field(default_factory=_tilt_cylinder)
+    extension: CylinderConfig = section(
+        _extension_cylinder,
+        "[R] the telescope's cylinder T2 (a crane with an extension_joint): 50/30 mm, 1.1 m, "
+        "a 40 L/min valve ([R]'s 5 L hoses: valves at the cylinder, as on lift and tilt)",
+    )
 
 
 @dc.dataclass
@@ -555,6 +575,56 @@ class CraneModelConfig:
     rated_payload_kg: float = positive(475.0, "[P] Sec. I: the crane's rated payload")
 
 
+def xml_tree(data: bytes):
+    """The root element of an XML document, read without namespace processing, as Drake reads
+    a URDF: its extensions use a ``drake:`` prefix that files need not declare
+    (``ET.fromstring`` would refuse them). ``expat.ExpatError`` if it is not well-formed."""
+    builder, parser = ET.TreeBuilder(), expat.ParserCreate()
+    parser.StartElementHandler, parser.EndElementHandler = builder.start, builder.end
+    parser.Parse(data, True)
+    return builder.close()
+
+
+MOVING_JOINTS = ("revolute", "prismatic", "continuous", "planar", "floating")  # URDF types
+
+
+def crane_cylinders(urdf: str) -> tuple:
+    """The cylinders' names of a crane file, base to tip: each moving joint ``<name>_joint``
+    is driven by the cylinder ``hydraulics.<name>``. A file that cannot be read or parsed gives the
+    2-DOF crane's names, so that ``plant.add_crane`` reports what is wrong with it."""
+    try:
+        path = crane_file(urdf)
+        st = path.stat()
+    except OSError:
+        return CYLINDERS
+    return _cylinders_of(str(path), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=32)
+def _cylinders_of(path, _mtime, _size):
+    try:
+        root = xml_tree(Path(path).read_bytes())
+    except (OSError, expat.ExpatError):
+        return CYLINDERS
+    below = {}  # parent link -> its joints
+    for joint in root.findall("joint"):
+        parent, child = joint.find("parent"), joint.find("child")
+        if parent is not None and child is not None:
+            below.setdefault(parent.get("link"), []).append((joint, child.get("link")))
+    names, todo, seen = [], ["base"], set()
+    while todo:  # breadth first from the base: the chain's joints in order
+        link = todo.pop(0)
+        if link in seen:
+            continue
+        seen.add(link)
+        for joint, child in below.get(link, []):
+            name = joint.get("name", "")
+            if joint.get("type") in MOVING_JOINTS and name.endswith("_joint"):
+                names.append(name.removesuffix("_joint"))  # others: ``add_crane`` refuses
+            todo.append(child)
+    return tuple(names) if names else CYLINDERS
+
+
 def crane_file(name: str) -> Path:
     """A crane model file: as given, else shipped in ``drake_crane/model/urdf``."""
     return _given_or_shipped(name, CRANES_DIR)
@@ -599,9 +669,17 @@ class CraneConfig:
         super().__setattr__(name, value)
 
     def cylinders(self):
-        """The ``(name, cylinder)`` of each cylinder, in the crane's order."""
-        h = self.hydraulics
-        return (("lift", h.lift), ("tilt", h.tilt))
+        """The ``(name, cylinder)`` of each cylinder, in the crane's order (base to tip): the
+        cylinder ``hydraulics.<name>`` drives the crane file's joint ``<name>_joint``."""
+        names = crane_cylinders(self.crane.urdf)
+        for name in names:
+            if not isinstance(getattr(self.hydraulics, name, None), CylinderConfig):
+                have = [f.name for f in dc.fields(HydraulicsConfig) if f.type is CylinderConfig]
+                raise ConfigError(
+                    f"crane.urdf = {self.crane.urdf!r}: joint {name}_joint has no cylinder: "
+                    f"hydraulics has none named {name} (it has {', '.join(have)})"
+                )
+        return tuple((n, getattr(self.hydraulics, n)) for n in names)
 
     def duration(self) -> float:
         """Simulated time [s]: the path's time plus the settle time, or ``stop_time``."""

@@ -99,6 +99,28 @@ hydraulics:
       viscous_neg: 3000.0     # [R] b_n
       stribeck_decay: 10.0    # [R] phi_v
       smoothing: 1000.0       # [D] tanh slope, 1/(1 mm/s); [R]'s delta1 = 30000 is too stiff (20 us)
+  extension:                  # [R] the telescope's cylinder T2 (a crane with an extension_joint): 50/30 mm, 1.1 m, a 40 L/min valve ([R]'s 5 L hoses: valves at the cylinder, as on lift and tilt)
+    bore_diameter: 0.05       # [R] 80 mm bore
+    rod_diameter: 0.03        # [R] 45 mm rod
+    stroke: 1.1               # [R] 0.59 m
+    dead_length: 1.241        # [R] x_k0: pin-to-pin length at x = 0
+    dead_volume_a: 5.0e-4     # [D] valves close to the cylinders ([P] Sec. VI); [R] has 3-4 L of hose
+    dead_volume_b: 5.0e-4     # [D]
+    leakage: 1.0e-16          # [R] cross-piston leakage, m^3/(s Pa)
+    valve:                    # [P] Table I, m^3/(s sqrt(Pa) V)
+      c_pa: 2.52e-8           # [P] Table I: c_pk1 (cylinder k)
+      c_na: 2.52e-8           # [P] Table I: c_nk1
+      c_pb: 2.52e-8           # [P] Table I: c_pk2
+      c_nb: 2.52e-8           # [P] Table I: c_nk2
+    friction:                 # [R] Zhu & Piedboeuf parameters
+      coulomb_pos: 4000.0     # [R] F_Cp
+      coulomb_neg: 4000.0     # [R] F_Cn
+      stribeck_pos: 0.0       # [R] F_Sp
+      stribeck_neg: 0.0       # [R] F_Sn
+      viscous_pos: 3000.0     # [R] b_p
+      viscous_neg: 3000.0     # [R] b_n
+      stribeck_decay: 10.0    # [R] phi_v
+      smoothing: 1000.0       # [D] tanh slope, 1/(1 mm/s); [R]'s delta1 = 30000 is too stiff (20 us)
 supply: !Constant {}          # one of !Constant, !FixedPump, !LoadSensing, !OnDemand, !PressureCompensated, or a name: constant, fixed_pump, load_sensing, on_demand, pressure_compensated
 # supply: !FixedPump
 #   line_volume: 0.002        # [D] 2 L of hose and manifold between pump and valves (1-5 L typical)

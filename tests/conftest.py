@@ -28,7 +28,7 @@ def plant():
 
 @pytest.fixture(scope="session")
 def geometry(plant, config):
-    return crane_geometry(plant, config.hydraulics)
+    return crane_geometry(plant, config)
 
 
 @pytest.fixture(scope="session", params=[0.0, 475.0], ids=["no_payload", "rated_payload"])

@@ -93,8 +93,8 @@ def test_the_kinematics_are_read_from_the_file(crane):
     further out than the shipped crane's by the run-out."""
     configure, plant, tool, _ = crane
     config = configure()
-    g = crane_geometry(plant, config.hydraulics)
-    shipped = crane_geometry(make_plant()[0], config.hydraulics)
+    g = crane_geometry(plant, config)
+    shipped = crane_geometry(make_plant()[0], CraneConfig())
     assert math.hypot(*g.tool_point) - math.hypot(*shipped.tool_point) == pytest.approx(OUT_M)
     ctx = plant.CreateDefaultContext()
     frame = plant.GetFrameByName("tool_point")
@@ -161,8 +161,28 @@ def _unweld_payload(root):
 
 BROKEN = {
     "no tool point": (_drop("tool_point"), "no frame named tool_point"),
-    "no tilt joint": (_drop("tilt_joint"), "no joint named tilt_joint"),
-    "a prismatic lift": (_set("joint[@name='lift_joint']", "type", "prismatic"), "lift_joint is"),
+    "no tilt joint": (_drop("tilt_joint"), "tool_point is on tilt_boom, must be on lift_boom"),
+    "a prismatic joint with no cylinder": (
+        _set("joint[@name='payload_weld']", "type", "prismatic"),
+        "prismatic joint 'payload_weld': a moving joint is named <cylinder>_joint",
+    ),
+    "a telescope with no cylinder": (
+        lambda root: (
+            [
+                root.find("joint[@name='payload_weld']").set(k, v)
+                for k, v in (("type", "prismatic"), ("name", "telescope_joint"))
+            ]
+            + [
+                root.find("joint[@name='telescope_joint']").append(ET.fromstring(e))
+                for e in ('<axis xyz="1 0 0"/>', '<limit lower="0" upper="0.5" effort="1"/>')
+            ]
+        ),
+        "joint telescope_joint has no cylinder: hydraulics has none named telescope",
+    ),
+    "a prismatic lift": (
+        _set("joint[@name='lift_joint']", "type", "prismatic"),
+        "lift_joint (prismatic) axis (0, -1, 0): must lie in the x-z plane",
+    ),
     "an axis out of the plane": (
         _set("joint[@name='tilt_joint']/axis", "xyz", "0 0 1"),
         "tilt_joint axis",
@@ -176,7 +196,7 @@ BROKEN = {
         "lift_rod_pin is on base, must be on lift_boom",
     ),
     "a payload on nothing": (_drop("payload_weld"), "payload must be welded"),
-    "a payload that swings": (_unweld_payload, "payload_weld is revolute; besides lift_joint"),
+    "a payload that swings": (_unweld_payload, "revolute joint 'payload_weld': a moving joint"),
     "a base on a joint": (
         lambda root: root.append(
             ET.fromstring(

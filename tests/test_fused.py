@@ -89,7 +89,7 @@ def test_fused_block_equals_its_members_at_random_states(kind, held):
     """Derivatives and every output of the fused block, against each member alone, bit for
     bit, at random states, commands, plant states and supply pressures."""
     h = CraneConfig().hydraulics
-    geometry = crane_geometry(make_plant()[0], h)
+    geometry = crane_geometry(make_plant()[0], CraneConfig())
     rng = np.random.default_rng(11)
     n = kind.NUM_COMMANDS
 
@@ -174,7 +174,7 @@ def _fused_pump_mismatch(links):
     wires them (each pair reads the pump's pressure, the pump their flows and pressures)."""
     config = CraneConfig()
     h = config.hydraulics
-    geometry = crane_geometry(make_plant()[0], h)
+    geometry = crane_geometry(make_plant()[0], config)
     rng = np.random.default_rng(5)
     members = {}
     for k, (name, cyl) in enumerate(zip(CYLINDERS, (h.lift, h.tilt))):

@@ -244,7 +244,7 @@ def _driven(plant, ctx, q, qd, f_c, tool_force=(0.0, 0.0)):
     """Drake's plant at ``(q, qd)`` in ``ctx`` driven by equal-and-opposite pin forces
     ``f_c`` (and a world force on the tool point): the joints' planar reactions (on the
     child, in its frame), the accelerations and the bodies' spatial accelerations."""
-    g = crane_geometry(plant, HydraulicsConfig())
+    g = crane_geometry(plant, CraneConfig())
     pins = g.pins_world(*q)
     n2_W = _unit(pins["lift_barrel"], pins["lift_rod"])
     n4_W = _unit(pins["tilt_barrel"], pins["tilt_rod"])

@@ -151,7 +151,7 @@ def check_inputs(config) -> None:
     reference path and its duty cycle) as the run will, before any output is touched, a
     worker started or a server opened: every command refuses a bad file alike, at once."""
     plant = make_plant(urdf=config.crane.urdf)[0]
-    make_path(crane_geometry(plant, config.hydraulics), config.trajectory)
+    make_path(crane_geometry(plant, config), config.trajectory)
 
 
 def check_out(args, names=()):

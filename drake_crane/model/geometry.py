@@ -5,11 +5,15 @@ are read from the plant's frames once, and then every query is closed form.
 Planar vectors are (x, z) in the x-z plane; angles are about -y, so they turn
 x towards z, as the URDF joint axes do.
 
-Cylinder k runs between a barrel pin on the joint's parent body and a rod pin
-on its child body. With ``gamma = q + psi_r - psi_b`` the law of cosines gives
-the pin-to-pin length ``l(q)^2 = L_b^2 + L_r^2 - 2 L_b L_r cos(gamma)`` (the
-reference's ``sqrt(L1^2 + L11^2 + 2 L1 L11 cos q1)``), and the piston position
-is ``x = l - l0``. ``J_x = dx/dq`` and its derivatives are exact.
+The crane is a serial chain of joints from its base to its tool point
+(``CraneGeometry.joints``), each driven by one cylinder between a barrel pin
+on the joint's parent body and a rod pin on its child body. On a revolute
+joint the cylinder closes a chain: with ``gamma = q + psi_r - psi_b`` the law
+of cosines gives the pin-to-pin length ``l(q)^2 = L_b^2 + L_r^2 - 2 L_b L_r
+cos(gamma)`` (the reference's ``sqrt(L1^2 + L11^2 + 2 L1 L11 cos q1)``), and
+the piston position is ``x = l - l0``. On a prismatic joint the cylinder lies
+along the joint: ``x = q``, ``J_x = 1`` (the telescope). ``J_x = dx/dq`` and
+its derivatives are exact.
 
 All functions accept real, complex or symbolic arguments (``scalar``): the
 ideal-mode controller differentiates them by complex step, and the cylinder
@@ -63,9 +67,13 @@ class CylinderLinkage:
     branch: float  # sign of sin(gamma) on the operating branch
     barrel_pin_parent: tuple  # barrel pin in the parent body frame
     rod_pin_child: tuple  # rod pin in the child body frame
+    prismatic: bool = False  # along a prismatic joint: l = l0 + q, x = q
 
     def length_derivatives(self, q):
-        """``l, dl/dq, d2l/dq2, d3l/dq3`` at joint angle ``q``."""
+        """``l, dl/dq, d2l/dq2, d3l/dq3`` at joint position ``q``."""
+        if self.prismatic:
+            zero = 0.0 * q  # of q's type (real, complex or symbolic)
+            return self.dead_length + q, 1.0 + zero, zero, zero
         ab2 = 2.0 * self.barrel_length * self.rod_length
         g = q + self.offset
         cg, sg = cos(g), sin(g)
@@ -78,12 +86,17 @@ class CylinderLinkage:
         return ell, l1, l2, l3
 
     def piston(self, q):
-        """``x, J_x, dJ_x/dq`` at joint angle ``q``."""
+        """``x, J_x, dJ_x/dq`` at joint position ``q``."""
+        if self.prismatic:
+            zero = 0.0 * q
+            return q, 1.0 + zero, zero
         ell, l1, l2, _ = self.length_derivatives(q)
         return ell - self.dead_length, l1, l2
 
     def joint_angle(self, x):
-        """Closed-form inverse: the joint angle that gives piston position ``x``."""
+        """Closed-form inverse: the joint position that gives piston position ``x``."""
+        if self.prismatic:
+            return x
         c = self.joint_cosine(x)
         if not -1.0 <= c <= 1.0:
             ell = x + self.dead_length
@@ -103,6 +116,8 @@ class CylinderLinkage:
     @property
     def geometric_range(self):
         """The piston positions the pin geometry allows, within the stroke."""
+        if self.prismatic:
+            return 0.0, self.stroke
         lo = abs(self.barrel_length - self.rod_length) - self.dead_length
         hi = self.barrel_length + self.rod_length - self.dead_length
         return max(lo, 0.0), min(hi, self.stroke)
@@ -115,46 +130,106 @@ class CylinderLinkage:
 
 
 @dc.dataclass(frozen=True)
-class CraneGeometry:
-    """Everything the closed-form kinematics needs, from the plant's frames."""
+class ChainJoint:
+    """One joint of the serial chain, in its parent body's frame, and the cylinder driving it.
 
-    lift_pivot: tuple  # lift joint origin, world
-    lift_angle: float  # alpha1: lift joint frame orientation, world
-    tilt_pivot: tuple  # tilt joint origin, lift-boom frame
-    tilt_angle: float  # alpha2: tilt joint frame orientation, lift-boom frame
-    tool_point: tuple  # tool point, tilt-boom frame
-    lift: CylinderLinkage
-    tilt: CylinderLinkage
+    Each body's frame is its joint's child frame, so a revolute joint turns its child about
+    the child's origin and a prismatic one slides it along ``axis``.
+    """
+
+    name: str  # the cylinder's name; the joint is ``<name>_joint``
+    parent: str  # the parent body (the previous joint's child, or the base)
+    child: str
+    pivot: tuple  # joint frame origin (x, z) in the parent body frame
+    angle: float  # joint frame orientation about -y in the parent body frame
+    axis: tuple  # prismatic: the unit axis (x, z) in the joint frame; revolute: (0, 0)
+    limits: tuple  # the URDF's (lower, upper) [rad or m]
+    cylinder: CylinderLinkage
+
+    @property
+    def prismatic(self) -> bool:
+        return self.cylinder.prismatic
+
+    @property
+    def kind(self) -> str:
+        return "prismatic" if self.prismatic else "revolute"
+
+    def child_origin(self, q):
+        """The child body's origin in the parent body frame at joint position ``q``."""
+        if not self.prismatic:
+            return self.pivot
+        return vector_sum(self.pivot, rot(self.angle, (self.axis[0] * q, self.axis[1] * q)))
+
+
+@dc.dataclass(frozen=True)
+class CraneGeometry:
+    """Everything the closed-form kinematics needs, from the plant's frames: the chain's
+    joints from the base to the tool point, and the tool point in the last body's frame."""
+
+    joints: tuple  # ChainJoint, base to tip
+    tool_point: tuple  # tool point, in the last body's frame
 
     @property
     def cylinders(self):
-        return (self.lift, self.tilt)
+        return tuple(j.cylinder for j in self.joints)
 
-    def body_angles(self, q1, q2):
-        """World orientation of the lift boom and of the tilt boom."""
-        return body_angles(self, q1, q2)
+    @property
+    def names(self):
+        """The cylinders' names, base to tip."""
+        return tuple(j.name for j in self.joints)
 
-    def tool_position(self, q1, q2):
+    @property
+    def two_link(self) -> bool:
+        """Whether the chain is two revolute joints, the crane of the closed-form inverse
+        kinematics of a tool point (``joint_angles``) and the Cartesian paths."""
+        return len(self.joints) == 2 and not any(j.prismatic for j in self.joints)
+
+    # The two-link crane's names (lift then tilt), which its closed forms read.
+    lift_pivot = property(lambda self: self.joints[0].pivot)  # lift joint origin, world
+    lift_angle = property(lambda self: self.joints[0].angle)  # alpha1, world
+    tilt_pivot = property(lambda self: self.joints[1].pivot)  # tilt joint origin, lift boom
+    tilt_angle = property(lambda self: self.joints[1].angle)  # alpha2, lift boom
+    lift = property(lambda self: self.joints[0].cylinder)
+    tilt = property(lambda self: self.joints[1].cylinder)
+
+    def body_angles(self, *q):
+        """World orientation of each body of the chain at joint positions ``q``."""
+        phis, phi = [], 0.0
+        for joint, qk in zip(self.joints, q):
+            phi = phi + joint.angle
+            if not joint.prismatic:
+                phi = phi + qk
+            phis.append(phi)
+        return tuple(phis)
+
+    def body_origins(self, *q):
+        """World position of each body's origin (its joint) at joint positions ``q``."""
+        origins, origin, phi = [], (0.0, 0.0), 0.0
+        for joint, qk, phi_k in zip(self.joints, q, self.body_angles(*q)):
+            o = joint.child_origin(qk)
+            origin = o if not origins else vector_sum(origin, rot(phi, o))
+            origins.append(origin)
+            phi = phi_k
+        return tuple(origins)
+
+    def tool_position(self, *q):
         """Forward kinematics of the tool point in world (x, z)."""
-        phi1, phi2 = self.body_angles(q1, q2)
-        a = rot(phi1, self.tilt_pivot)
-        b = rot(phi2, self.tool_point)
-        return (
-            self.lift_pivot[0] + a[0] + b[0],
-            self.lift_pivot[1] + a[1] + b[1],
-        )
+        origin = self.body_origins(*q)[-1]
+        b = rot(self.body_angles(*q)[-1], self.tool_point)
+        return (origin[0] + b[0], origin[1] + b[1])
 
-    def pins_world(self, q1, q2):
-        """World positions of the barrel and rod pins of both cylinders."""
-        phi1, phi2 = self.body_angles(q1, q2)
-        o1 = self.lift_pivot
-        o2 = vector_sum(o1, rot(phi1, self.tilt_pivot))
-        return {
-            "lift_barrel": self.lift.barrel_pin_parent,
-            "lift_rod": vector_sum(o1, rot(phi1, self.lift.rod_pin_child)),
-            "tilt_barrel": vector_sum(o1, rot(phi1, self.tilt.barrel_pin_parent)),
-            "tilt_rod": vector_sum(o2, rot(phi2, self.tilt.rod_pin_child)),
-        }
+    def pins_world(self, *q):
+        """World positions of every cylinder's barrel and rod pins."""
+        phis, origins = self.body_angles(*q), self.body_origins(*q)
+        pins = {}
+        for k, joint in enumerate(self.joints):
+            c = joint.cylinder
+            barrel = c.barrel_pin_parent
+            if k > 0:
+                barrel = vector_sum(origins[k - 1], rot(phis[k - 1], barrel))
+            pins[f"{joint.name}_barrel"] = barrel
+            pins[f"{joint.name}_rod"] = vector_sum(origins[k], rot(phis[k], c.rod_pin_child))
+        return pins
 
     @functools.cached_property
     def arms(self):
@@ -163,6 +238,11 @@ class CraneGeometry:
 
     def joint_angles(self, point):
         """Closed-form inverse kinematics of the tool point (elbow branch of the crane)."""
+        if not self.two_link:
+            raise ValueError(
+                "the tool point's closed-form inverse kinematics is that of two revolute "
+                f"joints; this crane has {', '.join(j.kind for j in self.joints)} joints"
+            )
         q = tool_joint_angles(self, point)
         if math.isnan(q[0]):
             raise ValueError(f"tool point {point} is out of reach")
@@ -253,8 +333,8 @@ def wrap_angle(a):
     return math.atan2(math.sin(a), math.cos(a))
 
 
-def _linkage(plant, name, joint_name, barrel_frame, rod_frame, cylinder):
-    joint = plant.GetJointByName(joint_name)
+def _revolute_linkage(plant, joint, name, barrel_frame, rod_frame, cylinder):
+    """The closed chain of the cylinder ``name`` about the revolute ``joint``."""
     X_PF = joint.frame_on_parent().GetFixedPoseInBodyFrame()
     X_CM = joint.frame_on_child().GetFixedPoseInBodyFrame()
     b_P = plant.GetFrameByName(barrel_frame).GetFixedPoseInBodyFrame().translation()
@@ -277,27 +357,68 @@ def _linkage(plant, name, joint_name, barrel_frame, rod_frame, cylinder):
     )
 
 
-def crane_geometry(plant, hydraulics) -> CraneGeometry:
-    """Read the closed-form geometry from a finalized crane plant."""
-    lift_joint = plant.GetJointByName("lift_joint")
-    tilt_joint = plant.GetJointByName("tilt_joint")
-    for j in (lift_joint, tilt_joint):
-        for f in (j.frame_on_child(),):
-            if not f.GetFixedPoseInBodyFrame().IsExactlyIdentity():
-                raise ConfigError(f"{j.name()}: the child frame must be the body frame")
-    X1 = lift_joint.frame_on_parent().GetFixedPoseInBodyFrame()
-    X2 = tilt_joint.frame_on_parent().GetFixedPoseInBodyFrame()
-    tool = plant.GetFrameByName("tool_point").GetFixedPoseInBodyFrame().translation()
-    return CraneGeometry(
-        lift_pivot=planar(X1.translation()),
-        lift_angle=angle_of(X1.rotation()),
-        tilt_pivot=planar(X2.translation()),
-        tilt_angle=angle_of(X2.rotation()),
-        tool_point=planar(tool),
-        lift=_linkage(
-            plant, "lift", "lift_joint", "lift_barrel_pin", "lift_rod_pin", hydraulics.lift
-        ),
-        tilt=_linkage(
-            plant, "tilt", "tilt_joint", "tilt_barrel_pin", "tilt_rod_pin", hydraulics.tilt
-        ),
+def _prismatic_linkage(plant, joint, name, barrel_frame, rod_frame, cylinder, field):
+    """The cylinder ``name`` along the prismatic ``joint``: its pins on the joint's line, the
+    rod pin further along the axis; ``x = q`` and ``l0`` the pins' distance at ``q = 0``."""
+    X_PF = joint.frame_on_parent().GetFixedPoseInBodyFrame()
+    b_P = planar(plant.GetFrameByName(barrel_frame).GetFixedPoseInBodyFrame().translation())
+    r_C = planar(plant.GetFrameByName(rod_frame).GetFixedPoseInBodyFrame().translation())
+    angle = angle_of(X_PF.rotation())
+    axis = rot(angle, planar(joint.translation_axis()))
+    rod = vector_sum(planar(X_PF.translation()), rot(angle, r_C))  # at q = 0, parent frame
+    d = vector_difference(rod, b_P)
+    length = math.hypot(*d)
+    along = d[0] * axis[0] + d[1] * axis[1]
+    if not (length > 0 and along > 0 and abs(cross(d, axis)) <= 1e-6 * length):
+        raise ConfigError(
+            f"{field}: {barrel_frame} and {rod_frame} must lie on {joint.name()}'s axis, the "
+            "rod pin further along it (a cylinder along a prismatic joint)"
+        )
+    return CylinderLinkage(
+        name=name,
+        barrel_length=0.0,
+        rod_length=0.0,
+        offset=0.0,
+        dead_length=length,
+        stroke=cylinder.stroke,
+        branch=1.0,
+        barrel_pin_parent=b_P,
+        rod_pin_child=r_C,
+        prismatic=True,
     )
+
+
+def crane_geometry(plant, config, field="crane.urdf") -> CraneGeometry:
+    """Read the closed-form geometry of the chain from a finalized crane plant (``add_crane``
+    checked it): the joints ``<c>_joint`` of ``config.cylinders()``, base to tip."""
+    joints = []
+    for name, cylinder in config.cylinders():
+        joint = plant.GetJointByName(f"{name}_joint")
+        if not joint.frame_on_child().GetFixedPoseInBodyFrame().IsExactlyIdentity():
+            raise ConfigError(f"{joint.name()}: the child frame must be the body frame")
+        X = joint.frame_on_parent().GetFixedPoseInBodyFrame()
+        pins = (f"{name}_barrel_pin", f"{name}_rod_pin")
+        prismatic = joint.type_name() == "prismatic"
+        if prismatic:
+            linkage = _prismatic_linkage(plant, joint, name, *pins, cylinder, field)
+            axis = planar(joint.translation_axis())
+        else:
+            linkage = _revolute_linkage(plant, joint, name, *pins, cylinder)
+            axis = (0.0, 0.0)
+        joints.append(
+            ChainJoint(
+                name=name,
+                parent=joint.parent_body().name(),
+                child=joint.child_body().name(),
+                pivot=planar(X.translation()),
+                angle=angle_of(X.rotation()),
+                axis=axis,
+                limits=tuple(
+                    float(v[0])
+                    for v in (joint.position_lower_limits(), joint.position_upper_limits())
+                ),
+                cylinder=linkage,
+            )
+        )
+    tool = plant.GetFrameByName("tool_point").GetFixedPoseInBodyFrame().translation()
+    return CraneGeometry(joints=tuple(joints), tool_point=planar(tool))

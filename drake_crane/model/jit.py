@@ -62,7 +62,9 @@ for _f in (
 
 
 class LinkageParams(
-    collections.namedtuple("LinkageParams", "barrel_length rod_length offset dead_length branch")
+    collections.namedtuple(
+        "LinkageParams", "barrel_length rod_length offset dead_length branch prismatic"
+    )
 ):
     """``CylinderLinkage``'s fields that its kinematics reads, with the same methods."""
 

@@ -9,7 +9,7 @@ generalized forces ``tau = J_x(q)^T f_c`` (see ``cylinders.py``).
 import dataclasses as dc
 import logging
 import math
-import xml.etree.ElementTree as ET
+import re
 from pathlib import Path
 from xml.parsers import expat
 
@@ -22,27 +22,19 @@ from drake_crane.config import (
     MAX_MAGNITUDE,
     ConfigError,
     CraneModelConfig,
+    crane_cylinders,
     crane_file,
     input_file,
+    xml_tree,
 )
 
 # What a crane model must name: the kinematics (``geometry.crane_geometry``), the
-# controller's rigid bodies (``loop.build``) and the payload are read by these names.
+# controller's rigid bodies and the payload are read by these names. Each moving joint is
+# ``<c>_joint``, driven by the cylinder ``hydraulics.<c>`` between the frames
+# ``<c>_barrel_pin`` (on the joint's parent body) and ``<c>_rod_pin`` (on its child).
 CRANE_NAMES = {  # (singular, plural): names
-    ("body", "bodies"): ("base", "lift_boom", "tilt_boom", "payload"),
-    ("joint", "joints"): ("lift_joint", "tilt_joint"),
-    ("frame", "frames"): (
-        "lift_barrel_pin",
-        "lift_rod_pin",
-        "tilt_barrel_pin",
-        "tilt_rod_pin",
-        "tool_point",
-    ),
-}
-# Each revolute joint: (parent, child, the bodies its barrel pin and rod pin sit on).
-CRANE_JOINTS = {
-    "lift_joint": ("base", "lift_boom", "lift_barrel_pin", "lift_rod_pin"),
-    "tilt_joint": ("lift_boom", "tilt_boom", "tilt_barrel_pin", "tilt_rod_pin"),
+    ("body", "bodies"): ("base", "payload"),
+    ("frame", "frames"): ("tool_point",),
 }
 DEFAULT_CRANE = CraneModelConfig().urdf  # the HIAB XS 031
 PLANE_AXIS = (0.0, -1.0, 0.0)  # joint axes: angles about -y turn x towards z (geometry.py)
@@ -63,7 +55,7 @@ def add_crane(plant: MultibodyPlant, urdf: str = DEFAULT_CRANE):
     if len(models) != 1:
         raise ConfigError(f"{field}: must hold one model, holds {len(models)}")
     (model,) = models
-    has = {"body": plant.HasBodyNamed, "joint": plant.HasJointNamed, "frame": plant.HasFrameNamed}
+    has = {"body": plant.HasBodyNamed, "frame": plant.HasFrameNamed}
     for (kind, kinds), names in CRANE_NAMES.items():
         missing = [n for n in names if not has[kind](n, model)]
         if missing:
@@ -71,7 +63,7 @@ def add_crane(plant: MultibodyPlant, urdf: str = DEFAULT_CRANE):
                 f"{field}: no {kind} named {', '.join(missing)} "
                 f"(a crane model names the {kinds} {', '.join(names)})"
             )
-    _check_chain(plant, model, field)
+    _check_chain(plant, model, field, urdf)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", model))
     return model
 
@@ -89,15 +81,10 @@ def check_model_file(path: Path, field: str) -> None:
     file itself before Drake parses it. A file that is not well-formed XML is left to Drake's
     parser, which says where."""
     data, _ = input_file(path, field)
-    # Without namespace processing, as Drake reads it: its URDF extensions use a ``drake:``
-    # prefix that files need not declare (``ET.fromstring`` would refuse them).
-    builder, parser = ET.TreeBuilder(), expat.ParserCreate()
-    parser.StartElementHandler, parser.EndElementHandler = builder.start, builder.end
     try:
-        parser.Parse(data, True)
+        root = xml_tree(data)
     except expat.ExpatError:
         return
-    root = builder.close()
     for link in root.findall("link"):
         if link.get("name") != "world":  # Drake's name for the world body
             _check_inertial(link, f"{field}: link {link.get('name')!r}")
@@ -187,12 +174,12 @@ def _check_inertial(link, where):
 def _check_limits(joint, where):
     """Limits Drake would abort on, and the crane joints' range: where a ``<limit>`` is given,
     velocity and effort are finite and >= 0, and on a revolute or prismatic joint lower and
-    upper are finite with lower < upper; ``lift_joint`` and ``tilt_joint`` must give them
+    upper are finite with lower < upper; the chain's joints (``<c>_joint``) must give them
     (they pick the cylinder's operating branch)."""
     kind = joint.get("type")
     limit = joint.find("limit")
     if limit is None:
-        if joint.get("name") in CRANE_JOINTS:
+        if joint.get("name", "").endswith("_joint"):
             raise ConfigError(
                 f"{where}: no <limit>: must have finite limits lower < upper [rad] "
                 "(they pick its cylinder's operating branch)"
@@ -235,43 +222,90 @@ def _check_mesh(filename, directory: Path, where):
     input_file(path, what if str(path) == filename else f"{what} ({path})", limit=None, read=False)
 
 
-def _check_chain(plant, model, field):
-    """Two revolute joints about -y in series (base, lift boom, tilt boom), the pins on the
-    bodies each cylinder joins, the tool point and the welded payload on the tilt boom."""
-    for name, (parent, child, barrel, rod) in CRANE_JOINTS.items():
-        joint = plant.GetJointByName(name, model)
-        if joint.type_name() != "revolute":
-            raise ConfigError(f"{field}: {name} is {joint.type_name()}, must be revolute")
-        bodies = (joint.parent_body().name(), joint.child_body().name())
-        if bodies != (parent, child):
-            raise ConfigError(f"{field}: {name} joins {bodies}, must join ({parent}, {child})")
+def _xyz(v):
+    return "(" + ", ".join(f"{float(c):g}" for c in v) + ")"
+
+
+def _check_joint(plant, model, field, joint, parent):
+    """One joint of the chain: ``<c>_joint`` on ``parent``, revolute about -y or prismatic in
+    the x-z plane, its frame turned about y only, and its cylinder's pins on its two bodies."""
+    name, kind = joint.name(), joint.type_name()
+    if not name.endswith("_joint"):
+        raise ConfigError(
+            f"{field}: {kind} joint {name!r}: a moving joint is named <cylinder>_joint, "
+            "driven by the cylinder hydraulics.<cylinder>"
+        )
+    if kind not in ("revolute", "prismatic"):
+        raise ConfigError(
+            f"{field}: {name} is {kind}: a crane joint is revolute (a cylinder across it) "
+            "or prismatic (a cylinder along it)"
+        )
+    if joint.parent_body().name() != parent:
+        raise ConfigError(
+            f"{field}: {name} hangs on {joint.parent_body().name()}, must hang on {parent} "
+            "(the joints form one serial chain from base)"
+        )
+    if kind == "revolute":
         if max(abs(a - b) for a, b in zip(joint.revolute_axis(), PLANE_AXIS)) > 1e-12:
             raise ConfigError(
-                f"{field}: {name} axis {tuple(joint.revolute_axis())}: must be (0, -1, 0), "
+                f"{field}: {name} axis {_xyz(joint.revolute_axis())}: must be (0, -1, 0), "
                 "the crane moves in the x-z plane"
             )
-        R = joint.frame_on_parent().GetFixedPoseInBodyFrame().rotation().matrix()
-        if abs(R[1, 1] - 1.0) > 1e-12:
-            raise ConfigError(f"{field}: {name} origin rpy: only a pitch (about y) is allowed")
-        for pin, body in ((barrel, parent), (rod, child)):
-            on = plant.GetFrameByName(pin, model).body().name()
-            if on != body:
-                raise ConfigError(f"{field}: {pin} is on {on}, must be on {body}")
+    elif abs(joint.translation_axis()[1]) > 1e-12:
+        raise ConfigError(
+            f"{field}: {name} (prismatic) axis {_xyz(joint.translation_axis())}: must lie in "
+            "the x-z plane (y = 0), the crane moves in it"
+        )
+    R = joint.frame_on_parent().GetFixedPoseInBodyFrame().rotation().matrix()
+    if abs(R[1, 1] - 1.0) > 1e-12:
+        raise ConfigError(f"{field}: {name} origin rpy: only a pitch (about y) is allowed")
+    c = name.removesuffix("_joint")
+    pins = ((f"{c}_barrel_pin", parent), (f"{c}_rod_pin", joint.child_body().name()))
+    missing = [pin for pin, _ in pins if not plant.HasFrameNamed(pin, model)]
+    if missing:
+        raise ConfigError(
+            f"{field}: {kind} joint {name} has no cylinder: it needs the frames {c}_barrel_pin "
+            f"on {parent} and {c}_rod_pin on {joint.child_body().name()} (no {missing[0]})"
+        )
+    for pin, body in pins:
+        on = plant.GetFrameByName(pin, model).body().name()
+        if on != body:
+            raise ConfigError(f"{field}: {pin} is on {on}, must be on {body}")
+
+
+def _check_chain(plant, model, field, urdf):
+    """One serial chain of revolute and prismatic joints from the base, each driven by its
+    cylinder between pins on its two bodies; the tool point and the welded payload on the
+    last body; every other joint fixed, and every body hanging from the crane."""
+    moving = [
+        plant.get_joint(i)
+        for i in plant.GetJointIndices(model)
+        if plant.get_joint(i).type_name() != "weld"
+    ]
+    for joint in moving:
+        if not joint.name().endswith("_joint"):
+            _check_joint(plant, model, field, joint, joint.parent_body().name())
+    by_name = {j.name(): j for j in moving}
+    chain = [by_name.get(f"{c}_joint") for c in crane_cylinders(urdf)]
+    if not moving or None in chain or len(chain) != len(moving):
+        raise ConfigError(
+            f"{field}: its moving joints ({', '.join(sorted(by_name)) or 'none'}) must form one "
+            "serial chain from base"
+        )
+    parent = "base"
+    for joint in chain:
+        _check_joint(plant, model, field, joint, parent)
+        parent = joint.child_body().name()
     on = plant.GetFrameByName("tool_point", model).body().name()
-    if on != "tilt_boom":
-        raise ConfigError(f"{field}: tool_point is on {on}, must be on tilt_boom")
+    if on != parent:
+        raise ConfigError(f"{field}: tool_point is on {on}, must be on {parent} (the chain's tip)")
     for index in plant.GetJointIndices(model):
         joint = plant.get_joint(index)
         if joint.child_body().name() == "base":
             raise ConfigError(f"{field}: {joint.name()} holds base; base is welded to the world")
-        if joint.name() not in CRANE_JOINTS and joint.type_name() != "weld":
-            raise ConfigError(
-                f"{field}: {joint.name()} is {joint.type_name()}; besides lift_joint and "
-                "tilt_joint every joint must be fixed (the crane has two degrees of freedom)"
-            )
-    welded = {b.name() for b in plant.GetBodiesWeldedTo(plant.GetBodyByName("tilt_boom", model))}
+    welded = {b.name() for b in plant.GetBodiesWeldedTo(plant.GetBodyByName(parent, model))}
     if "payload" not in welded:
-        raise ConfigError(f"{field}: payload must be welded (a fixed joint) to tilt_boom")
+        raise ConfigError(f"{field}: payload must be welded (a fixed joint) to {parent}")
     holds = {
         plant.get_joint(i).child_body().name(): plant.get_joint(i)
         for i in plant.GetJointIndices(model)
@@ -283,7 +317,7 @@ def _check_chain(plant, model, field):
         if joint is None:
             raise ConfigError(
                 f"{field}: link {name!r} hangs on no joint (it would float free): every link "
-                "but base hangs from the crane by a joint (fixed, or lift_joint and tilt_joint)"
+                "but base hangs from the crane by a joint (fixed, or one of the chain's)"
             )
         if joint.parent_body().index() == plant.world_body().index():
             raise ConfigError(
@@ -305,15 +339,15 @@ class _JointLimitNotice(logging.Filter):
     prepares the notice in ``Finalize`` and logs it the first time a
     computation would have needed the limits (the reaction forces that the
     power-flow recorder reads), so the filter stays on Drake's logger; it
-    drops only the notice that names these two joints.
+    drops only the notice that names a crane's chain joints (``<c>_joint``) alone.
     """
 
     def filter(self, record):
         message = record.getMessage()
-        return not (
-            "does not handle joint limits" in message
-            and message.endswith("'lift_joint', 'tilt_joint'")
-        )
+        if "does not handle joint limits" not in message:
+            return True
+        named = re.findall(r"'([^']*)'", message.rsplit(":", 1)[-1])
+        return not (named and all(n.endswith("_joint") for n in named))
 
 
 _NOTICE = _JointLimitNotice()

@@ -29,7 +29,7 @@ def pressure_noise(sensors, period, duration, cylinders=2):
 
 @register_jitable
 def encoder(link, q, resolution):
-    """The measured piston position (quantized) and the joint angle that gives it.
+    """The measured piston position (quantized) and the joint position that gives it.
 
     ``ok`` is false where that position is out of the pins' reach, which the
     caller reports (``CylinderLinkage.joint_angle`` raises for it).
@@ -37,6 +37,8 @@ def encoder(link, q, resolution):
     x = link.piston(q)[0]
     if resolution > 0:
         x = round(x / resolution) * resolution
+    if link.prismatic:  # the cylinder along its joint: the joint position is the piston's
+        return x, x, True
     c = link.joint_cosine(x)
     ok = -1.0 <= c <= 1.0
     return x, link.angle_of_cosine(c) if ok else 0.0, ok

@@ -83,7 +83,7 @@ class CraneStation(Diagram):
         self.plant, self.scene_graph = make_plant(
             self._builder, scene_graph=meshcat is not None, urdf=config.crane.urdf
         )
-        self.geometry = crane_geometry(self.plant, config.hydraulics)
+        self.geometry = crane_geometry(self.plant, config)
         self.cylinder_names = tuple(name for name, _ in config.cylinders())
         self.meshcat = meshcat
         self.chambers, self.supply = [], None

@@ -28,7 +28,7 @@ def inspect_crane(config: CraneConfig) -> dict:
     """The crane of ``config`` as the package reads it (JSON-ready, SI units)."""
     validate(config)
     plant = make_plant(urdf=config.crane.urdf)[0]
-    g = crane_geometry(plant, config.hydraulics)
+    g = crane_geometry(plant, config)
     ctx = plant.CreateDefaultContext()  # the payload's mass is 0 until a run sets it
     bodies = {}
     for boom in ("lift_boom", "tilt_boom"):

@@ -455,7 +455,7 @@ def held_pose(config: CraneConfig, q=None, tool=None, fields=("pose", "pose_tool
             "linearised on the ideal source)"
         )
     plant = make_plant(urdf=config.crane.urdf)[0]
-    geometry = crane_geometry(plant, config.hydraulics)
+    geometry = crane_geometry(plant, config)
     field = fields[0]
     if tool is not None:
         field = fields[1]
