@@ -29,6 +29,11 @@ valve: !Smimo                 # one of !Smimo, !FourWay, or a name: smimo, four_
     k_fa: 4.5e-8              # [P] Table I: k_fak
     k_fb: 7.0e-8              # [P] Table I: k_fbk
     alpha: 217.3913043478261  # [P] Sec. VI: 1e5 Pa / 460 N
+  extension:                  # [D] the telescope's, as the lift's
+    k_x: 0.01                 # [D] a quarter of Table I's k_x (0.04, 0.02): stable with a 30 Hz spool (README)
+    k_fa: 5.0e-8              # [P] Table I: k_fak
+    k_fb: 5.0e-8              # [P] Table I: k_fbk
+    alpha: 217.3913043478261  # [P] Sec. VI: 1e5 Pa / 460 N
 # valve: !FourWay
 #   lift:
 #     k_x: 0.02               # [D] half of Table I's k_x (0.04, 0.02): stable with the spool
@@ -36,6 +41,9 @@ valve: !Smimo                 # one of !Smimo, !FourWay, or a name: smimo, four_
 #   tilt:
 #     k_x: 0.01               # [D] half of Table I's k_x (0.04, 0.02): stable with the spool
 #     k_f: 4.5e-8             # [D] the load-pressure force gain: Table I's k_fak
+#   extension:                # [D] the telescope's, as the lift's
+#     k_x: 0.02               # [D] half of Table I's k_x (0.04, 0.02): stable with the spool
+#     k_f: 5.0e-8             # [D] the load-pressure force gain: Table I's k_fak
 mode: realistic               # ideal | realistic
 payload_kg: 0.0               # [P] Sec. I: rated payload 475 kg; the experiments' payload is not stated
 allow_overload: false         # [D] true accepts payload_kg above crane.rated_payload_kg
@@ -234,6 +242,8 @@ controller: !Vdc              # one of !Vdc, !Baseline, or a name: vdc, baseline
     lambda_: 11.0
   tilt:                       # [P] lambda_4
     lambda_: 15.0
+  extension:                  # [D] the telescope's, as the lift's
+    lambda_: 11.0
   model_friction_lift:        # the controller's friction model: [R], as the plant
     coulomb_pos: 4000.0       # [R] F_Cp
     coulomb_neg: 4000.0       # [R] F_Cn
@@ -244,6 +254,15 @@ controller: !Vdc              # one of !Vdc, !Baseline, or a name: vdc, baseline
     stribeck_decay: 10.0      # [R] phi_v
     smoothing: 1000.0         # [D] tanh slope, 1/(1 mm/s); [R]'s delta1 = 30000 is too stiff (20 us)
   model_friction_tilt:        # the controller's friction model: [R], as the plant
+    coulomb_pos: 4000.0       # [R] F_Cp
+    coulomb_neg: 4000.0       # [R] F_Cn
+    stribeck_pos: 0.0         # [R] F_Sp
+    stribeck_neg: 0.0         # [R] F_Sn
+    viscous_pos: 3000.0       # [R] b_p
+    viscous_neg: 3000.0       # [R] b_n
+    stribeck_decay: 10.0      # [R] phi_v
+    smoothing: 1000.0         # [D] tanh slope, 1/(1 mm/s); [R]'s delta1 = 30000 is too stiff (20 us)
+  model_friction_extension:   # the controller's friction model: [R], as the plant
     coulomb_pos: 4000.0       # [R] F_Cp
     coulomb_neg: 4000.0       # [R] F_Cn
     stribeck_pos: 0.0         # [R] F_Sp

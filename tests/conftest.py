@@ -39,8 +39,7 @@ def model_and_plant(request, plant, geometry, config):
     model = controller_model(
         config,
         geometry,
-        boom_params(plant, ctx, "lift_boom"),
-        boom_params(plant, ctx, "tilt_boom"),
+        [boom_params(plant, ctx, "lift_boom"), boom_params(plant, ctx, "tilt_boom")],
         setup_for(config.valve).cylinder_gains(config),
     )
     return model, ctx

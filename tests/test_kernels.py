@@ -209,10 +209,9 @@ def test_compiled_sampled_step_is_the_python_step(valve, policy, adapting):
         q_m, plan = np.array(s[:2]), law.available(ps)
         results = []
         for steps in (law.steps, python):
-            new, u, raw = np.empty(len(z)), [np.empty(n // 2), np.empty(n // 2)], np.empty(n)
-            args = (z, x_m, q_m, p[:2], p[2:], ps, plan, d, new, *u, raw)
-            steps.sampled_update(*args)
-            results.append([new, *u, raw])
+            new, u, raw = np.empty(len(z)), np.empty(n), np.empty(n)
+            steps.sampled_update(z, x_m, q_m, p, ps, plan, d, new, u, raw)
+            results.append([new, u, raw])
         for compiled_values, python_values in zip(*results):
             np.testing.assert_allclose(compiled_values, python_values, rtol=1e-13, atol=1e-12)
         saturated += np.any(np.abs(results[0][0][:n]) == law.limit)
@@ -227,7 +226,7 @@ def test_compiled_ideal_output_is_the_float_model(valve, policy, adapting):
         s, p, ps, d = _random_inputs(h, config)
         theta = np.array(law.theta0) * RNG.uniform(0.5, 1.5, 4)
         model = vdc_models(config, h.station).controller_model
-        req = vdc.required(model, s[:2], s[2:], d[0:2], d[2:4], d[4:6], theta2=theta)
+        req = vdc.required(model, s[:2], s[2:], d[0:2], d[2:4], d[4:6], tip=theta)
         dtheta = np.array(vdc.adaptation_rate(req.chain, theta, law.adaptation))
         expected = _ideal_reference(law, s, p, ps, d, theta, dtheta)
         for steps in (law.steps, python):
@@ -235,7 +234,7 @@ def test_compiled_ideal_output_is_the_float_model(valve, policy, adapting):
             steps.ideal_adaptation_rate(s, d, theta, rate)
             np.testing.assert_allclose(rate, dtheta, rtol=1e-12, atol=1e-12)
             out = np.empty(n_log)
-            steps.ideal_output(s, p[:2], p[2:], ps, law.available(ps), d, theta, dtheta, out)
+            steps.ideal_output(s, p, ps, law.available(ps), d, theta, dtheta, out)
             np.testing.assert_allclose(out, expected, rtol=1e-12, atol=1e-9)
 
 

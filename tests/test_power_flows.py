@@ -276,7 +276,7 @@ def test_required_pivot_forces_are_drakes_joint_reactions(plant, model_and_plant
     req = vdc.required(model, q, qd, x, xd, xdd)
     reactions, accel, _, _ = _driven(plant, ctx, q, qd, req.chain.f_c)
     np.testing.assert_allclose(accel, qdd, rtol=1e-9, atol=1e-9)
-    for F, f_required in zip(reactions, (req.chain.f_T1, req.chain.f_T3)):
+    for F, f_required in zip(reactions, (req.chain.f_T[0][:2], req.chain.f_T[1][:2])):
         size = math.hypot(*F[:2])
         assert size > 100.0  # the pivots carry the booms' weight
         np.testing.assert_allclose(F[:2], f_required, rtol=1e-9, atol=1e-9 * size)
@@ -302,7 +302,7 @@ def test_newton_euler_gives_drakes_joint_reactions(plant, model_and_plant, q, qd
         w = plant.EvalBodySpatialVelocityInWorld(ctx, body).rotational()
         a_o = rot(-phi, planar(a.translational()))
         motion.append((a_o, -float(a.rotational()[1]), -float(w[1]), rot(-phi, gravity)))
-    O1, O2 = model.lift_body, model.tilt_body
+    O1, O2 = model.bodies[0], model.bodies[1]
 
     def at(f, n_W, r, phi):  # a pin force f n_W at r, in the body frame at its origin
         F = rot(-phi, (f * n_W[0], f * n_W[1]))

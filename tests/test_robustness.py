@@ -114,7 +114,7 @@ def test_model_mass_scales_the_controllers_static_load(base):
             [s.lift_f_cr, s.tilt_f_cr], scale * np.array([f.lift_f_cr, f.tilt_f_cr]), rtol=1e-12
         )
         assert (
-            _models(h).plant_model.lift_body.theta == _models(nominal).plant_model.lift_body.theta
+            _models(h).plant_model.bodies[0].theta == _models(nominal).plant_model.bodies[0].theta
         )
 
 
@@ -135,9 +135,9 @@ def test_unknown_payload_is_in_the_plant_not_in_the_model(base):
     requires the nominal forces; with adaptation on, O2's parameters move at once."""
     nominal = _built(base, "nominal")
     h = _built(base, "payload 475 kg")
-    added = _models(h).plant_model.tilt_body.mass - _models(nominal).plant_model.tilt_body.mass
+    added = _models(h).plant_model.bodies[1].mass - _models(nominal).plant_model.bodies[1].mass
     assert added == pytest.approx(base.crane.rated_payload_kg)
-    assert _models(h).controller_model.tilt_body.mass == _models(nominal).plant_model.tilt_body.mass
+    assert _models(h).controller_model.bodies[1].mass == _models(nominal).plant_model.bodies[1].mass
     ahead = (2e-3, -2e-3)
     s, f = _first_sample(h, ahead), _first_sample(nominal, ahead)
     assert (s.lift_f_cr, s.tilt_f_cr) == (f.lift_f_cr, f.tilt_f_cr)

@@ -109,8 +109,7 @@ def test_meter_in_pressure_of_each_set_up(geometry):
     model = controller_model(
         config,
         geometry,
-        boom_params(plant, ctx, "lift_boom"),
-        boom_params(plant, ctx, "tilt_boom"),
+        [boom_params(plant, ctx, "lift_boom"), boom_params(plant, ctx, "tilt_boom")],
         setup_for("smimo").cylinder_gains(config),
     )
     cyl = model.lean.cylinders[0]
@@ -143,7 +142,7 @@ def test_on_demand_demand_is_the_highest_meter_in_need_plus_the_margin():
         handles.loggers["demand"] = LogVectorOutput(port, builder, c.simulation.log_period)
 
     r = simulate(c, build_diagram(c, extend=extend))
-    row = control_log_view(setup_for("smimo"))(r.logs["control"])
+    row = control_log_view(setup_for("smimo"), r.names)(r.logs["control"])
     p_s = r.logs["supply_pressure"][0]
     need = np.zeros_like(p_s)
     for cyl in ("lift", "tilt"):

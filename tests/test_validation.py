@@ -258,8 +258,8 @@ OLD_NON_NEGATIVE = [
 
 def test_the_ranges_beside_the_fields_say_what_validate_said():
     texts = {where: allowed.text(kind) for where, (allowed, kind) in RANGED.items()}
-    for where in [w for w in texts if w.startswith("hydraulics.extension.")]:  # the telescope
-        assert texts.pop(where) == texts[where.replace(".extension.", ".lift.", 1)], where
+    for where in [w for w in texts if "extension." in w]:  # the telescope's, as the lift's
+        assert texts.pop(where) == texts[where.replace("extension.", "lift.", 1)], where
     for where in OLD_POSITIVE:
         assert texts.pop(where) == "a finite number > 0", where
     for where in OLD_NON_NEGATIVE:

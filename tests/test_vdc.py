@@ -32,7 +32,7 @@ def _drake_tau(plant, ctx, q, qd, qdd):
 def test_coriolis_matrix_is_skew(model_and_plant):
     """C(w) from ``rigid_body_force`` (columns by unit required twists) has C + C^T = 0."""
     model, _ = model_and_plant
-    for body in (model.lift_body, model.tilt_body):
+    for body in (model.bodies[0], model.bodies[1]):
         w = 0.7
         C = np.column_stack(
             [vdc.rigid_body_force(body.theta, w, tuple(e), (0, 0, 0), (0, 0)) for e in np.eye(3)]
@@ -115,8 +115,8 @@ def test_cylinder_moment_arm_is_jacobian(model_and_plant):
     g = model.geometry
     for q in [(-2.0, -1.0), (-1.2, -0.3)]:
         chain = vdc.rigid_chain(model, q, (0, 0), (0, 0), (0, 0), 0.0)
-        assert cross(g.lift.rod_pin_child, chain.n2) == pytest.approx(g.lift.piston(q[0])[1])
-        assert cross(g.tilt.rod_pin_child, chain.n4) == pytest.approx(g.tilt.piston(q[1])[1])
+        assert cross(g.lift.rod_pin_child, chain.n[0]) == pytest.approx(g.lift.piston(q[0])[1])
+        assert cross(g.tilt.rod_pin_child, chain.n[1]) == pytest.approx(g.tilt.piston(q[1])[1])
 
 
 def _inputs():

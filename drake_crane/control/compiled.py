@@ -141,16 +141,16 @@ def law_params(law, period=1.0, filter_gain=1.0) -> LawParams:
 
 @register_jitable
 def sizes(P):
-    """``(commands, references, log row)`` sizes for both cylinders."""
-    n = 2 * P.commands
-    return n, 2 * P.references, n + 2 * P.log_row
+    """``(commands, references, log row)`` sizes over every cylinder."""
+    n = len(P.lean.cylinders)
+    return n * P.commands, n * P.references, n * (P.commands + P.log_row)
 
 
 @register_jitable
 def references(P, f_pr, xdot_r, ps, out):
-    """``out``: each cylinder's references (``law_references``), lift then tilt."""
+    """``out``: each cylinder's references (``law_references``), base to tip."""
     m = P.references
-    for k in range(2):
+    for k in range(len(P.lean.cylinders)):
         refs = law_references(P.laws[k], P.lean.cylinders[k], f_pr[k], xdot_r[k], ps)
         for i in range(m):
             out[k * m + i] = refs[i]
@@ -162,12 +162,11 @@ def commands(P, x, xdot, xdot_r, f_cr, f_pr, p, refs, rates, ps, out):
 
     The row is ``xdot_r, f_cr, f_pr`` (the set-ups' ``COMMON_LOG_FIELDS``)
     and the set-up's extra fields (``law_log``), per cylinder; ``refs``/``rates``: as
-    ``references`` writes them, and their rates; ``p``: ``[p_a1, p_b1, p_a2,
-    p_b2]``.
+    ``references`` writes them, and their rates; ``p``: ``[p_a, p_b]`` per cylinder.
     """
     n, _, _ = sizes(P)
     m, per, row = P.references, P.commands, P.log_row
-    for k in range(2):
+    for k in range(len(P.lean.cylinders)):
         law, cyl = P.laws[k], P.lean.cylinders[k]
         r, dr = refs[k * m : (k + 1) * m], rates[k * m : (k + 1) * m]
         u = law_command(law, cyl, x[k], xdot[k], xdot_r[k], p[2 * k], p[2 * k + 1], r, dr, ps)
@@ -188,40 +187,56 @@ def saturate(u, limit):
 
 
 @register_jitable
-def sampled_update(P, z, x_m, q_m, lift_p, tilt_p, ps, ps_plan, d, new, lift_u, tilt_u, raw):
+def _tip(P, theta):
+    """The last link's inertial parameters: adapted (``theta``) or the model's."""
+    if P.adapting:
+        return (theta[0], theta[1], theta[2], theta[3])
+    return P.lean.thetas[len(P.lean.thetas) - 1]
+
+
+@register_jitable
+def sampled_update(P, z, x_m, q_m, p, ps, ps_plan, d, new, held, raw):
     """One step of the sampled controller: ``new`` from the state ``z``.
 
     Its readings (the station's sensors): the encoders' piston positions
-    ``x_m`` and the joint angles ``q_m`` they give, each cylinder's measured
-    pressures ``[p_a, p_b]``, the supply pressure ``ps`` (``ps_plan``: what
+    ``x_m`` and the joint positions ``q_m`` they give, every cylinder's measured
+    pressures ``[p_a, p_b]`` in ``p``, the supply pressure ``ps`` (``ps_plan``: what
     the references may plan for, ``Supply.available_pressure``); ``d``: the
-    desired piston motion. ``lift_u``/``tilt_u`` get each cylinder's held
-    commands, ``raw`` the commands before saturation; the supply demand is
-    left at 0.
+    desired piston motion. ``held`` gets the held commands (each cylinder's in
+    turn), ``raw`` the commands before saturation; the supply demand is left at 0.
     """
     lean, T, a = P.lean, P.period, P.filter
+    nc = len(lean.cylinders)
     n, n_ref, n_log = sizes(P)
     at = P.state
     LOG, X, XD, PREV, RATE, TH = at.log, at.x, at.xdot, at.prev, at.rate, at.theta
-    c1, c2 = lean.cylinders
-    x0, x1, q0, q1 = x_m[0], x_m[1], q_m[0], q_m[1]
     started = z[at.started] > 0
-    xp0, xp1 = (z[X], z[X + 1]) if started else (x0, x1)
-    v1, v2 = z[XD], z[XD + 1]
-    xdot0 = v1 + a * ((x0 - xp0) / T - v1)
-    xdot1 = v2 + a * ((x1 - xp1) / T - v2)
-    kin = (c1.link.piston(q0), c2.link.piston(q1))
-    qd = (xdot0 / kin[0][1], xdot1 / kin[1][1])
-    p = (lift_p[0], lift_p[1], tilt_p[0], tilt_p[1])
+    q = []
+    xdot = []
+    kin = []
+    qd = []
+    for k in range(nc):
+        xk = x_m[k]
+        xp = z[X + k] if started else xk
+        v = z[XD + k]
+        vk = v + a * ((xk - xp) / T - v)
+        kk = lean.cylinders[k].link.piston(q_m[k])
+        q.append(q_m[k])
+        xdot.append(vk)
+        kin.append(kk)
+        qd.append(vk / kk[1])
     theta = (z[TH], z[TH + 1], z[TH + 2], z[TH + 3])
-    desired = (d[0], d[1], d[2], d[3], d[4], d[5])
-    fields = vdc.required_tuple(
-        lean, kin, (q0, q1), qd, desired, True, theta if P.adapting else lean.theta2
-    )
-    x_m, xdot_m, xdot_r, _, chain, f_pr = fields
+    fields = vdc.required_tuple(lean, kin, q, qd, d, True, _tip(P, theta))
+    x_r, xdot_m, xdot_r, _, chain, f_pr = fields
     if P.adapting:
         dtheta = vdc.adaptation_rate_of(
-            chain[0][1], chain[1][1], chain[3], theta, P.rho, P.theta_min, P.theta_max
+            chain[0][nc - 1],
+            chain[1][nc - 1],
+            chain[3][nc - 1],
+            theta,
+            P.rho,
+            P.theta_min,
+            P.theta_max,
         )
         theta = (
             theta[0] + T * dtheta[0],
@@ -237,7 +252,7 @@ def sampled_update(P, z, x_m, q_m, lift_p, tilt_p, ps, ps_plan, d, new, lift_u, 
         f = z[RATE + i]
         rate[i] = f + a * ((flat[i] - prev) / T - f)
     row = np.empty(n_log)
-    commands(P, x_m, xdot_m, xdot_r, chain[4], f_pr, p, flat, rate, ps, row)
+    commands(P, x_r, xdot_m, xdot_r, chain[4], f_pr, p, flat, rate, ps, row)
     saturations = z[at.saturations]
     for i in range(n):
         u = saturate(row[i], P.limit)
@@ -245,79 +260,92 @@ def sampled_update(P, z, x_m, q_m, lift_p, tilt_p, ps, ps_plan, d, new, lift_u, 
         new[LOG + i] = u
         raw[i] = row[i]
     new[LOG + n : LOG + n_log] = row[n:]
-    new[X], new[X + 1] = x0, x1
-    new[XD], new[XD + 1] = xdot0, xdot1
+    for k in range(nc):
+        new[X + k] = x_m[k]
+        new[XD + k] = xdot[k]
     new[PREV : PREV + n_ref] = flat
     new[RATE : RATE + n_ref] = rate
     new[at.started], new[at.saturations], new[at.demand] = 1.0, saturations, 0.0
     for i in range(4):
         new[TH + i] = theta[i]
-    per = P.commands
-    for i in range(per):
-        lift_u[i] = new[LOG + i]
-        tilt_u[i] = new[LOG + per + i]
+    for i in range(n):
+        held[i] = new[LOG + i]
+
+
+@register_jitable
+def _state(P, s):
+    """The plant state ``s`` as joint positions and rates, and each cylinder's piston."""
+    nc = len(P.lean.cylinders)
+    q = [s[k] for k in range(nc)]
+    qd = [s[nc + k] for k in range(nc)]
+    kin = [P.lean.cylinders[k].link.piston(q[k]) for k in range(nc)]
+    return q, qd, kin
 
 
 @register_jitable
 def ideal_adaptation_rate(P, s, d, theta, out):
-    """``out``: O2's parameter rates (``vdc.adaptation_rate``) at the plant state ``s``."""
+    """``out``: the tip link's parameter rates (``vdc.adaptation_rate``) at the plant state
+    ``s``."""
     lean = P.lean
-    c1, c2 = lean.cylinders
-    q = (s[0], s[1])
-    kin = (c1.link.piston(q[0]), c2.link.piston(q[1]))
+    nc = len(lean.cylinders)
+    q, qd, kin = _state(P, s)
     th = (theta[0], theta[1], theta[2], theta[3])
-    chain = vdc.required_tuple(
-        lean, kin, q, (s[2], s[3]), (d[0], d[1], d[2], d[3], d[4], d[5]), False, th
-    )[4]
+    chain = vdc.required_tuple(lean, kin, q, qd, d, False, th)[4]
     rates = vdc.adaptation_rate_of(
-        chain[0][1], chain[1][1], chain[3], th, P.rho, P.theta_min, P.theta_max
+        chain[0][nc - 1],
+        chain[1][nc - 1],
+        chain[3][nc - 1],
+        th,
+        P.rho,
+        P.theta_min,
+        P.theta_max,
     )
     for i in range(4):
         out[i] = rates[i]
 
 
 @register_jitable
-def ideal_output(P, s, lift_p, tilt_p, ps, ps_plan, d, theta, dtheta, out):
+def ideal_output(P, s, p, ps, ps_plan, d, theta, dtheta, out):
     """``out``: the ideal controller's saturated commands, then its log row.
 
-    ``s``: the plant state; ``lift_p``/``tilt_p``: each cylinder's ``[p_a,
-    p_b]``; ``ps``: the supply pressure (``ps_plan``: what the references may
-    plan for); ``theta``/``dtheta``: O2's adapted parameters and their rates
-    (read only when adapting).
+    ``s``: the plant state; ``p``: every cylinder's ``[p_a, p_b]`` in turn; ``ps``: the
+    supply pressure (``ps_plan``: what the references may plan for); ``theta``/``dtheta``:
+    the tip link's adapted parameters and their rates (read only when adapting).
     """
     lean = P.lean
+    nc = len(lean.cylinders)
     n, m, n_log = sizes(P)
-    c1, c2 = lean.cylinders
-    q, qd = (s[0], s[1]), (s[2], s[3])
-    p = (lift_p[0], lift_p[1], tilt_p[0], tilt_p[1])
-    xdot = (c1.link.piston(q[0])[1] * qd[0], c2.link.piston(q[1])[1] * qd[1])
-    f_c = vdc.model_cylinder_forces_of(lean, p[0], p[1], p[2], p[3], xdot)
+    q, qd, kin = _state(P, s)
+    xdot = np.empty(nc)
+    for k in range(nc):
+        xdot[k] = kin[k][1] * qd[k]
+    f_c = vdc.model_cylinder_forces_of(lean, p, xdot)
     qdd = vdc.forward_dynamics_of(lean, q, qd, f_c)
     if P.adapting:
         th = (theta[0], theta[1], theta[2], theta[3])
         dth = (dtheta[0], dtheta[1], dtheta[2], dtheta[3])
     else:
-        th, dth = lean.theta2, (0.0, 0.0, 0.0, 0.0)
+        th, dth = lean.thetas[nc - 1], (0.0, 0.0, 0.0, 0.0)
     h = COMPLEX_STEP
     fields = vdc.required_along_tuple(lean, complex(0.0, h), q, qd, qdd, d, th, dth)
     x, xdot_a, xdot_r, _, chain, f_pr = fields
-    z = np.empty(m + 10, dtype=np.complex128)
+    z = np.empty(m + 5 * nc, dtype=np.complex128)
     references(P, f_pr, xdot_r, ps_plan, z)
-    for k in range(2):
+    for k in range(nc):
         z[m + k] = x[k]
-        z[m + 2 + k] = xdot_a[k]
-        z[m + 4 + k] = xdot_r[k]
-        z[m + 6 + k] = chain[4][k]
-        z[m + 8 + k] = f_pr[k]
+        z[m + nc + k] = xdot_a[k]
+        z[m + 2 * nc + k] = xdot_r[k]
+        z[m + 3 * nc + k] = chain[4][k]
+        z[m + 4 * nc + k] = f_pr[k]
     value, rate = z.real.copy(), z.imag / h
     row = np.empty(n_log)
     commands(
         P,
-        value[m : m + 2],
-        value[m + 2 : m + 4],
-        value[m + 4 : m + 6],
-        value[m + 6 : m + 8],
-        value[m + 8 : m + 10],
+        value[m : m + nc],
+        value[m + nc : m + 2 * nc],
+        value[m + 2 * nc : m + 3 * nc],
+        value[m + 3 * nc : m + 4 * nc],
+        value[m + 4 * nc : m + 5 * nc],
         p,
         value[:m],
         rate[:m],

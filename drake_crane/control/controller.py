@@ -11,7 +11,7 @@
   reference rates by filtered backward differences, and saturates its commands.
 
 Both output ``valve_command`` (the set-up's commands of both cylinders, in V)
-and ``control_log``, whose fields ``control_log_fields(setup)`` names (a
+and ``control_log``, whose fields ``control_log_fields(setup, names)`` names (a
 ``namedview`` reads it by name).
 """
 
@@ -21,23 +21,24 @@ import numpy as np
 from pydrake.common.containers import namedview
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from drake_crane.config import CYLINDERS, CraneConfig
+from drake_crane.config import CraneConfig
 from drake_crane.control import compiled, vdc
 from drake_crane.control.setups import ValveSetup
 from drake_crane.model.supplies import make_supply
 
-THETA_FIELDS = ("theta_m", "theta_mx", "theta_mz", "theta_I")  # O2's inertial parameters
+THETA_FIELDS = ("theta_m", "theta_mx", "theta_mz", "theta_I")  # the tip link's parameters
 
 
-def control_log_fields(setup: ValveSetup) -> tuple:
-    """The ``control_log`` fields: every command, then each cylinder's log fields."""
-    commands = [f"{c}_{u}" for c in CYLINDERS for u in setup.command_names]
-    return (*commands, *(f"{c}_{f}" for c in CYLINDERS for f in setup.log_fields()))
+def control_log_fields(setup: ValveSetup, names) -> tuple:
+    """The ``control_log`` fields of the cylinders ``names``: every command, then each
+    cylinder's log fields."""
+    commands = [f"{c}_{u}" for c in names for u in setup.command_names]
+    return (*commands, *(f"{c}_{f}" for c in names for f in setup.log_fields()))
 
 
-def control_log_view(setup: ValveSetup):
+def control_log_view(setup: ValveSetup, names):
     """A ``namedview`` class over a ``control_log`` vector or its ``fields x samples`` log."""
-    return namedview(f"{type(setup).__name__}ControlLog", control_log_fields(setup))
+    return namedview(f"{type(setup).__name__}ControlLog", control_log_fields(setup, names))
 
 
 _SUCCEEDED = EventStatus.Succeeded()  # returned by value: one object serves every update
@@ -54,10 +55,11 @@ class VdcLaw:
         self.setup = setup
         self.model = model
         self.laws = laws
+        self.names = tuple(name for name, _ in config.cylinders())
         self.limit = config.hydraulics.command_limit
         self.num_commands = setup.num_commands(len(laws))
         self.adaptation = config.controller.adaptation
-        self.theta0 = model.tilt_body.theta
+        self.theta0 = model.bodies[-1].theta
         supply = make_supply(config)
         self.available = supply.available_pressure
         self.demands = supply.takes_setpoint  # the sampled controller computes its demand
@@ -67,7 +69,8 @@ class VdcLaw:
         c = config.controller
         self.period = c.sample_period
         self.filter = 1.0 - math.exp(-2 * math.pi * c.rate_filter_hz * c.sample_period)
-        self.state_layout = sampled_state_layout(setup)  # where the sampled steps keep what
+        # where the sampled steps keep what
+        self.state_layout = sampled_state_layout(setup, self.names)
         self.steps = compiled.CompiledLaw(compiled.law_params(self, self.period, self.filter))
 
     def references(self, f_pr, xdot_r, ps):
@@ -103,24 +106,31 @@ class _Inputs:
     (the inversions and the split use it) and ``desired_piston``.
     """
 
-    def __init__(self, system, measured: bool):
+    def __init__(self, system, names, measured: bool):
+        n = len(names)
         if measured:
-            self.joints = system.DeclareVectorInputPort("joint_position_measured", 2)
+            self.joints = system.DeclareVectorInputPort("joint_position_measured", n)
             self.pistons = [
-                system.DeclareVectorInputPort(f"{c}_piston_position_measured", 1) for c in CYLINDERS
+                system.DeclareVectorInputPort(f"{c}_piston_position_measured", 1) for c in names
             ]
             suffix = "_measured"
         else:
-            self.state = system.DeclareVectorInputPort("joint_state", 4)
+            self.state = system.DeclareVectorInputPort("joint_state", 2 * n)
             suffix = ""
-        self.pressures = [
-            system.DeclareVectorInputPort(f"{c}_pressures{suffix}", 2) for c in CYLINDERS
-        ]
-        self.desired = system.DeclareVectorInputPort("desired_piston", 8)
+        self.pressures = [system.DeclareVectorInputPort(f"{c}_pressures{suffix}", 2) for c in names]
+        self.desired = system.DeclareVectorInputPort("desired_piston", 4 * n)
         self.supply = system.DeclareVectorInputPort("supply_pressure_measured", 1)
+        self.p = np.empty(2 * n)  # every cylinder's pressures, gathered
 
     def pressures_of(self, context):
         return [p.Eval(context).tolist() for p in self.pressures]
+
+    def gather_pressures(self, context):
+        """Every cylinder's ``[p_a, p_b]`` in turn, as one array."""
+        p = self.p
+        for k, port in enumerate(self.pressures):
+            p[2 * k : 2 * k + 2] = port.Eval(context)
+        return p
 
 
 def _command_output(system, law, log_port):
@@ -141,11 +151,11 @@ class IdealVdcController(LeafSystem):
         super().__init__()
         self.set_name("vdc_controller")
         self.law = law
-        self.inputs = _Inputs(self, measured=False)
+        self.inputs = _Inputs(self, law.names, measured=False)
         everything = {self.all_input_ports_ticket(), self.time_ticket()}
         self.adapting = law.adaptation.enabled
         if self.adapting:
-            # O2's estimated inertial parameters are continuous states.
+            # The tip link's estimated inertial parameters are continuous states.
             self.DeclareContinuousState(BasicVector(list(law.theta0)))
             everything.add(self.xc_ticket())
             self.rate_port = self.DeclareVectorOutputPort(
@@ -159,13 +169,13 @@ class IdealVdcController(LeafSystem):
             )
         self.log_port = self.DeclareVectorOutputPort(
             "control_log",
-            len(control_log_fields(law.setup)),
+            len(control_log_fields(law.setup, law.names)),
             self._calc,
             prerequisites_of_calc=everything,
         )
         _command_output(self, law, self.log_port)
         self.no_theta = np.zeros(4)
-        self.LogView = control_log_view(law.setup)
+        self.LogView = control_log_view(law.setup, law.names)
         self.DeclareVectorOutputPort(
             "supply_pressure_demand",
             1,
@@ -177,8 +187,9 @@ class IdealVdcController(LeafSystem):
         """``VdcLaw.supply_demand`` from this instant's log row (references and commands)."""
         row = self.LogView(self.log_port.Eval(context))
         setup = self.law.setup
-        refs = [tuple(getattr(row, f"{c}_{r}") for r in setup.reference_names) for c in CYLINDERS]
-        u = [getattr(row, f"{c}_{v}") for c in CYLINDERS for v in setup.command_names]
+        names = self.law.names
+        refs = [tuple(getattr(row, f"{c}_{r}") for r in setup.reference_names) for c in names]
+        u = [getattr(row, f"{c}_{v}") for c in names for v in setup.command_names]
         ps = self.inputs.supply.Eval(context).item()
         p = self.inputs.pressures_of(context)
         out.SetFromVector([self.law.supply_demand(p, refs, u, ps)])
@@ -205,8 +216,7 @@ class IdealVdcController(LeafSystem):
         ps = inputs.supply.Eval(context)[0]
         self.law.steps.ideal_output(
             inputs.state.Eval(context),
-            inputs.pressures[0].Eval(context),
-            inputs.pressures[1].Eval(context),
+            inputs.gather_pressures(context),
             ps,
             self.law.available(ps),
             inputs.desired.Eval(context),
@@ -216,16 +226,17 @@ class IdealVdcController(LeafSystem):
         )
 
 
-def sampled_state_slices(setup: ValveSetup) -> tuple:
+def sampled_state_slices(setup: ValveSetup, names) -> tuple:
     """The sampled controller's discrete state as named slices ``(slice, fields)``, in order:
     the log row, the measured positions and filtered velocities, the references' previous
-    values and filtered rates, the counters and O2's adapted parameters. The one layout:
-    the names (``sampled_state_fields``) and the offsets (``sampled_state_layout``) follow."""
-    refs = [f"{c}_{r}" for c in CYLINDERS for r in setup.reference_names]
+    values and filtered rates, the counters and the tip link's adapted parameters. The one
+    layout: the names (``sampled_state_fields``) and the offsets (``sampled_state_layout``)
+    follow. ``names``: the cylinders'."""
+    refs = [f"{c}_{r}" for c in names for r in setup.reference_names]
     return (
-        ("log", control_log_fields(setup)),
-        ("x", tuple(f"{c}_x" for c in CYLINDERS)),
-        ("xdot", tuple(f"{c}_xdot" for c in CYLINDERS)),
+        ("log", control_log_fields(setup, names)),
+        ("x", tuple(f"{c}_x" for c in names)),
+        ("xdot", tuple(f"{c}_xdot" for c in names)),
         ("prev", tuple(f"{r}_prev" for r in refs)),
         ("rate", tuple(f"{r}_rate" for r in refs)),
         ("started", ("started",)),
@@ -235,14 +246,15 @@ def sampled_state_slices(setup: ValveSetup) -> tuple:
     )
 
 
-def sampled_state_fields(setup: ValveSetup) -> tuple:
+def sampled_state_fields(setup: ValveSetup, names) -> tuple:
     """The sampled controller's discrete state, by name (``sampled_state_slices``)."""
-    return tuple(f for _, fields in sampled_state_slices(setup) for f in fields)
+    return tuple(f for _, fields in sampled_state_slices(setup, names) for f in fields)
 
 
-def sampled_state_layout(setup: ValveSetup) -> compiled.StateLayout:
+def sampled_state_layout(setup: ValveSetup, names) -> compiled.StateLayout:
     """Where each slice of ``sampled_state_slices`` starts, for the compiled steps."""
-    return compiled.state_layout((s, len(fields)) for s, fields in sampled_state_slices(setup))
+    slices = sampled_state_slices(setup, names)
+    return compiled.state_layout((s, len(fields)) for s, fields in slices)
 
 
 class SampledVdcController(LeafSystem):
@@ -261,20 +273,22 @@ class SampledVdcController(LeafSystem):
         self.law = law
         setup = law.setup
         self.T = law.period
-        self.inputs = _Inputs(self, measured=True)
-        self.fields = sampled_state_fields(setup)
+        names = law.names
+        self.inputs = _Inputs(self, names, measured=True)
+        self.fields = sampled_state_fields(setup, names)
         self.State = namedview("SampledControllerState", self.fields)
         at = law.state_layout
-        log = slice(at.log, at.log + len(control_log_fields(setup)))
+        log = slice(at.log, at.log + len(control_log_fields(setup, names)))
         z0 = np.zeros(len(self.fields))
         z0[at.theta : at.theta + len(THETA_FIELDS)] = law.theta0
         self.raw_commands = np.zeros(law.num_commands)  # before saturation, for the demand
-        self.x_m = np.zeros(len(CYLINDERS))  # the encoders' readings, gathered
+        self.x_m = np.zeros(len(names))  # the encoders' readings, gathered
+        self.held = np.zeros(law.num_commands)  # the held commands, each cylinder's in turn
         self.state_group = self.DeclareDiscreteState(BasicVector(z0))
         # Each cylinder's held commands also get a state group of their own, so
         # that the chambers read them through C++ state ports at every stage.
         self.per = setup.commands_per_cylinder
-        for name in CYLINDERS:
+        for name in names:
             group = self.DeclareDiscreteState(self.per)
             self.DeclareStateOutputPort(f"{name}_valve_command", group)
         self.DeclarePeriodicDiscreteUpdateEvent(self.T, 0.0, self._update)
@@ -308,11 +322,12 @@ class SampledVdcController(LeafSystem):
         ``[xdot_r, f_cr, f_pr, *references]`` as held), ``held_motion`` (the measured piston
         positions and filtered velocities), ``sample_time`` (the time of the sample those
         come from, -1 before the first) and, when adapting, ``adapted_parameters``."""
-        fields = control_log_fields(setup)
+        names = self.law.names
+        fields = control_log_fields(setup, names)
         wanted = ("xdot_r", "f_cr", "f_pr", *setup.reference_names)
-        rows = [at.log + fields.index(f"{c}_{f}") for c in CYLINDERS for f in wanted]
+        rows = [at.log + fields.index(f"{c}_{f}") for c in names for f in wanted]
         ticket = {self.xd_ticket()}
-        n = len(CYLINDERS)
+        n = len(names)
         self.DeclareVectorOutputPort(
             "required",
             len(rows),
@@ -353,26 +368,28 @@ class SampledVdcController(LeafSystem):
         x_m = self.x_m
         for k, port in enumerate(inputs.pistons):
             x_m[k] = port.Eval(context)[0]
-        lift_p, tilt_p = inputs.pressures[0].Eval(context), inputs.pressures[1].Eval(context)
+        p = inputs.gather_pressures(context)
         ps = inputs.supply.Eval(context)[0]
         new = discrete_state.get_mutable_value(0)  # one binding call per group, not two
+        held, per = self.held, self.per
         law.steps.sampled_update(
             context.get_discrete_state().value(0),
             x_m,
             inputs.joints.Eval(context),
-            lift_p,
-            tilt_p,
+            p,
             ps,
             law.available(ps),
             inputs.desired.Eval(context),
             new,
-            discrete_state.get_mutable_value(1),
-            discrete_state.get_mutable_value(2),
+            held,
             self.raw_commands,
         )
+        for k in range(len(x_m)):  # each cylinder's held commands, in its own group
+            discrete_state.get_mutable_value(1 + k)[:] = held[k * per : (k + 1) * per]
         if law.demands:  # the on-demand supply's setpoint, from this sample's law
-            p = [lift_p.tolist(), tilt_p.tolist()]
+            n = len(x_m)
+            pairs = [p[2 * k : 2 * k + 2].tolist() for k in range(n)]
             m, at = len(law.setup.reference_names), law.state_layout
-            refs = [tuple(new[at.prev + k * m : at.prev + (k + 1) * m]) for k in range(2)]
-            new[at.demand] = law.supply_demand(p, refs, list(self.raw_commands), ps)
+            refs = [tuple(new[at.prev + k * m : at.prev + (k + 1) * m]) for k in range(n)]
+            new[at.demand] = law.supply_demand(pairs, refs, list(self.raw_commands), ps)
         return _SUCCEEDED

@@ -22,6 +22,7 @@ import dataclasses as dc
 import math
 from collections import namedtuple
 
+import numpy as np
 from numba.extending import register_jitable
 
 from drake_crane.config import CraneConfig, CylinderConfig, FrictionConfig
@@ -29,7 +30,6 @@ from drake_crane.model import friction
 from drake_crane.model.geometry import CraneGeometry
 from drake_crane.model.hydraulics import chamber_volumes, orifice_root
 from drake_crane.model.jit import LinkageParams
-from drake_crane.model.plant import BodyParams
 from drake_crane.model.scalar import cos, sin, sqrt
 
 GRAVITY = 9.81
@@ -174,11 +174,10 @@ class CylinderModel(
         )
 
 
-Lean = namedtuple(
-    "Lean",
-    "cylinders lift_angle tilt_angle tilt_pivot lift_rod lift_barrel tilt_rod tilt_barrel "
-    "theta1 theta2 gravity K_A",
-)
+ChainLink = namedtuple(
+    "ChainLink", "prismatic pivot angle axis rod barrel"
+)  # one joint of the chain in its parent body's frame, and its cylinder's pins (``ChainJoint``)
+Lean = namedtuple("Lean", "cylinders links thetas gravity K_A")
 
 
 def _lean(model):
@@ -191,18 +190,18 @@ def _lean(model):
                 g.cylinders, model.cylinders, model.gains, model.frictions
             )
         ),
-        lift_angle=g.lift_angle,
-        tilt_angle=g.tilt_angle,
-        tilt_pivot=g.tilt_pivot,
-        lift_rod=g.lift.rod_pin_child,
-        lift_barrel=(
-            g.lift.barrel_pin_parent[0] - g.lift_pivot[0],
-            g.lift.barrel_pin_parent[1] - g.lift_pivot[1],
-        ),  # in the lift joint's parent frame, from the pivot
-        tilt_rod=g.tilt.rod_pin_child,
-        tilt_barrel=g.tilt.barrel_pin_parent,
-        theta1=model.lift_body.theta,
-        theta2=model.tilt_body.theta,
+        links=tuple(
+            ChainLink(
+                prismatic=j.prismatic,
+                pivot=j.pivot,
+                angle=j.angle,
+                axis=j.axis,
+                rod=j.cylinder.rod_pin_child,
+                barrel=j.cylinder.barrel_pin_parent,
+            )
+            for j in g.joints
+        ),
+        thetas=tuple(b.theta for b in model.bodies),
         gravity=model.gravity,
         K_A=model.K_A,
     )
@@ -212,13 +211,13 @@ def _lean(model):
 class ControllerModel:
     """The controller's own model of the crane and its cylinders.
 
-    ``lean`` holds its constants, unpacked once at construction for the
-    per-step paths, so the configs it holds must not change afterwards.
+    ``bodies``: one rigid body per link, base to tip (each the composite of its boom and
+    what is welded to it). ``lean`` holds its constants, unpacked once at construction for
+    the per-step paths, so the configs it holds must not change afterwards.
     """
 
     geometry: CraneGeometry
-    lift_body: BodyParams
-    tilt_body: BodyParams
+    bodies: tuple  # BodyParams per link
     K_A: float
     gains: tuple  # CylinderGains per cylinder
     cylinders: tuple  # CylinderConfig per cylinder (the controller's copy)
@@ -234,10 +233,11 @@ class ControllerModel:
         object.__setattr__(self, "lean", _lean(self))
 
 
-def controller_model(config: CraneConfig, geometry, lift_body, tilt_body, gains) -> ControllerModel:
+def controller_model(config: CraneConfig, geometry, bodies, gains) -> ControllerModel:
     """The controller's model, with the configured deliberate model errors.
 
-    ``gains``: both cylinders' ``CylinderGains`` as the valve set-up uses them.
+    ``bodies``: each link's ``BodyParams`` as the controller believes them (its payload);
+    ``gains``: each cylinder's ``CylinderGains`` as the valve set-up uses them.
     """
     c, h = config.controller, config.hydraulics
     cylinders = []
@@ -248,12 +248,11 @@ def controller_model(config: CraneConfig, geometry, lift_body, tilt_body, gains)
         cylinders.append(dc.replace(cyl, valve=valve))
     return ControllerModel(
         geometry=geometry,
-        lift_body=lift_body.scaled(c.model_mass_scale),
-        tilt_body=tilt_body.scaled(c.model_mass_scale),
+        bodies=tuple(b.scaled(c.model_mass_scale) for b in bodies),
         K_A=c.K_A,
         gains=tuple(gains),
         cylinders=tuple(cylinders),
-        frictions=(c.model_friction_lift, c.model_friction_tilt),
+        frictions=tuple(c.model_friction(name) for name, _ in config.cylinders()),
         bulk_modulus=h.bulk_modulus if c.model_bulk_modulus is None else c.model_bulk_modulus,
         supply_pressure=h.supply_pressure,
         return_pressure=h.return_pressure,
@@ -307,137 +306,154 @@ def _unit(x, z):
     return (x / norm, z / norm)
 
 
+@register_jitable
+def _turn(c, s, v):
+    """``v`` turned by the angle whose cosine and sine are ``c``, ``s``."""
+    return (c * v[0] - s * v[1], s * v[0] + c * v[1])
+
+
 @dc.dataclass
 class ChainResult:
-    """The rigid-body chain at one instant, in each body's own frame.
+    """The rigid-body chain at one instant, one entry per link (base to tip), each in its
+    body's own frame at its origin (the joint).
 
-    ``V``/``V_r``: actual and required twists of O1 and O2; ``F_star``: the
-    required net forces; ``Y2``: O2's regressor columns (for adaptation);
-    ``f_c``: the required cylinder forces; ``f_T1`` and
-    ``f_T3``: the required joint forces on O1 (O1 frame) and O2 (O2 frame);
-    ``n2``/``n4``: cylinder axes in O1's and O2's frames; ``n4_O1``: the tilt
-    axis in O1's frame.
+    ``V``/``V_r``: actual and required twists; ``F_star``: the required net forces;
+    ``Y``: the regressor columns (for adaptation); ``f_c``: the required cylinder forces;
+    ``f_T``: the required joint wrench on each link from its parent (a revolute joint
+    carries no moment about its axis, a prismatic one no force along it); ``n``/``n_parent``:
+    each cylinder's axis (barrel to rod) in its link's and in its parent's frame.
     """
 
-    V: tuple
-    V_r: tuple
-    F_star: tuple
-    Y2: tuple
-    f_c: tuple
-    f_T1: tuple
-    f_T3: tuple
-    n2: tuple
-    n4: tuple
-    n4_O1: tuple
+    V: list
+    V_r: list
+    F_star: list
+    Y: list
+    f_c: list
+    f_T: list
+    n: list
+    n_parent: list
 
 
 @register_jitable
-def _frames(m, q):
-    """What the chain needs of the pose ``q``: rotations and the cylinder axes.
+def _chain(m, q, qd, w_r, a_r, K, tip, G):
+    """``rigid_chain`` on the lean constants: ``ChainResult``'s fields, in order.
 
-    ``(cos, sin)`` of ``-phi1``, ``-theta2``, ``-(phi1 + theta2)`` and
-    ``theta2``; then ``n2``, ``n4`` and ``n4_O1`` (see ``ChainResult``) and the
-    levers ``r_T2 x n2`` and ``r_T4 x n4``.
+    Zhu's open chain: the twists from the base to the tip through each joint's velocity
+    transformation (``^k V = U_k^T ^(k-1) V + z_k qdot_k``), every link's required net
+    force ``Y theta + K (V_r - V)`` (eq. 15 with [9]), then the force distribution from the
+    tip to the base: what each link must receive is its own net force plus what it passes
+    to its child through the joint and the child's cylinder's barrel pin. ``tip``: the last
+    link's inertial parameters; ``G``: gravity [m/s^2].
     """
-    phi1 = m.lift_angle + q[0]
-    th2 = m.tilt_angle + q[1]
-    c1, s1 = cos(-phi1), sin(-phi1)
-    c2, s2 = cos(-th2), sin(-th2)
-    ct, st = cos(th2), sin(th2)
-    px, pz = m.tilt_pivot
-    r4x, r4z = m.tilt_rod
-    b4x, b4z = m.tilt_barrel
-    n4_O1 = _unit(px + (ct * r4x - st * r4z) - b4x, pz + (st * r4x + ct * r4z) - b4z)
-    n4 = (c2 * n4_O1[0] - s2 * n4_O1[1], s2 * n4_O1[0] + c2 * n4_O1[1])
-    r2x, r2z = m.lift_rod
-    bx, bz = m.lift_barrel
-    n2 = _unit(r2x - (c1 * bx - s1 * bz), r2z - (s1 * bx + c1 * bz))
-    return (
-        (c1, s1),
-        (c2, s2),
-        (cos(-(phi1 + th2)), sin(-(phi1 + th2))),
-        (ct, st),
-        n2,
-        n4,
-        n4_O1,
-        r2x * n2[1] - r2z * n2[0],
-        r4x * n4[1] - r4z * n4[0],
-    )
+    n = len(m.links)
+    zero = 0.0 * (q[0] + qd[0] + w_r[0] + a_r[0])  # of the arguments' type
+    V = []
+    V_r = []
+    F = []
+    Y = []
+    n_c = []
+    n_p = []
+    turns = []
+    origins = []
+    V_prev = (zero, zero, zero)
+    Vr_prev = (zero, zero, zero)
+    dVr_prev = (zero, zero, zero)
+    phi = zero
+    for k in range(n):
+        L = m.links[k]
+        if L.prismatic:  # the child slides along the axis: its frame keeps the joint's angle
+            th = L.angle + zero
+            d = _turn(cos(L.angle), sin(L.angle), L.axis)
+            o = (L.pivot[0] + d[0] * q[k], L.pivot[1] + d[1] * q[k])
+            do = (d[0] * qd[k], d[1] * qd[k])  # the origin's rate in the parent frame
+        else:
+            th = L.angle + q[k]
+            o = (L.pivot[0] + zero, L.pivot[1] + zero)
+            do = (zero, zero)
+        c, s = cos(-th), sin(-th)  # R_k^T
+        ct, st = cos(th), sin(th)  # R_k
+        phi = phi + th
+        # ^k V = R_k^T (v + w J o) + z_k qdot_k, the same for the required twist
+        vx, vz, w = V_prev
+        u = _turn(c, s, (vx - w * o[1], vz + w * o[0]))
+        vx, vz, wr = Vr_prev
+        ur = _turn(c, s, (vx - wr * o[1], vz + wr * o[0]))
+        ax, az, dwr = dVr_prev
+        # d/dt (v_r + w_r J o) with the actual d/dt o
+        du = _turn(c, s, (ax - dwr * o[1] - wr * do[1], az + dwr * o[0] + wr * do[0]))
+        if L.prismatic:
+            ax_, az_ = L.axis
+            Vk = (u[0] + ax_ * qd[k], u[1] + az_ * qd[k], w)
+            Vrk = (ur[0] + ax_ * w_r[k], ur[1] + az_ * w_r[k], wr)
+            dVrk = (du[0] + ax_ * a_r[k], du[1] + az_ * a_r[k], dwr)
+        else:
+            Vk = (u[0], u[1], w + qd[k])
+            Vrk = (ur[0], ur[1], wr + w_r[k])
+            # d/dt R_k^T = -qdot_k J R_k^T, with the actual qdot_k
+            dVrk = (du[0] - qd[k] * -ur[1], du[1] - qd[k] * ur[0], dwr + a_r[k])
+        Yk = rigid_body_regressor(Vk[2], Vrk, dVrk, (sin(-phi) * G, -cos(-phi) * G))
+        if k == n - 1:
+            Fk = regressor_force(Yk, tip)
+        else:
+            Fk = regressor_force(Yk, m.thetas[k])
+        Fk = (
+            Fk[0] + K * (Vrk[0] - Vk[0]),
+            Fk[1] + K * (Vrk[1] - Vk[1]),
+            Fk[2] + K * (Vrk[2] - Vk[2]),
+        )
+        # the cylinder's axis, barrel to rod, in the parent frame then the link's
+        r = _turn(ct, st, L.rod)
+        npk = _unit(o[0] + r[0] - L.barrel[0], o[1] + r[1] - L.barrel[1])
+        V.append(Vk)
+        V_r.append(Vrk)
+        F.append(Fk)
+        Y.append(Yk)
+        n_p.append(npk)
+        n_c.append(_turn(c, s, npk))
+        turns.append((ct, st))
+        origins.append(o)
+        V_prev, Vr_prev, dVr_prev = Vk, Vrk, dVrk
+    W = [F[k] for k in range(n)]
+    f_c = [zero for _ in range(n)]
+    f_T = [(zero, zero, zero) for _ in range(n)]
+    for k in range(n - 1, -1, -1):
+        L, Wk, nk = m.links[k], W[k], n_c[k]
+        lever = L.rod[0] * nk[1] - L.rod[1] * nk[0]  # the moment of a unit pin force
+        if L.prismatic:  # the cylinder carries the force along the joint, the joint the rest
+            f = Wk[0] * nk[0] + Wk[1] * nk[1]
+            T = (Wk[0] - f * nk[0], Wk[1] - f * nk[1], Wk[2] - f * lever)
+        else:  # the joint carries no moment about its axis: the cylinder supplies it
+            f = Wk[2] / lever
+            T = (Wk[0] - f * nk[0], Wk[1] - f * nk[1], zero)
+        f_c[k], f_T[k] = f, T
+        if k > 0:  # the parent delivers it through the joint and the barrel pin
+            ct, st = turns[k]
+            F_B = _turn(ct, st, (T[0], T[1]))
+            o, P, npk, b = origins[k], W[k - 1], n_p[k], L.barrel
+            P = (P[0] + F_B[0], P[1] + F_B[1], P[2] + (o[0] * F_B[1] - o[1] * F_B[0]) + T[2])
+            W[k - 1] = (
+                P[0] + f * npk[0],
+                P[1] + f * npk[1],
+                P[2] + f * (b[0] * npk[1] - b[1] * npk[0]),
+            )
+    return V, V_r, F, Y, f_c, f_T, n_c, n_p
 
 
-@register_jitable
-def _distribute(m, frames, F1, F2):
-    """The force distribution: ``f_c``, ``f_T1`` and ``f_T3`` from ``F1``, ``F2`` (linear)."""
-    _, _, _, (ct, st), n2, n4, n4_O1, lever2, lever4 = frames
-    # O2's required force: the tilt joint carries no moment about its axis,
-    # so the tilt cylinder must supply it.
-    f_c2 = F2[2] / lever4
-    f_T3 = (F2[0] - f_c2 * n4[0], F2[1] - f_c2 * n4[1])
-    # O1 must deliver what O2 needs through B3 and B4, plus its own F*.
-    px, pz = m.tilt_pivot
-    b4x, b4z = m.tilt_barrel
-    F_B3 = (ct * f_T3[0] - st * f_T3[1], st * f_T3[0] + ct * f_T3[1])
-    f_c1 = (
-        F1[2] + (px * F_B3[1] - pz * F_B3[0]) + f_c2 * (b4x * n4_O1[1] - b4z * n4_O1[0])
-    ) / lever2
-    f_T1 = (
-        F1[0] - f_c1 * n2[0] + F_B3[0] + f_c2 * n4_O1[0],
-        F1[1] - f_c1 * n2[1] + F_B3[1] + f_c2 * n4_O1[1],
-    )
-    return (f_c1, f_c2), f_T1, f_T3
+def _floats(values):
+    return [float(v) for v in values]
 
 
-@register_jitable
-def _chain(m, frames, qd, w_r, a_r, K, theta2):
-    """``rigid_chain`` on the lean constants: ``ChainResult``'s fields, in order."""
-    (c1, s1), (c2, s2), (c12, s12), _, n2, n4, n4_O1, _, _ = frames
-    w1, w2 = qd
-    r1, r2 = w_r
-    a1, a2 = a_r
-    G = m.gravity
-    # O1: the lift boom turns about its fixed pivot, so ``rigid_body_force``
-    # with zero linear V_r reduces to these terms; gravity R(-phi1) (0, -G).
-    gx, gz = s1 * G, -c1 * G
-    t0, t1, t2, t3 = m.theta1
-    wr1 = -w1 * r1
-    F1 = (
-        -gx * t0 + wr1 * t1 - a1 * t2,
-        -gz * t0 + a1 * t1 + wr1 * t2,
-        -gz * t1 + gx * t2 + a1 * t3 + K * (r1 - w1),
-    )
-    # O2: ^O2 V = U^T ^O1 V + z qdot_2, the same for the required twist.
-    px, pz = m.tilt_pivot
-    ux, uz = -pz * w1, px * w1
-    V2 = (c2 * ux - s2 * uz, s2 * ux + c2 * uz, w1 + w2)
-    ux, uz = -pz * r1, px * r1
-    v2rx, v2rz = c2 * ux - s2 * uz, s2 * ux + c2 * uz
-    V2r = (v2rx, v2rz, r1 + r2)
-    ux, uz = -pz * a1, px * a1
-    dx, dz = c2 * ux - s2 * uz, s2 * ux + c2 * uz
-    # d/dt R^T = -qdot_2 J R^T, with the actual qdot_2.
-    dV2r = (dx - w2 * -v2rz, dz - w2 * v2rx, a1 + a2)
-    Y2 = rigid_body_regressor(V2[2], V2r, dV2r, (s12 * G, -c12 * G))
-    F2 = regressor_force(Y2, theta2)
-    F2 = (
-        F2[0] + K * (v2rx - V2[0]),
-        F2[1] + K * (v2rz - V2[1]),
-        F2[2] + K * (V2r[2] - V2[2]),
-    )
-    f_c, f_T1, f_T3 = _distribute(m, frames, F1, F2)
-    V1, V1r = (0.0, 0.0, w1), (0.0, 0.0, r1)
-    return (V1, V2), (V1r, V2r), (F1, F2), Y2, f_c, f_T1, f_T3, n2, n4, n4_O1
-
-
-def rigid_chain(model: ControllerModel, q, qd, w_r, a_r, K, theta2=None):
-    """Required net forces of O1, O2 and their distribution to the cylinders.
+def rigid_chain(model: ControllerModel, q, qd, w_r, a_r, K, tip=None):
+    """Every link's required net force and their distribution to the cylinders.
 
     ``w_r``/``a_r`` are the required joint rates and accelerations. With
     ``w_r = qd``, ``a_r = qdd`` and ``K = 0`` this is the inverse dynamics.
-    ``theta2`` replaces O2's inertial parameters (adaptation).
+    ``tip`` replaces the last link's inertial parameters (adaptation).
     """
     m = model.lean
-    theta2 = m.theta2 if theta2 is None else tuple(theta2)
-    return ChainResult(*_chain(m, _frames(m, q), qd, w_r, a_r, K, theta2))
+    tip = m.thetas[-1] if tip is None else tuple(tip)
+    args = [list(map(float, v)) for v in (q, qd, w_r, a_r)]
+    return ChainResult(*_chain(m, *args, K, tip, m.gravity))
 
 
 @register_jitable
@@ -449,10 +465,10 @@ def _kappa(s, theta, low, high):
 
 
 @register_jitable
-def adaptation_rate_of(V2, V2r, Y2, theta, rho, low, high):
-    """``adaptation_rate`` on the chain's fields: O2's twists and regressor columns."""
-    d0, d1, d2 = V2r[0] - V2[0], V2r[1] - V2[1], V2r[2] - V2[2]
-    Ya, Yb, Yc, Yd = Y2
+def adaptation_rate_of(V, V_r, Y, theta, rho, low, high):
+    """``adaptation_rate`` on one link's twists and regressor columns."""
+    d0, d1, d2 = V_r[0] - V[0], V_r[1] - V[1], V_r[2] - V[2]
+    Ya, Yb, Yc, Yd = Y
     return (
         rho[0] * _kappa(Ya[0] * d0 + Ya[1] * d1 + Ya[2] * d2, theta[0], low[0], high[0]),
         rho[1] * _kappa(Yb[0] * d0 + Yb[1] * d1 + Yb[2] * d2, theta[1], low[1], high[1]),
@@ -462,18 +478,18 @@ def adaptation_rate_of(V2, V2r, Y2, theta, rho, low, high):
 
 
 def adaptation_rate(chain: ChainResult, theta, adaptation):
-    """Zhu's P-function adaptation of O2: ``d theta_i/dt = rho_i s_i kappa_i``.
+    """Zhu's P-function adaptation of the tip link: ``d theta_i/dt = rho_i s_i kappa_i``.
 
     ``s = Y^T (V_r - V)``; ``kappa_i = 0`` where ``theta_i`` sits on a bound
     and ``s_i`` would push it out, else 1. With ``1/2 sum (theta_i -
-    theta_hat_i)^2 / rho_i`` added to O2's accompanying function, the
+    theta_hat_i)^2 / rho_i`` added to its accompanying function, the
     parameter-error terms cancel in its virtual-stability inequality.
     """
     return list(
         adaptation_rate_of(
-            chain.V[1],
-            chain.V_r[1],
-            chain.Y2,
+            chain.V[-1],
+            chain.V_r[-1],
+            chain.Y[-1],
             theta,
             adaptation.rho,
             adaptation.theta_min,
@@ -485,69 +501,115 @@ def adaptation_rate(chain: ChainResult, theta, adaptation):
 def inverse_dynamics(model: ControllerModel, q, qd, qdd):
     """Cylinder forces that give joint accelerations ``qdd`` (no control terms)."""
     m = model.lean
-    return _chain(m, _frames(m, q), qd, qd, qdd, 0.0, m.theta2)[4]
+    qd = list(map(float, qd))
+    return _chain(
+        m, list(map(float, q)), qd, qd, list(map(float, qdd)), 0.0, m.thetas[-1], m.gravity
+    )[4]
+
+
+@register_jitable
+def solve(A, b):
+    """``A x = b`` by Gaussian elimination with partial pivoting (``A`` and ``b`` overwritten):
+    the same floats in Python and compiled."""
+    n = len(b)
+    for i in range(n):
+        p = i
+        for r in range(i + 1, n):
+            if abs(A[r, i]) > abs(A[p, i]):
+                p = r
+        if p != i:
+            for j in range(n):
+                A[i, j], A[p, j] = A[p, j], A[i, j]
+            b[i], b[p] = b[p], b[i]
+        for r in range(i + 1, n):
+            f = A[r, i] / A[i, i]
+            for j in range(i, n):
+                A[r, j] -= f * A[i, j]
+            b[r] -= f * b[i]
+    x = np.zeros(n)
+    for i in range(n - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc -= A[i, j] * x[j]
+        x[i] = acc / A[i, i]
+    return x
 
 
 @register_jitable
 def forward_dynamics_of(m, q, qd, f_c):
     """``forward_dynamics`` on the lean constants."""
-    frames = _frames(m, q)
-    b = _chain(m, frames, qd, qd, (0.0, 0.0), 0.0, m.theta2)[4]
-    _, i1x, i1z, I1 = m.theta1
-    m2, i2x, i2z, I2 = m.theta2
-    c2, s2 = frames[1]
-    px, pz = m.tilt_pivot
-    ax, az = c2 * -pz - s2 * px, s2 * -pz + c2 * px  # dV2r/dt per unit qddot_1
-    A1 = _distribute(
-        m, frames, (-i1z, i1x, I1), (m2 * ax - i2z, m2 * az + i2x, i2x * az - i2z * ax + I2)
-    )[0]
-    A2 = _distribute(m, frames, (0.0, 0.0, 0.0), (-i2z, i2x, I2))[0]
-    r0, r1 = f_c[0] - b[0], f_c[1] - b[1]
-    det = A1[0] * A2[1] - A2[0] * A1[1]
-    return (r0 * A2[1] - A2[0] * r1) / det, (A1[0] * r1 - r0 * A1[1]) / det
+    n = len(m.links)
+    still = [0.0 for _ in range(n)]
+    b = _chain(m, q, qd, qd, still, 0.0, m.thetas[-1], m.gravity)[4]
+    A = np.empty((n, n))
+    for j in range(n):
+        e = [0.0 for _ in range(n)]
+        e[j] = 1.0
+        column = _chain(m, q, still, still, e, 0.0, m.thetas[-1], 0.0)[4]
+        for i in range(n):
+            A[i, j] = column[i]
+    r = np.empty(n)
+    for i in range(n):
+        r[i] = f_c[i] - b[i]
+    return solve(A, r)
 
 
 def forward_dynamics(model: ControllerModel, q, qd, f_c):
     """Joint accelerations of the model under cylinder forces ``f_c``.
 
     The inverse dynamics is affine in ``qdd``: ``f = A qdd + b``. ``b`` is the
-    chain at ``qdd = 0``; the columns of ``A`` are the distribution of the
-    net forces' derivatives along each joint acceleration (``Y theta`` is
-    linear in ``dV_r/dt``, see ``rigid_body_regressor``).
+    chain at ``qdd = 0``; column ``j`` of ``A`` is the chain at rest, without
+    gravity, at ``qdd = e_j`` (``Y theta`` is linear in ``dV_r/dt``, see
+    ``rigid_body_regressor``).
     """
-    return forward_dynamics_of(model.lean, q, qd, f_c)
+    q, qd = list(map(float, q)), list(map(float, qd))
+    return tuple(forward_dynamics_of(model.lean, q, qd, list(map(float, f_c))))
 
 
 @dc.dataclass
 class Required:
-    """Required quantities of both cylinders at one instant."""
+    """Required quantities of every cylinder at one instant."""
 
-    x: tuple
-    xdot: tuple
-    xdot_r: tuple
-    qdot_r: tuple
+    x: list
+    xdot: list
+    xdot_r: list
+    qdot_r: list
     chain: ChainResult
-    f_pr: tuple
+    f_pr: list
 
 
 @register_jitable
-def required_tuple(m, kin, q, qd, d, friction_at_required, theta2):
-    """``required``'s fields as plain tuples: the controllers' per-step path.
+def required_tuple(m, kin, q, qd, d, friction_at_required, tip):
+    """``required``'s fields as plain lists: the controllers' per-step path.
 
     ``m``: ``model.lean``; ``kin``: each cylinder's ``piston(q)``; ``d``:
-    ``x_d, xdot_d, xddot_d`` (6 values, lift then tilt); ``theta2``: O2's
-    inertial parameters. The chain comes as ``ChainResult``'s fields, in order.
+    ``x_d, xdot_d, xddot_d`` (``3 n`` values, each for every cylinder in turn); ``tip``: the
+    last link's inertial parameters. The chain comes as ``ChainResult``'s fields, in order.
     """
-    c1, c2 = m.cylinders
-    v1, xr1, w1, a1 = _rates(c1, kin[0], qd[0], d[0], d[2], d[4])
-    v2, xr2, w2, a2 = _rates(c2, kin[1], qd[1], d[1], d[3], d[5])
-    chain = _chain(m, _frames(m, q), qd, (w1, w2), (a1, a2), m.K_A, theta2)
-    f_c1, f_c2 = chain[4]
-    if friction_at_required:
-        f_pr = (f_c1 + _friction(c1, xr1), f_c2 + _friction(c2, xr2))  # eq. 16
-    else:
-        f_pr = (f_c1 + _friction(c1, v1), f_c2 + _friction(c2, v2))
-    return (kin[0][0], kin[1][0]), (v1, v2), (xr1, xr2), (w1, w2), chain, f_pr
+    n = len(m.cylinders)
+    x = []
+    v = []
+    xr = []
+    w = []
+    a = []
+    for k in range(n):
+        c = m.cylinders[k]
+        vk, xrk, wk, ak = _rates(c, kin[k], qd[k], d[k], d[n + k], d[2 * n + k])
+        x.append(kin[k][0])
+        v.append(vk)
+        xr.append(xrk)
+        w.append(wk)
+        a.append(ak)
+    chain = _chain(m, q, qd, w, a, m.K_A, tip, m.gravity)
+    f_c = chain[4]
+    f_pr = []
+    for k in range(n):
+        c = m.cylinders[k]
+        if friction_at_required:
+            f_pr.append(f_c[k] + _friction(c, xr[k]))  # eq. 16
+        else:
+            f_pr.append(f_c[k] + _friction(c, v[k]))
+    return x, v, xr, w, chain, f_pr
 
 
 def _as_required(fields):
@@ -555,9 +617,11 @@ def _as_required(fields):
     return Required(x, xdot, xr, wr, ChainResult(*chain), f_pr)
 
 
-def required(
-    model: ControllerModel, q, qd, x_d, xd_d, xdd_d, friction_at_required=False, theta2=None
-):
+def _pistons(m, q):
+    return [m.cylinders[k].link.piston(q[k]) for k in range(len(q))]
+
+
+def required(model: ControllerModel, q, qd, x_d, xd_d, xdd_d, friction_at_required=False, tip=None):
     """Required velocities (piston space, then joints) and forces, eqs. 16 and [9].
 
     Friction is compensated at the actual piston velocity (eq. 16 with eq. 5),
@@ -567,64 +631,59 @@ def required(
     only adds dissipation to eq. 27.
     """
     m = model.lean
-    d = (*x_d, *xd_d, *xdd_d)
-    kin = (m.cylinders[0].link.piston(q[0]), m.cylinders[1].link.piston(q[1]))
-    theta2 = m.theta2 if theta2 is None else tuple(theta2)
-    return _as_required(required_tuple(m, kin, q, qd, d, friction_at_required, theta2))
+    q, qd = list(map(float, q)), list(map(float, qd))
+    d = _floats([*x_d, *xd_d, *xdd_d])
+    tip = m.thetas[-1] if tip is None else tuple(tip)
+    return _as_required(required_tuple(m, _pistons(m, q), q, qd, d, friction_at_required, tip))
 
 
 @register_jitable
-def required_along_tuple(m, eps, q, qd, qdd, d, theta2, dtheta2):
-    """``required_along``'s fields as plain tuples (see ``required_tuple``)."""
-    q = (q[0] + eps * qd[0], q[1] + eps * qd[1])
-    qd = (qd[0] + eps * qdd[0], qd[1] + eps * qdd[1])
-    d = (
-        d[0] + eps * d[2],
-        d[1] + eps * d[3],
-        d[2] + eps * d[4],
-        d[3] + eps * d[5],
-        d[4] + eps * d[6],
-        d[5] + eps * d[7],
+def required_along_tuple(m, eps, q, qd, qdd, d, tip, dtip):
+    """``required_along``'s fields as plain lists (see ``required_tuple``)."""
+    n = len(m.cylinders)
+    qe = [q[k] + eps * qd[k] for k in range(n)]
+    qde = [qd[k] + eps * qdd[k] for k in range(n)]
+    de = [d[i] + eps * d[n + i] for i in range(3 * n)]
+    kin = [m.cylinders[k].link.piston(qe[k]) for k in range(n)]
+    tip = (
+        tip[0] + eps * dtip[0],
+        tip[1] + eps * dtip[1],
+        tip[2] + eps * dtip[2],
+        tip[3] + eps * dtip[3],
     )
-    c1, c2 = m.cylinders
-    kin = (c1.link.piston(q[0]), c2.link.piston(q[1]))
-    theta2 = (
-        theta2[0] + eps * dtheta2[0],
-        theta2[1] + eps * dtheta2[1],
-        theta2[2] + eps * dtheta2[2],
-        theta2[3] + eps * dtheta2[3],
-    )
-    return required_tuple(m, kin, q, qd, d, False, theta2)
+    return required_tuple(m, kin, qe, qde, de, False, tip)
 
 
-def required_along(model: ControllerModel, eps, q, qd, qdd, desired, theta2=None, dtheta2=None):
+def required_along(model: ControllerModel, eps, q, qd, qdd, desired, tip=None, dtip=None):
     """``required`` at the state moved by ``eps`` along its time derivative.
 
-    ``desired`` is ``[x_d, xdot_d, xddot_d, xdddot_d]`` (8 values), so each
+    ``desired`` is ``[x_d, xdot_d, xddot_d, xdddot_d]`` (``4 n`` values), so each
     reference moves along the next derivative; with ``eps = i h`` this is the
-    complex step of the ideal controller. Without ``theta2`` the model's own
+    complex step of the ideal controller. Without ``tip`` the model's own
     parameters are used, and they do not move.
     """
     m = model.lean
-    if theta2 is None:
-        theta2, dtheta2 = m.theta2, (0.0, 0.0, 0.0, 0.0)
-    fields = required_along_tuple(m, eps, q, qd, qdd, desired, tuple(theta2), tuple(dtheta2))
-    return _as_required(fields)
+    if tip is None:
+        tip, dtip = m.thetas[-1], (0.0, 0.0, 0.0, 0.0)
+    args = [_floats(v) for v in (q, qd, qdd, desired)]
+    return _as_required(required_along_tuple(m, eps, *args, tuple(tip), tuple(dtip)))
 
 
 @register_jitable
-def model_cylinder_forces_of(m, p_a1, p_b1, p_a2, p_b2, xdot):
-    c1, c2 = m.cylinders
-    return (
-        c1.area_a * p_a1 - c1.area_b * p_b1 - _friction(c1, xdot[0]),
-        c2.area_a * p_a2 - c2.area_b * p_b2 - _friction(c2, xdot[1]),
-    )
+def model_cylinder_forces_of(m, p, xdot):
+    """``model_cylinder_forces`` on the lean constants; ``p``: ``[p_a, p_b]`` per cylinder."""
+    n = len(m.cylinders)
+    out = np.empty(n)
+    for k in range(n):
+        c = m.cylinders[k]
+        out[k] = c.area_a * p[2 * k] - c.area_b * p[2 * k + 1] - _friction(c, xdot[k])
+    return out
 
 
 def model_cylinder_forces(model: ControllerModel, pressures, xdot):
     """``f_c = A_a p_a - A_b p_b - Y_f theta_f`` (eqs. 5-6) in the model."""
-    (p_a1, p_b1), (p_a2, p_b2) = pressures
-    return model_cylinder_forces_of(model.lean, p_a1, p_b1, p_a2, p_b2, xdot)
+    p = np.array([v for pair in pressures for v in pair], dtype=float)
+    return tuple(model_cylinder_forces_of(model.lean, p, np.asarray(xdot, dtype=float)))
 
 
 # Pressure split policies: f_pr -> (p_ar, p_br) with A_a p_ar - A_b p_br = f_pr (eq. 17).
@@ -860,6 +919,6 @@ def four_way_command(model: ControllerModel, k, x, xdot, xdot_r, p, f_pr, df_pr,
 def complex_step(f, h=1e-30):
     """Value and exact derivative of the real-analytic ``f(i h)`` parts (Squire & Trapp 1998)."""
     z = f(complex(0.0, h))
-    if type(z) is tuple:
+    if type(z) in (tuple, list):
         return tuple([v.real for v in z]), tuple([v.imag / h for v in z])
     return z.real, z.imag / h

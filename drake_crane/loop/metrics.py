@@ -14,25 +14,24 @@ import math
 
 import numpy as np
 
-from drake_crane.config import CYLINDERS
 from drake_crane.loop.run import Results, SimulationError
 from drake_crane.loop.supply_books import supply_summary
 
 
 def tracking_error(results: Results, k: int) -> np.ndarray:
     """``x_d - x`` of cylinder ``k`` at the log samples."""
-    return results.logs["desired"][k] - results.logs[f"{CYLINDERS[k]}_piston"][0]
+    return results.logs["desired"][k] - results.logs[f"{results.names[k]}_piston"][0]
 
 
 def indicator(results: Results, k: int) -> float:
     """Table II's ``|dx_max| / |v_max|`` in s, with ``v_max`` the desired peak speed."""
-    v_max = np.max(np.abs(results.logs["desired"][2 + k]))
+    v_max = np.max(np.abs(results.logs["desired"][len(results.names) + k]))
     return float(np.max(np.abs(tracking_error(results, k))) / v_max)
 
 
 def energy_kJ(results: Results, k: int) -> float:
     """Eq. 33 for cylinder ``k`` over the whole run, in kJ."""
-    return float(results.logs[f"{CYLINDERS[k]}_energy"][0, -1] / 1e3)
+    return float(results.logs[f"{results.names[k]}_energy"][0, -1] / 1e3)
 
 
 def saturated_fraction(results: Results) -> float:
@@ -48,7 +47,8 @@ def health(results: Results) -> dict:
     """The verdict on a completed run: ``healthy`` unless a threshold of ``config.health`` is
     exceeded; ``reasons`` says which, with the measured values."""
     limits = results.config.health
-    error_mm = max(float(np.max(np.abs(tracking_error(results, k)))) for k in range(2)) * 1e3
+    n = len(results.names)
+    error_mm = max(float(np.max(np.abs(tracking_error(results, k)))) for k in range(n)) * 1e3
     fraction = saturated_fraction(results)
     reasons = []
     if error_mm > limits.max_tracking_error_mm:
@@ -80,10 +80,11 @@ def summary(results: Results) -> dict:
     """The run summary printed by ``drake-crane simulate --json``; every number finite."""
     c = results.config
     cylinders = []
-    for k, name in enumerate(CYLINDERS):
+    n = len(results.names)
+    for k, name in enumerate(results.names):
         metrics = {
             "max_abs_error_m": float(np.max(np.abs(tracking_error(results, k)))),
-            "max_abs_velocity_m_s": float(np.max(np.abs(results.logs["desired"][2 + k]))),
+            "max_abs_velocity_m_s": float(np.max(np.abs(results.logs["desired"][n + k]))),
             "indicator_s": indicator(results, k),
             "energy_kJ": energy_kJ(results, k),
         }

@@ -14,7 +14,7 @@ from pydrake.common.containers import namedview
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import EventStatus
 
-from drake_crane.config import CYLINDERS, CraneConfig
+from drake_crane.config import CraneConfig
 from drake_crane.control.controllers import controller_for
 from drake_crane.control.setups import setup_for
 from drake_crane.loop.build import Handles, build_diagram
@@ -45,9 +45,15 @@ class Results:
     def series(self, name):
         return self.logs[name]
 
+    @property
+    def names(self) -> tuple:
+        """The cylinders' names, base to tip."""
+        return tuple(name for name, _ in self.config.cylinders())
+
     def control_log(self):
         """The controller's ``control`` log, its rows by name (its plug-in's ``log_fields``)."""
-        fields = controller_for(self.config.controller).log_fields(setup_for(self.config.valve))
+        plugin, setup = controller_for(self.config.controller), setup_for(self.config.valve)
+        fields = plugin.log_fields(setup, self.names)
         return namedview("ControlLog", fields)(self.logs["control"])
 
 
@@ -173,8 +179,9 @@ def simulate(config: CraneConfig, handles: Handles = None, progress=None) -> Res
             times = log.sample_times().copy()
         logs[name] = log.data().copy()
     # All valve openings in the controller's command order.
-    logs["valve"] = np.vstack([logs[f"{name}_valve"] for name in CYLINDERS])
-    clips = {name: held_episodes(logs[f"{name}_held"]) for name in CYLINDERS}
+    names = [name for name, _ in config.cylinders()]
+    logs["valve"] = np.vstack([logs[f"{name}_valve"] for name in names])
+    clips = {name: held_episodes(logs[f"{name}_held"]) for name in names}
     saturations, checked = _saturations(config, handles, context, logs)
     integrator = simulator.get_integrator()
     return Results(

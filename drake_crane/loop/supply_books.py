@@ -20,7 +20,6 @@ demand; Sec. VII's "constant pressure" of ``drake_crane.loop.energy``).
 
 import numpy as np
 
-from drake_crane.config import CYLINDERS
 from drake_crane.loop.run import Results
 
 ACTIVE_FLOW = 1.0e-6  # [m^3/s] a relief passing more than 0.06 L/min is open
@@ -32,8 +31,8 @@ START = 0.5  # [s] the supply's start from its initial state, left out of the os
 def _chamber_logs(results: Results):
     """``p_s`` and each chamber's pressure and flow drawn from supply, ``[4 x samples]``."""
     logs = results.logs
-    p = np.vstack([logs[f"{c}_pressures"] for c in CYLINDERS])
-    q = np.vstack([logs[f"{c}_flows"][2:4] for c in CYLINDERS])
+    p = np.vstack([logs[f"{c}_pressures"] for c in results.names])
+    q = np.vstack([logs[f"{c}_flows"][2:4] for c in results.names])
     return logs["supply_pressure"][0], p, q
 
 
@@ -45,7 +44,7 @@ def books(results: Results) -> dict:
     """Where the shaft energy went, in J (see the module docstring)."""
     t = results.times
     p_s, p, q = _chamber_logs(results)
-    eq33 = sum(float(results.logs[f"{c}_energy"][0, -1]) for c in CYLINDERS)
+    eq33 = sum(float(results.logs[f"{c}_energy"][0, -1]) for c in results.names)
     valves = float(np.trapezoid(((p_s - p) * q + p * np.minimum(q, 0.0)).sum(axis=0), t))
     if not is_pump(results):
         shaft = float(np.trapezoid(p_s * q.sum(axis=0), t))

@@ -21,7 +21,6 @@ import csv
 
 import numpy as np
 
-from drake_crane.config import CYLINDERS
 from drake_crane.control.controller import THETA_FIELDS, sampled_state_fields
 from drake_crane.control.controllers import controller_for
 from drake_crane.control.setups import setup_for
@@ -77,9 +76,9 @@ DESIRED = (("x_d", "m"), ("xdot_d", "m/s"), ("xddot_d", "m/s^2"), ("xdddot_d", "
 TOOL = (("tool_x", "m"), ("tool_z", "m"), ("tool_xdot", "m/s"), ("tool_zdot", "m/s"))
 
 
-def _field_unit(field: str, commands) -> str:
+def _field_unit(field: str, commands, names) -> str:
     """The unit of a controller field named ``<cylinder>_<field>`` or a global one."""
-    for c in CYLINDERS:
+    for c in names:
         if field.startswith(f"{c}_"):
             field = field[len(c) + 1 :]
     if field in commands:
@@ -92,31 +91,41 @@ def _field_unit(field: str, commands) -> str:
 
 
 def _plant_rows(plant):
-    """The plant's state names (Drake's own) and units: revolute joints, rad and rad/s."""
-    names = plant.GetStateNames(False)
-    return [(n, "rad" if n.endswith("_q") else "rad/s") for n in names]
+    """The plant's state names (Drake's own) and units: revolute joints in rad and rad/s,
+    prismatic ones in m and m/s."""
+    sliding = [
+        plant.get_joint(i).name()
+        for i in plant.GetJointIndices()
+        if plant.get_joint(i).type_name() == "prismatic"
+    ]
+    rows = []
+    for n in plant.GetStateNames(False):
+        unit = "m" if any(f"_{j}_" in f"_{n}" for j in sliding) else "rad"
+        rows.append((n, unit if n.endswith("_q") else f"{unit}/s"))
+    return rows
 
 
 def _known(results: Results, plant) -> dict:
     setup = setup_for(results.config.valve)
-    commands = setup.command_names
+    commands, cylinders = setup.command_names, results.names
 
     def fields(names):
-        return [(f, _field_unit(f, commands)) for f in names]
+        return [(f, _field_unit(f, commands, cylinders)) for f in names]
 
+    plugin = controller_for(results.config.controller)
     rows = {
         "plant_state": _plant_rows(plant),
-        "desired": [(f"{c}_{n}", u) for n, u in DESIRED for c in CYLINDERS],
+        "desired": [(f"{c}_{n}", u) for n, u in DESIRED for c in cylinders],
         "tool_desired": list(TOOL),
-        "control": fields(controller_for(results.config.controller).log_fields(setup)),
-        "controller_state": fields(sampled_state_fields(setup)),
+        "control": fields(plugin.log_fields(setup, cylinders)),
+        "controller_state": fields(sampled_state_fields(setup, cylinders)),
         "adapted_parameters": fields(THETA_FIELDS),
-        "valve": [(f"{c}_{u}", COMMAND_UNIT) for c in CYLINDERS for u in commands],
+        "valve": [(f"{c}_{u}", COMMAND_UNIT) for c in cylinders for u in commands],
         **{k: list(v) for k, v in SUPPLY_ROWS.items()},
     }
     for signal, unit in CYLINDER_UNITS.items():
-        rows[signal] = [(c, unit) for c in CYLINDERS]
-    for c in CYLINDERS:
+        rows[signal] = [(c, unit) for c in cylinders]
+    for c in cylinders:
         rows[f"{c}_valve"] = [(f"{c}_{u}", COMMAND_UNIT) for u in commands]
         rows[f"{c}_command"] = [(f"{c}_{u}_applied", COMMAND_UNIT) for u in commands]
         for signal, pairs in PAIR_ROWS.items():

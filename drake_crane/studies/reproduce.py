@@ -24,7 +24,7 @@ import time
 import numpy as np
 from tqdm import tqdm
 
-from drake_crane.config import CYLINDERS, ConfigError, CraneConfig, dump_config, load_config
+from drake_crane.config import ConfigError, CraneConfig, dump_config, load_config
 from drake_crane.control.controllers import CONTROLLERS, controller_for
 from drake_crane.control.setups import SETUPS, setup_for
 from drake_crane.loop.build import validate
@@ -54,13 +54,13 @@ def traces(results: Results, max_points=MAX_TRACE_POINTS) -> dict:
     out = {
         "t": results.times,
         "error_m": np.vstack([tracking_error(results, k) for k in range(2)]),
-        "velocity_m_s": np.vstack([logs[f"{name}_piston"][1] for name in CYLINDERS]),
+        "velocity_m_s": np.vstack([logs[f"{name}_piston"][1] for name in results.names]),
         "velocity_desired_m_s": logs["desired"][2:4],
-        "command_V": np.vstack([logs[f"{name}_command"] for name in CYLINDERS]),
-        "pressures_Pa": np.vstack([logs[f"{name}_pressures"] for name in CYLINDERS]),
+        "command_V": np.vstack([logs[f"{name}_command"] for name in results.names]),
+        "pressures_Pa": np.vstack([logs[f"{name}_pressures"] for name in results.names]),
     }
-    fields = controller_for(results.config.controller).log_fields(setup)
-    refs = [f"{c}_{r}" for c in CYLINDERS for r in setup.pressure_references]
+    fields = controller_for(results.config.controller).log_fields(setup, results.names)
+    refs = [f"{c}_{r}" for c in results.names for r in setup.pressure_references]
     if refs and set(refs) <= set(fields):  # the required pressures a controller logs
         control = results.control_log()
         out["pressure_refs_Pa"] = np.vstack([getattr(control, r) for r in refs])
@@ -81,7 +81,7 @@ def case_summary(results: Results, keep_traces=True) -> dict:
                 "energy_kJ": energy_kJ(results, k),
                 "max_error_mm": float(np.max(np.abs(tracking_error(results, k))) * 1e3),
             }
-            for k, name in enumerate(CYLINDERS)
+            for k, name in enumerate(results.names)
         ],
         "saturated_fraction": saturated_fraction(results),
         "supply": supply_summary(results),

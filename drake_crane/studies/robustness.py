@@ -21,7 +21,7 @@ import functools
 import math
 from collections.abc import Callable
 
-from drake_crane.config import CYLINDERS, ConfigError, CraneConfig, dump_config
+from drake_crane.config import ConfigError, CraneConfig, dump_config
 from drake_crane.control.controllers import controller_for
 from drake_crane.studies.case import run_case
 from drake_crane.studies.pool import local_pool
@@ -184,16 +184,21 @@ def _settings_of(config: CraneConfig, s: Scenario):
     return kept, None
 
 
+def _each(row, field):
+    """A row's ``<cylinder>_<field>`` values, one per cylinder."""
+    return [v for k, v in row.items() if k.endswith(f"_{field}") and k != field]
+
+
 def _worst_indicator(row):
-    return max(row[f"{name}_indicator_s"] for name in CYLINDERS)
+    return max(_each(row, "indicator_s"))
 
 
 def _final_error(row):
-    return max(row[f"{name}_final_abs_error_m"] for name in CYLINDERS)
+    return max(_each(row, "final_abs_error_m"))
 
 
 def _energy(row):
-    return sum(row[f"{name}_energy_kJ"] for name in CYLINDERS)
+    return sum(_each(row, "energy_kJ"))
 
 
 def run_scenarios(config: CraneConfig, names=NAMES, jobs=None) -> list:

@@ -670,7 +670,7 @@ class PowerFlowRecorder(LeafSystem):
         theta = None if self._theta is None else tuple(self._theta.Eval(context))
         if self._required is None:
             d = self._desired.Eval(context)
-            req = vdc.required(self.model, q, qd, d[0:2], d[2:4], d[4:6], theta2=theta)
+            req = vdc.required(self.model, q, qd, d[0:2], d[2:4], d[4:6], tip=theta)
             refs = self.law.references(req.f_pr, req.xdot_r, self._supply.Eval(context)[0])
             rows = [
                 (req.xdot_r[k], req.chain.f_c[k], req.f_pr[k], tuple(refs[k])) for k in range(2)
@@ -686,7 +686,7 @@ class PowerFlowRecorder(LeafSystem):
         q_k = [cyls[k].joint_angle(x[k]) for k in range(2)]
         qd_k = [xdot[k] / cyls[k].piston(q_k[k])[1] for k in range(2)]
         d = self.path.piston(t_k)
-        req = vdc.required(self.model, q_k, qd_k, *d[:3], friction_at_required=True, theta2=theta)
+        req = vdc.required(self.model, q_k, qd_k, *d[:3], friction_at_required=True, tip=theta)
         held = self._required.Eval(context)
         width = len(held) // 2
         rows = [
@@ -745,11 +745,11 @@ class PowerFlowRecorder(LeafSystem):
             qdot_r=tuple(req.qdot_r),
             xdot_r=tuple(r[0] for r in rows),
             f_cr=tuple(r[1] for r in rows),
-            f_T1=tuple(ch.f_T1),
-            f_T3=tuple(ch.f_T3),
-            n2r=tuple(ch.n2),
-            n4r_O1=tuple(ch.n4_O1),
-            n4r=tuple(ch.n4),
+            f_T1=tuple(ch.f_T[0][:2]),
+            f_T3=tuple(ch.f_T[1][:2]),
+            n2r=tuple(ch.n[0]),
+            n4r_O1=tuple(ch.n_parent[1]),
+            n4r=tuple(ch.n[1]),
             F_G=F_G,
         )
         return snap, rows, theta
@@ -772,7 +772,7 @@ class PowerFlowRecorder(LeafSystem):
             w = plant.EvalBodySpatialVelocityInWorld(ctx, body).rotational()
             a_o = rot(-phi, (float(a.translational()[0]), float(a.translational()[2])))
             motion.append((a_o, -float(a.rotational()[1]), -float(w[1]), rot(-phi, self.gravity)))
-        O1, O2 = self.truth.lift_body, self.truth.tilt_body
+        O1, O2 = self.truth.bodies[0], self.truth.bodies[1]
         loads2 = (
             _pin_force(s.f_c[1], s.n4, g.tilt.rod_pin_child),
             _pin_force(-1.0, s.F_G[:2], g.tool_point),
@@ -814,8 +814,8 @@ class PowerFlowRecorder(LeafSystem):
             y[L[f"{joint}.F_newton"]] = newton
             y[L[f"{joint}.F_scale"]] = size
         for name, body, V, V_r in (
-            ("O1", self.truth.lift_body, s.V1, s.V1r),
-            ("O2", self.truth.tilt_body, s.V2, s.V2r),
+            ("O1", self.truth.bodies[0], s.V1, s.V1r),
+            ("O2", self.truth.bodies[1], s.V2, s.V2r),
         ):
             y[L[f"{name}.v"]], y[L[f"{name}.dissipation"]] = rigid_body_terms(
                 body, V, V_r, self.K_A
@@ -823,7 +823,7 @@ class PowerFlowRecorder(LeafSystem):
         if theta is not None:
             # Zhu's parameter-error term: 1/2 sum (theta_hat_i - theta_i)^2 / rho_i.
             rho = self.config.controller.adaptation.rho
-            true = self.truth.tilt_body.theta
+            true = self.truth.bodies[1].theta
             y[L["O2.v"]] += 0.5 * sum((a - b) ** 2 / r for a, b, r in zip(theta, true, rho))
         h = self.config.hydraulics
         for k, ((name, cyl), gains) in enumerate(zip(self.config.cylinders(), self.gains)):

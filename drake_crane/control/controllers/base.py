@@ -48,9 +48,9 @@ class ControllerPlugin:
     def prepare(self, config: CraneConfig, station, q0) -> Prepared:
         raise NotImplementedError
 
-    def log_fields(self, setup) -> tuple:
-        """The names of the rows of the system's ``control_log`` output, if it has one (the
-        loop logs it as ``control``); ``()`` for none."""
+    def log_fields(self, setup, names) -> tuple:
+        """The names of the rows of the system's ``control_log`` output for the cylinders
+        ``names``, if it has one (the loop logs it as ``control``); ``()`` for none."""
         return ()
 
 

@@ -12,7 +12,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer
 
 from drake_crane.config import (
-    CYLINDERS,
+    ConfigError,
     CraneConfig,
     FrictionConfig,
     Settings,
@@ -45,12 +45,17 @@ def _tilt_gains() -> VdcGains:
     return VdcGains(lambda_=15.0)  # [P] Table I, lambda_4
 
 
+def _extension_gains() -> VdcGains:
+    return VdcGains(lambda_=11.0)  # [D] as the lift's (the paper's crane has no telescope)
+
+
 @dc.dataclass
 class AdaptationConfig:
-    """Inertial adaptation of the tilt boom O2 (Zhu's P-function projection).
+    """Inertial adaptation of the tip link (the tilt boom O2 of the 2-DOF crane), which
+    carries the payload (Zhu's P-function projection).
 
     ``d theta_i / dt = rho_i s_i kappa_i`` with ``s = Y^T (V_r - V)`` and
-    ``theta = (m [kg], m c_x [kg m], m c_z [kg m], I_o [kg m^2])`` in O2's
+    ``theta = (m [kg], m c_x [kg m], m c_z [kg m], I_o [kg m^2])`` in its
     frame; the projection ``kappa`` keeps each ``theta_i`` inside
     ``[theta_min_i, theta_max_i]``. The default box spans the tilt boom with
     no payload up to beyond the rated 475 kg at the tool point.
@@ -79,11 +84,16 @@ class Vdc(Settings):
     )
     lift: VdcGains = section(VdcGains, "[P] Table I, lambda_2 (each set-up's own gains: valve)")
     tilt: VdcGains = section(_tilt_gains, "[P] lambda_4")
+    extension: VdcGains = section(_extension_gains, "[D] the telescope's, as the lift's")
     model_friction_lift: FrictionConfig = section(
         FrictionConfig,
         "the controller's friction model: [R], as the plant",
     )
     model_friction_tilt: FrictionConfig = section(
+        FrictionConfig,
+        "the controller's friction model: [R], as the plant",
+    )
+    model_friction_extension: FrictionConfig = section(
         FrictionConfig,
         "the controller's friction model: [R], as the plant",
     )
@@ -99,8 +109,18 @@ class Vdc(Settings):
     model_bulk_modulus: float | None = positive(None)
     adaptation: AdaptationConfig = dc.field(default_factory=AdaptationConfig)
 
+    def gains(self, name) -> VdcGains:
+        """The cylinder ``name``'s gains (``controller.<name>``)."""
+        return _per_cylinder(self, name, "")
+
+    def model_friction(self, name) -> FrictionConfig:
+        """The controller's friction model of the cylinder ``name``."""
+        return _per_cylinder(self, name, "model_friction_")
+
     def validate(self, config):
         check_payload(config, "controller.model_payload_kg", self.model_payload_kg)
+        for name, _ in config.cylinders():
+            self.gains(name), self.model_friction(name)
         a = self.adaptation
         require(
             len(a.rho) == 4 and all(r > 0 for r in a.rho),
@@ -120,6 +140,16 @@ class Vdc(Settings):
             )
 
 
+def _per_cylinder(settings, name, prefix):
+    value = getattr(settings, f"{prefix}{name}", None)
+    if value is None:
+        raise ConfigError(
+            f"controller.{prefix}{name}: the cylinder {name} has no settings here (the "
+            f"{type(settings).__name__} settings name lift, tilt and extension)"
+        )
+    return value
+
+
 @dc.dataclass
 class VdcModels:
     """The plant's exact model (with the payload) and the controller's (with its errors)."""
@@ -131,15 +161,17 @@ class VdcModels:
 def vdc_models(config: CraneConfig, station) -> VdcModels:
     """The plant's exact model and the controller's (with its configured errors), from the
     station's plant and geometry."""
-    plant, setup = station.plant, station.setup
+    plant, setup, geometry = station.plant, station.setup, station.geometry
+    links = [j.child for j in geometry.joints]
     ctx = plant.CreateDefaultContext()
-    lift_body = boom_params(plant, ctx, "lift_boom")
-    set_payload(plant, ctx, config.payload_kg)
-    tilt_body = boom_params(plant, ctx, "tilt_boom")
-    c, h = config.controller, config.hydraulics
-    if c.model_payload_kg is not None:
-        set_payload(plant, ctx, c.model_payload_kg)
-    model_tilt_body = boom_params(plant, ctx, "tilt_boom")
+
+    def bodies(payload_kg):
+        set_payload(plant, ctx, payload_kg)  # on the tip link
+        return [boom_params(plant, ctx, link) for link in links]
+
+    c = config.controller
+    truth = bodies(config.payload_kg)
+    believed = truth if c.model_payload_kg is None else bodies(c.model_payload_kg)
     exact = dc.replace(
         config,
         controller=dc.replace(
@@ -148,22 +180,20 @@ def vdc_models(config: CraneConfig, station) -> VdcModels:
             model_flow_scale=1.0,
             model_payload_kg=None,
             model_bulk_modulus=None,
-            model_friction_lift=h.lift.friction,
-            model_friction_tilt=h.tilt.friction,
+            **{f"model_friction_{name}": cyl.friction for name, cyl in config.cylinders()},
         ),
     )
     gains = setup.cylinder_gains(config)
-    geometry = station.geometry
     return VdcModels(
-        plant_model=vdc.controller_model(exact, geometry, lift_body, tilt_body, gains),
-        controller_model=vdc.controller_model(config, geometry, lift_body, model_tilt_body, gains),
+        plant_model=vdc.controller_model(exact, geometry, truth, gains),
+        controller_model=vdc.controller_model(config, geometry, believed, gains),
     )
 
 
 def vdc_law(config: CraneConfig, station, q0):
     """The VDC law and each chamber pair's initial pressures, at rest at ``q0``."""
     setup, models = station.setup, vdc_models(config, station)
-    rest = (0.0, 0.0)
+    rest = [0.0] * len(q0)
     f_c0 = vdc.inverse_dynamics(models.plant_model, q0, rest, rest)
     f_model0 = vdc.inverse_dynamics(models.controller_model, q0, rest, rest)
     laws = setup.laws(config, f_model0)
@@ -193,11 +223,12 @@ class IdealVdc(Diagram):
             if not port.get_name().endswith("_valve_command"):
                 builder.ExportOutput(port, port.get_name())
         log = leaf.GetOutputPort("control_log")
-        per = law.setup.commands_per_cylinder
-        split = builder.AddSystem(Demultiplexer([per] * len(CYLINDERS) + [log.size() - 2 * per]))
+        per, names = law.setup.commands_per_cylinder, law.names
+        sizes = [per] * len(names) + [log.size() - len(names) * per]
+        split = builder.AddSystem(Demultiplexer(sizes))
         split.set_name("commands")
         builder.Connect(log, split.get_input_port())
-        for k, name in enumerate(CYLINDERS):
+        for k, name in enumerate(names):
             builder.ExportOutput(split.get_output_port(k), f"{name}_valve_command")
         builder.BuildInto(self)
         self.set_name("vdc_controller")
@@ -210,8 +241,8 @@ class VdcPlugin(ControllerPlugin):
     label = "VDC"
     certified = True
 
-    def log_fields(self, setup):
-        return control_log_fields(setup)
+    def log_fields(self, setup, names):
+        return control_log_fields(setup, names)
 
     def prepare(self, config, station, q0):
         law, p_init = vdc_law(config, station, q0)

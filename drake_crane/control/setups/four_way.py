@@ -11,7 +11,7 @@ from collections import namedtuple
 
 from numba.extending import register_jitable
 
-from drake_crane.config import CraneConfig, Settings, positive
+from drake_crane.config import CraneConfig, Settings, positive, section
 from drake_crane.control import compiled, vdc
 from drake_crane.control.setups.base import RegisteredLaw, ValveSetup
 from drake_crane.control.setups.registry import register_setup
@@ -37,6 +37,7 @@ class FourWay(Settings):
     name = "four_way"
     lift: FourWayGains = dc.field(default_factory=FourWayGains)
     tilt: FourWayGains = dc.field(default_factory=_tilt_gains)
+    extension: FourWayGains = section(FourWayGains, "[D] the telescope's, as the lift's")
 
 
 FourWayConstants = namedtuple("FourWayConstants", "unused")  # the law has no constants

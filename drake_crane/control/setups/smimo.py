@@ -10,7 +10,15 @@ from collections import namedtuple
 
 from numba.extending import register_jitable
 
-from drake_crane.config import CraneConfig, Settings, cited, non_negative, positive, require
+from drake_crane.config import (
+    CraneConfig,
+    Settings,
+    cited,
+    non_negative,
+    positive,
+    require,
+    section,
+)
 from drake_crane.control import compiled, vdc
 from drake_crane.control.setups.base import RegisteredLaw, ValveSetup
 from drake_crane.control.setups.registry import register_setup
@@ -61,6 +69,7 @@ class Smimo(Settings):
     )
     lift: SmimoGains = dc.field(default_factory=SmimoGains)
     tilt: SmimoGains = dc.field(default_factory=_tilt_gains)
+    extension: SmimoGains = section(SmimoGains, "[D] the telescope's, as the lift's")
 
     def pressure_bounds(self, hydraulics) -> tuple:
         """``(low, high)``: the required pressures' range, ``pressure_margin`` inside
