@@ -39,7 +39,7 @@ def test_barrel_and_rod_sit_on_the_pins_and_the_rod_extends(geometry, config, k,
     for x in (0.1, 0.45):
         q = [-1.2, -1.0]
         q[k] = geometry.cylinders[k].joint_angle(x)
-        poses = cylinder_poses(geometry, shapes, *q)
+        poses = cylinder_poses(geometry, shapes, q)
         pins = geometry.pins_world(*q)
         b0, b1, b_axis = _ends(poses[f"{name}_barrel"], shape.barrel_length)
         r0, r1, r_axis = _ends(poses[f"{name}_rod"], shape.rod_length)

@@ -23,7 +23,7 @@ from pydrake.geometry import Cylinder, Meshcat, MeshcatParams, Rgba, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
-from drake_crane.config import CYLINDERS, ConfigError, CraneConfig
+from drake_crane.config import ConfigError, CraneConfig
 from drake_crane.loop.build import build_diagram
 from drake_crane.loop.run import simulate
 from drake_crane.model.geometry import CraneGeometry
@@ -76,11 +76,12 @@ def _along(start, unit, length, y):
     return RigidTransform(RotationMatrix.MakeYRotation(math.atan2(unit[0], unit[1])), centre)
 
 
-def cylinder_poses(geometry: CraneGeometry, shapes, q1, q2, y=CYLINDER_Y):
-    """World poses of ``{lift,tilt}_{barrel,rod}`` at joint angles ``(q1, q2)``."""
-    pins = geometry.pins_world(q1, q2)
+def cylinder_poses(geometry: CraneGeometry, shapes, q, y=CYLINDER_Y):
+    """World poses of every cylinder's ``<name>_barrel`` and ``<name>_rod`` at the joint
+    positions ``q``."""
+    pins = geometry.pins_world(*q)
     poses = {}
-    for name, shape in zip(CYLINDERS, shapes):
+    for name, shape in zip(geometry.names, shapes):
         b, r = pins[f"{name}_barrel"], pins[f"{name}_rod"]
         ell = math.hypot(r[0] - b[0], r[1] - b[1])
         u = ((r[0] - b[0]) / ell, (r[1] - b[1]) / ell)
@@ -92,7 +93,7 @@ def cylinder_poses(geometry: CraneGeometry, shapes, q1, q2, y=CYLINDER_Y):
 class CylinderVisuals(LeafSystem):
     """Poses the cylinders' barrels and rods and the reference marker in Meshcat.
 
-    Inputs: ``plant_state`` [q1, q2, v1, v2] and ``desired_tool`` [x, z, xdot, zdot].
+    Inputs: ``plant_state`` [q (n), v (n)] and ``desired_tool`` [x, z, xdot, zdot].
     Publishes at ``fps``; while Meshcat records, every pose goes into the recording
     at the context's time.
     """
@@ -101,12 +102,12 @@ class CylinderVisuals(LeafSystem):
         super().__init__()
         self.set_name("cylinder_visuals")
         self.meshcat, self.geometry = meshcat, geometry
-        self.shapes = [
-            CylinderShape.of(c) for c in (config.hydraulics.lift, config.hydraulics.tilt)
-        ]
-        self._state = self.DeclareVectorInputPort("plant_state", 4)
+        cylinders = config.cylinders()
+        self.shapes = [CylinderShape.of(c) for _, c in cylinders]
+        self.n = len(cylinders)
+        self._state = self.DeclareVectorInputPort("plant_state", 2 * self.n)
         self._tool = self.DeclareVectorInputPort("desired_tool", 4)
-        for name, shape in zip(CYLINDERS, self.shapes):
+        for name, shape in zip(geometry.names, self.shapes):
             meshcat.SetObject(
                 f"{ROOT}/{name}_barrel",
                 Cylinder(shape.barrel_radius, shape.barrel_length),
@@ -122,7 +123,7 @@ class CylinderVisuals(LeafSystem):
     def _publish(self, context):
         t = context.get_time()
         q = self._state.Eval(context)
-        for path, X in cylinder_poses(self.geometry, self.shapes, q[0], q[1]).items():
+        for path, X in cylinder_poses(self.geometry, self.shapes, q[: self.n]).items():
             self.meshcat.SetTransform(f"{ROOT}/{path}", X, t)
         p = self._tool.Eval(context)
         self.meshcat.SetTransform(
