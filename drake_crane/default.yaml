@@ -291,14 +291,17 @@ sensors:
   seed: 20160708              # [D] fixed seed: runs are bit-reproducible
 trajectory: !Rectangle        # one of !Rectangle, !CsvCycle, !Waypoints, or a name: rectangle, csv, waypoints
   stroke_margin: 0.02         # [D] every path point stays 20 mm inside the usable stroke
+  extension_run_out: 0.5      # [R] m, the telescope's run-out held (3-DOF crane only): the source's initial xt2
   t_f: 5.0                    # [P] point-to-point time: 2.5, 5 or 10 s
   corners: [[2.2, 0.2], [3.3, 0.2], [3.3, 1.4], [2.2, 1.4]] # [D] tool point (x, z) [m]; uses 71 % of the lift and 60 % of the tilt stroke
 # trajectory: !CsvCycle
 #   stroke_margin: 0.02       # [D] every path point stays 20 mm inside the usable stroke
+#   extension_run_out: 0.5    # [R] m, the telescope's run-out held (3-DOF crane only): the source's initial xt2
 #   file: ""                  # as given, else shipped in drake_crane/cycles
 #   smoothing: 0.25           # [D] the kernel's half-width [s]
 # trajectory: !Waypoints
 #   stroke_margin: 0.02       # [D] every path point stays 20 mm inside the usable stroke
+#   extension_run_out: 0.5    # [R] m, the telescope's run-out held (3-DOF crane only): the source's initial xt2
 #   waypoints: []             # tool (x, z) [m]
 #   durations: []             # [s], one per segment
 #   dwell: []                 # [s] at each waypoint (optional)

@@ -7,6 +7,8 @@ class decorated with ``@register_path``.
 from drake_crane.control.references import rectangle  # noqa: F401, I001  (the default, first)
 from drake_crane.control.references import csv_path, waypoints  # noqa: F401
 from drake_crane.control.references.base import (
+    CartesianSettings,
+    JointPath,
     PathSettings,
     PathSource,
     SampledPathSource,
@@ -16,6 +18,8 @@ from drake_crane.control.references.registry import PATHS, make_path, register_p
 
 __all__ = [
     "PATHS",
+    "CartesianSettings",
+    "JointPath",
     "PathSettings",
     "PathSource",
     "SampledPathSource",

@@ -3,7 +3,8 @@ controller.
 
 The samples (``config.read_cycle``: tool point ``t, x, z`` or pistons
 ``t, x1, x2``; pistons are mapped to the tool point by the forward
-kinematics) are joined linearly, held at their first and last value beyond
+kinematics, on the 3-DOF crane with the telescope at ``extension_run_out``,
+where it is held) are joined linearly, held at their first and last value beyond
 the ends, resampled every ``h = W / 50`` and smoothed by the kernel
 ``K(u) ~ (1 - (u/W)^2)^4`` on ``|u| <= W`` (``W = trajectory.smoothing``):
 
@@ -24,7 +25,7 @@ import dataclasses as dc
 import numpy as np
 
 from drake_crane.config import MAX_SAMPLES, ConfigError, cited, cycle_path, positive, read_cycle
-from drake_crane.control.references.base import PathSettings, ToolPath
+from drake_crane.control.references.base import CartesianSettings, ToolPath
 from drake_crane.control.references.registry import register_path
 from drake_crane.model.geometry import CraneGeometry
 
@@ -44,7 +45,7 @@ def _derivative_maps():
 
 
 @dc.dataclass
-class CsvCycle(PathSettings):
+class CsvCycle(CartesianSettings):
     """A recorded or designed cycle: ``file`` with a header row ``t, x, z`` (tool point) or
     ``t, x1, x2`` (lift and tilt pistons), in s and m, smoothed by a kernel of half-width
     ``smoothing`` [s] (``config.read_cycle``)."""
@@ -109,7 +110,7 @@ class CsvPath(ToolPath):
     settings = CsvCycle
 
     def __init__(self, geometry: CraneGeometry, config: CsvCycle):
-        super().__init__(geometry)
+        super().__init__(geometry, config)
         field = f"trajectory.file = {config.file!r}"
         columns, rows = read_cycle(config.file)
         rows = np.asarray(rows)
@@ -117,11 +118,11 @@ class CsvPath(ToolPath):
         w, r = config.smoothing, RESAMPLE
         _check_resampling(t[-1] - t[0], w)
         if columns[1] == "x1":  # pistons -> joint angles -> tool point
-            cyls = geometry.cylinders
+            cyls = self.arm.cylinders
             _check_strokes(cyls, columns[1:], t, y, config.stroke_margin, field)
             y = np.array(
                 [
-                    geometry.tool_position(cyls[0].joint_angle(a), cyls[1].joint_angle(b))
+                    self.arm.tool_position(cyls[0].joint_angle(a), cyls[1].joint_angle(b))
                     for a, b in y.T
                 ]
             ).T

@@ -3,12 +3,13 @@
 Four tool-point corners in the x-z plane are joined by straight quintic
 point-to-point segments of duration ``t_f`` each (zero velocity and
 acceleration at the corners), so the closed path takes ``4 t_f``.
+On the 3-DOF crane the telescope is held at ``extension_run_out`` (``base.reduced_arm``).
 """
 
 import dataclasses as dc
 
 from drake_crane.config import positive, require, section
-from drake_crane.control.references.base import PathSettings, ToolPath, sample_segment
+from drake_crane.control.references.base import CartesianSettings, ToolPath, sample_segment
 from drake_crane.control.references.registry import register_path
 from drake_crane.control.references.segments import quintic_segment
 from drake_crane.model.geometry import CraneGeometry
@@ -20,7 +21,7 @@ def _corners():
 
 
 @dc.dataclass
-class Rectangle(PathSettings):
+class Rectangle(CartesianSettings):
     """Four tool-point ``corners`` (x, z) [m], visited in order, ``t_f`` [s] per edge."""
 
     name = "rectangle"
@@ -40,36 +41,42 @@ class Rectangle(PathSettings):
         return f"tf{self.t_f:g}"
 
     def validate(self, config):
-        c = self.corners
-        four = len(c) == 4 and all(len(p) == 2 for p in c)
-        require(four, "trajectory.corners", c, "four [x, z] points")
-        for k in range(4):
-            after = (k + 1) % 4
-            require(
-                c[k] != c[after],
-                f"trajectory.corners[{k}]",
-                c[k],
-                f"distinct from corners[{after}] (a segment must move)",
-            )
-        # The desired speed is zero at the corners only: a log sample inside the first
-        # edge makes the indicator's peak speed (Table II) positive.
+        validate_corners(self, config)
+
+
+def validate_corners(settings, config):
+    """Four distinct consecutive ``corners`` of a closed path of ``t_f`` per edge, and a log
+    that samples its edges."""
+    c = settings.corners
+    four = len(c) == 4 and all(len(p) == 2 for p in c)
+    require(four, "trajectory.corners", c, "four [x, z] points")
+    for k in range(4):
+        after = (k + 1) % 4
         require(
-            config.simulation.log_period <= self.t_f / 2,
-            "simulation.log_period",
-            config.simulation.log_period,
-            f"<= trajectory.t_f / 2 = {self.t_f / 2:g} s (the log must sample the path "
-            "between corners)",
+            c[k] != c[after],
+            f"trajectory.corners[{k}]",
+            c[k],
+            f"distinct from corners[{after}] (a segment must move)",
         )
+    # The desired speed is zero at the corners only: a log sample inside the first
+    # edge makes the indicator's peak speed (Table II) positive.
+    require(
+        config.simulation.log_period <= settings.t_f / 2,
+        "simulation.log_period",
+        config.simulation.log_period,
+        f"<= trajectory.t_f / 2 = {settings.t_f / 2:g} s (the log must sample the path "
+        "between corners)",
+    )
 
 
 @register_path
 class RectanglePath(ToolPath):
-    """The tool-point rectangle and its piston-space image."""
+    """The tool-point rectangle (any four ``corners``, closed) and its piston-space image."""
 
     settings = Rectangle
 
     def __init__(self, geometry: CraneGeometry, config: Rectangle):
-        super().__init__(geometry)
+        super().__init__(geometry, config)
         self.t_f = config.t_f
         self.corners = [tuple(map(float, c)) for c in config.corners]
         self.start = self.corners[0]

@@ -1,4 +1,5 @@
-"""The straight rest-to-rest quintic segment, shared by the rectangle and the waypoints.
+"""The straight rest-to-rest quintic segment, shared by the rectangle and the waypoints (tool
+points or joint vectors).
 
 The position along the segment follows ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5``
 on ``tau in [0, 1]``: zero velocity and acceleration at both ends (the
@@ -18,14 +19,15 @@ def quintic(tau):
 
 
 def quintic_segment(a, b, duration, tau):
-    """``[p, dp, ddp, dddp]`` (``(x, z)`` pairs) at ``tau`` (``t / duration`` along it) of
-    the straight quintic from point ``a`` to point ``b`` in ``duration`` seconds."""
+    """``[p, dp, ddp, dddp]`` (tuples of ``a``'s length: a tool point ``(x, z)`` or a joint
+    vector) at ``tau`` (``t / duration`` along it) of the straight quintic from point ``a`` to
+    point ``b`` in ``duration`` seconds."""
     s0, s1, s2, s3 = quintic(tau)
-    dx, dz = b[0] - a[0], b[1] - a[1]
+    d = [bk - ak for ak, bk in zip(a, b)]
     t1, t2, t3 = duration, duration**2, duration**3
     return [
-        (a[0] + s0 * dx, a[1] + s0 * dz),
-        (s1 / t1 * dx, s1 / t1 * dz),
-        (s2 / t2 * dx, s2 / t2 * dz),
-        (s3 / t3 * dx, s3 / t3 * dz),
+        tuple(ak + s0 * dk for ak, dk in zip(a, d)),
+        tuple(s1 / t1 * dk for dk in d),
+        tuple(s2 / t2 * dk for dk in d),
+        tuple(s3 / t3 * dk for dk in d),
     ]
