@@ -289,7 +289,7 @@ sensors:
   encoder_resolution: 1.2e-6  # [P] Sec. VI: piston position resolution < 1.2e-3 mm
   pressure_noise_std: 20000.0 # [D] 0.2 bar, about 0.1 % of a 250 bar transducer's range
   seed: 20160708              # [D] fixed seed: runs are bit-reproducible
-trajectory: !Rectangle        # one of !Rectangle, !CsvCycle, !Waypoints, or a name: rectangle, csv, waypoints
+trajectory: !Rectangle        # one of !Rectangle, !CsvCycle, !Waypoints, !Diamond, !JointSines, !JointWaypoints, or a name: rectangle, csv, waypoints, diamond, joint_sines, joint_waypoints
   stroke_margin: 0.02         # [D] every path point stays 20 mm inside the usable stroke
   extension_run_out: 0.5      # [R] m, the telescope's run-out held (3-DOF crane only): the source's initial xt2
   t_f: 5.0                    # [P] point-to-point time: 2.5, 5 or 10 s
@@ -303,6 +303,22 @@ trajectory: !Rectangle        # one of !Rectangle, !CsvCycle, !Waypoints, or a n
 #   stroke_margin: 0.02       # [D] every path point stays 20 mm inside the usable stroke
 #   extension_run_out: 0.5    # [R] m, the telescope's run-out held (3-DOF crane only): the source's initial xt2
 #   waypoints: []             # tool (x, z) [m]
+#   durations: []             # [s], one per segment
+#   dwell: []                 # [s] at each waypoint (optional)
+# trajectory: !Diamond
+#   stroke_margin: 0.02       # [D] every path point stays 20 mm inside the usable stroke
+#   extension_run_out: 0.5    # [R] m, the telescope's run-out held (3-DOF crane only): the source's initial xt2
+#   t_f: 5.0                  # [R] point-to-point time (initializeControlModes.m, mode 0)
+#   corners: [[2.5, 1.0], [3.0, 1.5], [3.5, 1.0], [3.0, 0.5]] # [R] A, B, C, D (x, z) [m] (initializeControlModes.m, mode 0)
+# trajectory: !JointSines
+#   stroke_margin: 0.02       # [D] every path point stays 20 mm inside the usable stroke
+#   time: 20.0                # [D] s: the sines' common period, back at the start at rest
+#   amplitudes: [0.17453292519943295, 0.2617993877991494, 0.1] # [R] rad/s, rad/s, m/s: 10 deg/s, 15 deg/s, 0.1 m/s (mode 1)
+#   frequencies: [0.15, 0.25, 0.2] # [R] Hz (mode 1)
+#   start: [-1.2881068945307448, -1.9823730034160705, 0.5] # [R] rad, rad, m: the source's initial theta1, theta2, xt2 as q
+# trajectory: !JointWaypoints
+#   stroke_margin: 0.02       # [D] every path point stays 20 mm inside the usable stroke
+#   waypoints: []             # joints base to tip [rad or m]
 #   durations: []             # [s], one per segment
 #   dwell: []                 # [s] at each waypoint (optional)
 simulation:

@@ -283,12 +283,14 @@ class JointPath(ToolPath):
             if inside and not joint.prismatic:
                 inside = abs(wrap_angle(cyl.joint_angle(x) - qk)) < 1e-6
             if not inside:
-                unit = "m" if joint.prismatic else "rad"
+                unit, pistons = "m", ""
+                if not joint.prismatic:
+                    unit, pistons = "rad", f" (its piston in [{lo:.4f}, {hi:.4f}] m)"
                 a, b = sorted((cyl.joint_angle(lo), cyl.joint_angle(hi)))
                 raise ConfigError(
                     f"{field}: {when}the {joint.name} joint is at {qk:.4f} {unit}, outside its "
-                    f"usable range [{a:.4f}, {b:.4f}] {unit} (the {cyl.name} piston inside "
-                    f"[{lo:.4f}, {hi:.4f}] m, trajectory.stroke_margin inside its usable stroke)"
+                    f"usable range [{a:.4f}, {b:.4f}] {unit}{pistons}, "
+                    "trajectory.stroke_margin inside its stroke"
                 )
 
     def piston_source(self):
