@@ -101,7 +101,7 @@ def _pairs_with_forces(geometry):
     forces = builder.AddSystem(CylinderForceApplication(geometry))
     pairs = []
     for k, (cyl, link) in enumerate(zip((H.lift, H.tilt), geometry.cylinders)):
-        mechanics = CylinderMechanics(link, k, cyl.friction, H)
+        mechanics = CylinderMechanics(link, k, cyl.friction, H, 2)
         pair = builder.AddSystem(SmimoChamberPair(link.name, cyl, H, P0, mechanics=mechanics))
         joint = forces.GetInputPort(f"{link.name}_generalized_force")
         builder.Connect(pair.GetOutputPort("generalized_force"), joint)

@@ -94,7 +94,7 @@ def test_fused_block_equals_its_members_at_random_states(kind, held):
     n = kind.NUM_COMMANDS
 
     def pair(k, cyl, p0):
-        mechanics = CylinderMechanics(geometry.cylinders[k], k, cyl.friction, h)
+        mechanics = CylinderMechanics(geometry.cylinders[k], k, cyl.friction, h, 2)
         return kind(f"pair{k}", cyl, h, p0, h.spool, (3.0,) * n, mechanics, held)
 
     members = {"lift": pair(0, h.lift, (8e6, 5e6)), "tilt": pair(1, h.tilt, (6e6, 7e6))}
@@ -178,7 +178,7 @@ def _fused_pump_mismatch(links):
     rng = np.random.default_rng(5)
     members = {}
     for k, (name, cyl) in enumerate(zip(CYLINDERS, (h.lift, h.tilt))):
-        mechanics = CylinderMechanics(geometry.cylinders[k], k, cyl.friction, h)
+        mechanics = CylinderMechanics(geometry.cylinders[k], k, cyl.friction, h, 2)
         members[name] = SmimoChamberPair(name, cyl, h, (7e6, 6e6), h.spool, None, mechanics, False)
     members["supply"] = LoadSensingSupply(h, LoadSensing())
     alone = {name: (s, s.CreateDefaultContext()) for name, s in members.items()}

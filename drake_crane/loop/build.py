@@ -278,7 +278,7 @@ def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:
     validate(config)
     station = CraneStation(config, setup_for(config.valve), meshcat)
     path = make_path(station.geometry, config.trajectory)
-    q0 = station.geometry.joint_angles(path.start)  # at rest at the path's start, holding the load
+    q0 = path.start_joints()  # at rest at the path's start, holding the load
     prepared = controller_for(config.controller).prepare(config, station, q0)
     controller = prepared.system
     # A controller that holds its commands cannot close a loop through the pairs: they may

@@ -23,9 +23,13 @@ def tracking_error(results: Results, k: int) -> np.ndarray:
     return results.logs["desired"][k] - results.logs[f"{results.names[k]}_piston"][0]
 
 
-def indicator(results: Results, k: int) -> float:
-    """Table II's ``|dx_max| / |v_max|`` in s, with ``v_max`` the desired peak speed."""
+def indicator(results: Results, k: int) -> float | None:
+    """Table II's ``|dx_max| / |v_max|`` in s, with ``v_max`` the desired peak speed;
+    ``None`` for a cylinder the path holds still (a telescope at its run-out), which has
+    no such ratio."""
     v_max = np.max(np.abs(results.logs["desired"][len(results.names) + k]))
+    if v_max == 0:
+        return None
     return float(np.max(np.abs(tracking_error(results, k))) / v_max)
 
 
@@ -70,8 +74,9 @@ def health(results: Results) -> dict:
 
 
 def _finite(name, value):
-    """A metric, or a ``SimulationError`` if it is NaN or infinite (never printed as such)."""
-    if not math.isfinite(value):
+    """A metric (``None``: none defined), or a ``SimulationError`` if it is NaN or infinite
+    (never printed as such)."""
+    if value is not None and not math.isfinite(value):
         raise SimulationError(f"the run's {name} is {value}: the logs hold no valid run")
     return value
 

@@ -53,8 +53,9 @@ class CylinderMechanics:
     that one call per stage serves the cylinder's hydraulics and mechanics.
     """
 
-    def __init__(self, linkage, joint: int, friction_config, h: HydraulicsConfig):
+    def __init__(self, linkage, joint: int, friction_config, h: HydraulicsConfig, joints: int):
         self.linkage, self.joint, self.fc, self.h = linkage, joint, friction_config, h
+        self.joints = joints  # the plant's: its state is [q (joints), v (joints)]
 
     def expressions(self, plant_state, pressure_force):
         """``(piston, state, dynamics, signals, bindings)`` at the plant-state variables.
@@ -69,7 +70,7 @@ class CylinderMechanics:
         friction_work = sym.Variable(f"{cyl.name}_friction_work")
         # Kinematics: joint state -> x, xdot, J_x.
         x, J, _ = cyl.piston(sym.Expression(plant_state[k]))
-        xdot = J * plant_state[2 + k]
+        xdot = J * plant_state[self.joints + k]
         stop_power = end_stop_force(x, xdot, cyl.stroke, h) * xdot * 1e-3
         # Forces: [x, xdot, J_x, f_p] -> J f_c, f_c, f_f, f_e.
         c = sym.MakeVectorVariable(4, f"{cyl.name}_c")
@@ -83,12 +84,12 @@ class CylinderMechanics:
 
 
 class CylinderForceApplication(Diagram):
-    """Gathers both cylinders' generalized forces ``J_x,k f_c,k`` into the plant's input.
+    """Gathers every cylinder's generalized force ``J_x,k f_c,k`` into the plant's input.
 
     Each cylinder is computed in its chamber pair (``CylinderMechanics``);
     this C++ block stacks the pairs' ``generalized_force`` outputs, one per
-    joint, in joint order. Inputs: ``lift_generalized_force`` and
-    ``tilt_generalized_force``; output ``generalized_force`` (to the plant).
+    joint, in joint order. Inputs: ``<cylinder>_generalized_force``; output
+    ``generalized_force`` (to the plant).
     The other cylinder signals (``CYLINDER_SIGNALS``) are each pair's
     ``cylinder`` output. One multiplexer is all a stage passes through.
     """

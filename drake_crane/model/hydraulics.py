@@ -251,7 +251,7 @@ class ChamberPair(CompiledSystem):
             inputs = [("piston_state", piston)]
             bindings = []
         else:
-            plant_state = sym.MakeVectorVariable(4, "plant_state")
+            plant_state = sym.MakeVectorVariable(2 * mechanics.joints, "plant_state")
             inputs = [("plant_state", plant_state)]
             piston, works, work_rates, signals, bindings = mechanics.expressions(plant_state, force)
             state, dynamics = [*state, *works], [*dynamics, *work_rates]

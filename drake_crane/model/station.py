@@ -128,10 +128,10 @@ class CraneStation(Diagram):
             limits[int(config.faults.stuck_valve)] = config.faults.stuck_valve_limit
         spool = config.hydraulics.spool if config.mode == "realistic" else None
         sections = make_supply(config).valve_sections()  # load-holding checks, port reliefs
-        pairs = {}
-        for k, (name, cyl) in enumerate(config.cylinders()):
+        pairs, pairs_of = {}, config.cylinders()
+        for k, (name, cyl) in enumerate(pairs_of):
             mechanics = CylinderMechanics(
-                self.geometry.cylinders[k], k, cyl.friction, config.hydraulics
+                self.geometry.cylinders[k], k, cyl.friction, config.hydraulics, len(pairs_of)
             )
             pairs[name] = setup.chamber_pair(
                 name,

@@ -466,7 +466,7 @@ def held_pose(config: CraneConfig, q=None, tool=None, fields=("pose", "pose_tool
                 f"{field}: ({tool[0]:g}, {tool[1]:g}) m is out of the crane's reach"
             ) from None
     elif q is None:
-        q = geometry.joint_angles(make_path(geometry, config.trajectory).start)
+        q = make_path(geometry, config.trajectory).start_joints()
     margin = config.trajectory.stroke_margin
     for cyl, qk in zip(geometry.cylinders, q):
         x = cyl.piston(qk)[0]

@@ -186,7 +186,7 @@ def _settings_of(config: CraneConfig, s: Scenario):
 
 def _each(row, field):
     """A row's ``<cylinder>_<field>`` values, one per cylinder."""
-    return [v for k, v in row.items() if k.endswith(f"_{field}") and k != field]
+    return [v for k, v in row.items() if k.endswith(f"_{field}") and k != field and v is not None]
 
 
 def _worst_indicator(row):
