@@ -463,6 +463,17 @@ class SimulationConfig:
         "[D] ideal mode logs every 10 ms: a 1 ms log would bound its steps (40071 "
         "instead of about 5400 per 40 s); verify records at 1 ms",
     )
+    stiff_integration_scheme: str = cited(
+        "radau3",
+        "[D] realistic mode: the scheme where a cylinder's friction time constant is below "
+        "stiff_time_constant (Hairer & Wanner's Radau IIA, L-stable)",
+    )
+    stiff_time_constant: float = positive(
+        1e-5,
+        "[D] s: the 2-DOF crane's lift (0.5 ms) and tilt (0.1 ms) keep the simulator's "
+        "scheme at about 0.6 ms steps (measured); the 3-DOF telescope's 1.5 us takes the stiff "
+        "one (the explicit one steps at 4.8 us there)",
+    )
     settle_time: float = non_negative(0.0)
     stop_time: float = 0.0
     # One compiled block for all chamber pairs (``model.compiled_system.FusedSystem``): one
@@ -1197,6 +1208,12 @@ def _check_simulation(sim):
         s.integration_scheme in schemes,
         "simulation.simulator.integration_scheme",
         s.integration_scheme,
+        f"one of {schemes}",
+    )
+    require(
+        sim.stiff_integration_scheme in schemes,
+        "simulation.stiff_integration_scheme",
+        sim.stiff_integration_scheme,
         f"one of {schemes}",
     )
     _positive("simulation.simulator.accuracy", s.accuracy)

@@ -303,6 +303,7 @@ def test_the_ranges_beside_the_fields_say_what_validate_said():
         "faults.valve_flow_error": "in (-1, 1)",  # worn valves from a time on
         "faults.valve_flow_error_time": "a finite number >= 0",
         "verification.pulse_duration": "a finite number > 0",  # verify's excitation
+        "simulation.stiff_time_constant": "a finite number > 0",  # the telescope's friction
     }
 
 

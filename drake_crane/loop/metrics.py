@@ -109,6 +109,7 @@ def summary(results: Results) -> dict:
         "pressure_clips": sum(sum(v.values()) for v in results.pressure_clips.values()),
         "pressure_clips_by_chamber": results.pressure_clips,
         "command_saturations": results.command_saturations,
+        "integration_scheme": results.integration_scheme,
         "cylinders": cylinders,
         "supply": supply_summary(results),
         "health": health(results),

@@ -4,6 +4,7 @@ The run advances in chunks of ``MONITOR_PERIOD`` between which a monitor stops a
 diverging run with the time and the cause (``SimulationError``).
 """
 
+import copy
 import dataclasses as dc
 import gc
 import math
@@ -18,6 +19,7 @@ from drake_crane.config import CraneConfig
 from drake_crane.control.controllers import controller_for
 from drake_crane.control.setups import setup_for
 from drake_crane.loop.build import Handles, build_diagram
+from drake_crane.model.cylinders import friction_time_constants
 from drake_crane.model.plant import set_payload
 
 MONITOR_PERIOD = 0.1  # [s] simulated time between divergence checks
@@ -41,6 +43,7 @@ class Results:
     commands_checked: int  # the commands the saturations were counted among
     steps: int
     derivative_evaluations: int
+    integration_scheme: str = ""  # the scheme the run used (``integration_scheme``)
 
     def series(self, name):
         return self.logs[name]
@@ -128,6 +131,24 @@ def _monitor(handles):
     return monitor
 
 
+def integration_scheme(config: CraneConfig, handles: Handles, plant_context) -> str:
+    """The configured scheme, or in realistic mode ``simulation.stiff_integration_scheme``
+    where a cylinder's friction time constant at the start (``friction_time_constants``) is
+    below ``simulation.stiff_time_constant``: the sampled controller holds its commands, so
+    nothing cancels that fast mode and an explicit scheme would step below it. In ideal mode
+    the continuous law cancels it (the 3-DOF crane's explicit steps stay near 1 ms)."""
+    s = config.simulation
+    if config.mode != "realistic":
+        return s.simulator.integration_scheme
+    cylinders = [cyl for _, cyl in config.cylinders()]
+    taus = friction_time_constants(handles.plant, plant_context, handles.geometry, cylinders)
+    return (
+        s.stiff_integration_scheme
+        if min(taus) < s.stiff_time_constant
+        else (s.simulator.integration_scheme)
+    )
+
+
 def simulate(config: CraneConfig, handles: Handles = None, progress=None) -> Results:
     """Run the closed loop for ``4 t_f`` (+ settle time) and collect its logs.
 
@@ -137,11 +158,13 @@ def simulate(config: CraneConfig, handles: Handles = None, progress=None) -> Res
         handles = build_diagram(config)
     diagram, plant = handles.diagram, handles.plant
     simulator = Simulator(diagram)
-    ApplySimulatorConfig(config.simulation.simulator, simulator)
     context = simulator.get_mutable_context()
     plant_context = plant.GetMyMutableContextFromRoot(context)
     set_payload(plant, plant_context, config.payload_kg)
     plant.SetPositions(plant_context, handles.q0)
+    simulator_config = copy.deepcopy(config.simulation.simulator)
+    simulator_config.integration_scheme = integration_scheme(config, handles, plant_context)
+    ApplySimulatorConfig(simulator_config, simulator)
     monitor = _monitor(handles)
     duration = config.duration()
     start = time.perf_counter()
@@ -195,4 +218,5 @@ def simulate(config: CraneConfig, handles: Handles = None, progress=None) -> Res
         commands_checked=checked,
         steps=integrator.get_num_steps_taken(),
         derivative_evaluations=integrator.get_num_derivative_evaluations(),
+        integration_scheme=simulator_config.integration_scheme,
     )

@@ -10,6 +10,7 @@ evaluated once on symbolic variables (``CylinderMechanics``) and compiled
 into each cylinder's chamber pair.
 """
 
+import numpy as np
 from pydrake import symbolic as sym
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Multiplexer
@@ -106,3 +107,26 @@ class CylinderForceApplication(Diagram):
         builder.ExportOutput(gather.get_output_port(), "generalized_force")
         builder.BuildInto(self)
         self.set_name("cylinder_force_application")
+
+
+def friction_time_constants(plant, context, geometry, cylinders) -> list:
+    """Each cylinder's friction time constant [s] at the plant's state in ``context``.
+
+    At rest, eq. 5's friction has the slope ``c = s (F_C + F_S) + b`` (``s``: the tanh
+    smoothing); on the piston it meets the mass ``1 / (J_x^2 (M^-1)_kk)`` that the cylinder
+    moves, so that a velocity error decays at ``1 / tau = c J_x^2 (M^-1)_kk``. An explicit
+    integrator needs steps below ``tau`` where nothing cancels it (a sampled controller
+    holds its commands): 0.5 ms on the lift and 0.1 ms on the tilt of the 2-DOF crane at
+    rest at the rectangle's start, 1.5 us on the 6.7 kg telescope of the 3-DOF crane.
+    """
+    M_inv = np.linalg.inv(plant.CalcMassMatrix(context))
+    q = plant.GetPositions(context)
+    taus = []
+    for k, (linkage, cyl) in enumerate(zip(geometry.cylinders, cylinders)):
+        f = cyl.friction
+        c = f.smoothing * max(f.coulomb_pos + f.stribeck_pos, f.coulomb_neg + f.stribeck_neg) + max(
+            f.viscous_pos, f.viscous_neg
+        )
+        J = linkage.piston(q[k])[1]
+        taus.append(float(1.0 / (c * J * J * M_inv[k, k])))
+    return taus

@@ -76,7 +76,7 @@ def not_the_papers(config: CraneConfig, t_fs) -> str:
         )
     shipped = crane_file(CraneModelConfig().urdf).resolve()
     if crane_file(config.crane.urdf).resolve() != shipped:
-        reasons.append(f"crane.urdf = {config.crane.urdf} is not the HIAB XS 031 model")
+        reasons.append(f"crane.urdf = {config.crane.urdf} is not the paper's 2-DOF HIAB XS 031")
     if config.supply.name != SUPPLY:
         reasons.append(f"supply is {config.supply.name} (the paper's: {SUPPLY} pressure)")
     if config.controller.name != "vdc":

@@ -53,7 +53,7 @@ def traces(results: Results, max_points=MAX_TRACE_POINTS) -> dict:
     setup = setup_for(results.config.valve)
     out = {
         "t": results.times,
-        "error_m": np.vstack([tracking_error(results, k) for k in range(2)]),
+        "error_m": np.vstack([tracking_error(results, k) for k in range(len(results.names))]),
         "velocity_m_s": np.vstack([logs[f"{name}_piston"][1] for name in results.names]),
         "velocity_desired_m_s": logs["desired"][2:4],
         "command_V": np.vstack([logs[f"{name}_command"] for name in results.names]),
@@ -343,10 +343,31 @@ def _row(cells, widths):
     )
 
 
-def _head(title, last, widths):
-    """A table's title and its column heads: ``t_f``, each cylinder of each set-up, ``last``."""
-    cells = [f"{setup_for(v).label} cyl {k + 1}" for v in VALVES for k in range(2)]
+def _head(title, last, widths, n):
+    """A table's title and its column heads: ``t_f``, each of the ``n`` cylinders of each
+    set-up, ``last``."""
+    cells = [f"{setup_for(v).label} cyl {k + 1}" for v in VALVES for k in range(n)]
     return [title, _row(("t_f [s]", *cells, last), widths)]
+
+
+def _cylinders(rep: Reproduction) -> int:
+    return len(rep.cases[0]["cylinders"])
+
+
+def _all(rep: Reproduction) -> str:
+    """Every cylinder together, in words."""
+    n = _cylinders(rep)
+    return "both cylinders" if n == 2 else f"all {n} cylinders"
+
+
+def _widths(n, cell, last):
+    """The columns: ``t_f``, ``n`` cells per set-up, the last."""
+    return (7, *(cell,) * (len(VALVES) * n), last)
+
+
+def _list(values, fmt):
+    """``values`` joined by commas, ``-`` for one that has none (a cylinder held still)."""
+    return ", ".join("-" if v is None else format(v, fmt) for v in values)
 
 
 def _paper(rep: Reproduction, table, valve, t_f):
@@ -365,20 +386,23 @@ def format_paper_omitted(rep: Reproduction) -> str:
 
 def format_table_ii(rep: Reproduction) -> str:
     """Table II: ``|dx_max| / |v_max|`` per cylinder, ours / the paper's, and SMIMO/4-way."""
-    beside = not rep.paper_omitted
-    widths = (7, 15, 15, 15, 15, 13) if beside else (7, 11, 11, 11, 11, 13)
+    beside, n = not rep.paper_omitted, _cylinders(rep)
+    widths = _widths(n, 15 if beside else 11, 13)
     title = "Table II: tracking indicator |dx_max|/|v_max| [s], ours"
-    lines = _head(title + (" / paper" if beside else ""), "SMIMO/4-way", widths)
+    lines = _head(title + (" / paper" if beside else ""), "SMIMO/4-way", widths, n)
     for t in rep.t_fs:
         cells, ours = [f"{t:g}"], {}
         for valve in VALVES:
             ours[valve] = [c["indicator_s"] for c in rep.case(valve, t, rep.policy)["cylinders"]]
             paper = _paper(rep, paper_data.INDICATOR_S, valve, t)
-            for k in range(2):
+            for k in range(n):
                 ref = f" / {paper[k]:.4f}" if paper else (" / -" if beside else "")
-                cells.append(f"{ours[valve][k]:.4f}{ref}")
-        ratio = [s / f for s, f in zip(ours[CANDIDATE], ours[BASELINE])]
-        cells.append(f"{ratio[0]:.2f}, {ratio[1]:.2f}")
+                cells.append(("-" if ours[valve][k] is None else f"{ours[valve][k]:.4f}") + ref)
+        ratio = [
+            None if s is None or f is None else s / f
+            for s, f in zip(ours[CANDIDATE], ours[BASELINE])
+        ]
+        cells.append(_list(ratio, ".2f"))
         lines.append(_row(cells, widths))
     return "\n".join(lines)
 
@@ -405,13 +429,15 @@ def overall_savings(rep: Reproduction, policy=None):
 
 def format_table_iii(rep: Reproduction) -> str:
     """Table III: eq. 33 energy per cylinder in kJ, ours / the paper's, and SMIMO's saving."""
-    beside = not rep.paper_omitted
-    widths = (7, 13, 13, 13, 13, 22) if beside else (7, 11, 11, 11, 11, 22)
+    beside, n = not rep.paper_omitted, _cylinders(rep)
+    widths = _widths(n, 13 if beside else 11, 22)
     title = "Table III: energy by eq. 33 [kJ], ours" + (" / paper" if beside else "")
+    each = ", ".join(f"cyl {k + 1}" for k in range(n))
     lines = _head(
-        title + "; SMIMO saving cyl 1, cyl 2, total [%]",
+        title + f"; SMIMO saving {each}, total [%]",
         "saving ours" if beside else "saving",
         widths,
+        n,
     )
     if beside:
         lines[-1] += "  saving paper"
@@ -422,19 +448,20 @@ def format_table_iii(rep: Reproduction) -> str:
             for k, e in enumerate(rep.energies(valve, t, rep.policy)):
                 ref = f" / {paper[k]:.1f}" if paper else (" / -" if beside else "")
                 cells.append(f"{e:.1f}{ref}")
-        cells.append("{:.0f}, {:.0f}, {:.0f}".format(*rep.savings(t, rep.policy)))
+        cells.append(_list(rep.savings(t, rep.policy), ".0f"))
         row = _row(cells, widths)
         if beside:
             paper_saving = _paper_savings(t)
             row += "  {:.0f}, {:.0f}, {:.0f}".format(*paper_saving) if paper_saving else "  -"
         lines.append(row)
-    overall = "overall (sum over t_f): ours {:.0f} % / {:.0f} % / {:.0f} %".format(
-        *overall_savings(rep)
+    overall = "overall (sum over t_f): ours " + " / ".join(
+        f"{v:.0f} %" for v in overall_savings(rep)
     )
     if beside:
         p = paper_data.SAVING_PERCENT
         overall += f"; paper {p['cylinder 1']:.0f} % / {p['cylinder 2']:.0f} % / {p['total']:.0f} %"
-    lines.append(overall + " (cylinder 1 / cylinder 2 / total)")
+    cylinders = " / ".join(f"cylinder {k + 1}" for k in range(n))
+    lines.append(overall + f" ({cylinders} / total)")
     return "\n".join(lines)
 
 
@@ -454,7 +481,7 @@ def format_supply(rep: Reproduction, p_s: float) -> str:
         else f"the {rep.supply} pump in the loop, at its shaft"
     )
     lines = [
-        f"Supply-side energy, both cylinders [kJ]: 4-way / SMIMO (SMIMO saving %); {where}",
+        f"Supply-side energy, {_all(rep)} [kJ]: 4-way / SMIMO (SMIMO saving %); {where}",
         _row(("t_f [s]", "eq. 33 (Table III)", supply_label(rep)), widths),
     ]
     for t in rep.t_fs:
@@ -474,10 +501,13 @@ def format_supply(rep: Reproduction, p_s: float) -> str:
 def format_pump_shaft(reps: dict) -> str:
     """Table III at the pump shaft, per supply: eq. 33 and shaft energy of both set-ups
     (both cylinders), SMIMO's saving, the tracking indicators and the supply's extremes."""
-    widths = (22, 7, 22, 24, 29, 13, 8)
+    first = next(iter(reps.values()))
+    n = _cylinders(first)
+    widths = (22, 7, 22, 24, 29 + 16 * (n - 2), 13, 8)
+    each = ", ".join(f"cyl {k + 1}" for k in range(n))
     lines = [
-        "Table III at the pump shaft, both cylinders [kJ]: 4-way / SMIMO (SMIMO saving); "
-        "tracking indicator [s] cyl 1, cyl 2",
+        f"Table III at the pump shaft, {_all(first)} [kJ]: 4-way / SMIMO (SMIMO saving); "
+        f"tracking indicator [s] {each}",
         _row(
             (
                 "supply",
@@ -504,7 +534,7 @@ def format_pump_shaft(reps: dict) -> str:
                 f"{t:g}",
                 f"{e[0]:.1f} / {e[1]:.1f} ({paper_data.saving_percent(*e):.0f} %)",
                 f"{shaft[0]:.1f} / {shaft[1]:.1f} ({rep.pump_saving(t, rep.policy):.0f} %)",
-                "{:.4f}, {:.4f} | {:.4f}, {:.4f}".format(*ind[0], *ind[1]),
+                f"{_list(ind[0], '.4f')} | {_list(ind[1], '.4f')}",
                 f"{p_lo:.0f}-{p_hi:.0f}",
                 str(fw["command_saturations"] + sm["command_saturations"]),
             )
