@@ -5,7 +5,7 @@ from drake_crane.studies.inspect_crane import format_inspection, inspect_crane
 
 
 def add_arguments(parser):
-    options.add_options(parser, "config", "crane", "json")
+    options.add_options(parser, "config", "crane", "path", "json")
 
 
 def run(args) -> int:

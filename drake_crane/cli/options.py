@@ -27,7 +27,7 @@ import numpy as np
 
 from drake_crane.config import MODES, ConfigError, load_config, read_text
 from drake_crane.control.controllers import CONTROLLERS
-from drake_crane.control.references import make_path
+from drake_crane.control.references import PATHS, make_path
 from drake_crane.control.setups import SETUPS
 from drake_crane.loop.build import validate
 from drake_crane.model.geometry import crane_geometry
@@ -74,6 +74,11 @@ OPTIONS = {
         dict(choices=CONTROLLERS, help="controller plug-in (default: the configuration's, vdc)"),
     ),
     "mode": ("--mode", "mode", dict(choices=MODES, help="ideal or realistic (sampled) loop")),
+    "path": (
+        "--path",
+        "trajectory",
+        dict(choices=PATHS, help="reference path plug-in, at its defaults (default: rectangle)"),
+    ),
     "tf": ("--tf", "trajectory.t_f", dict(type=float, metavar="S", help="segment time t_f [s]")),
     "payload": ("--payload", "payload_kg", dict(type=float, metavar="KG", help="payload [kg]")),
     "crane": (
@@ -95,7 +100,7 @@ OPTIONS = {
     "quiet": ("--quiet", None, dict(action="store_true", help="no progress bar")),
 }
 # what selects one run
-RUN = ("config", "valve", "controller", "mode", "tf", "payload", "crane", "stop_time")
+RUN = ("config", "valve", "controller", "mode", "path", "tf", "payload", "crane", "stop_time")
 
 
 @dc.dataclass(frozen=True)

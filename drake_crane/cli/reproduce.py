@@ -33,6 +33,7 @@ def add_arguments(parser):
         "config",
         "controller",
         "mode",
+        "path",
         "payload",
         "crane",
         "stop_time",
