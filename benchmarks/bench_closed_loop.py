@@ -30,16 +30,21 @@ from drake_crane.studies.reproduce import reproduce
 PUMPS = ("fixed_pump", "load_sensing", "on_demand")
 
 
-def closed_loop(valve, mode, t_f, stop_time, repeats, fused=False, supply="constant"):
+def closed_loop(valve, mode, t_f, stop_time, repeats, fused=False, supply="constant", crane=None):
     """Median wall time of a run, and its real-time factor and integrator counts.
 
     ``fused``: the chamber pairs (and a pump ``supply``) as one compiled block
-    (``simulation.fuse_pairs``).
+    (``simulation.fuse_pairs``). ``crane``: another crane file, on the diamond path
+    (the 3-DOF crane's), at its ``t_f``.
     """
     configs = [_config(valve, mode, t_f, stop_time) for _ in range(repeats)]
     for config in configs:
         config.simulation.fuse_pairs = fused
         config.supply = supply
+        if crane is not None:
+            config.crane.urdf = crane
+            config.trajectory = "diamond"
+            config.trajectory.t_f = t_f
     runs = [simulate(config) for config in configs]
     wall = statistics.median(r.wall_time_s for r in runs)
     r = runs[0]
@@ -49,6 +54,7 @@ def closed_loop(valve, mode, t_f, stop_time, repeats, fused=False, supply="const
         "sim_s": r.sim_time_s,
         "steps": r.steps,
         "derivative_evaluations": r.derivative_evaluations,
+        "integration_scheme": r.integration_scheme,
     }
 
 
@@ -189,6 +195,13 @@ def main(argv=None):
             out[f"smimo_realistic_{kind}{suffix}"] = closed_loop(
                 "smimo", "realistic", 2.5, horizon, repeats, fused, kind
             )
+    # The 3-DOF crane (lift, tilt, telescope) on its diamond at t_f = 5 s (20 s simulated).
+    for valve in ("smimo", "four_way"):
+        for mode in ("realistic", "ideal"):
+            for fused, suffix in ((False, ""), (True, "_fused")):
+                out[f"{valve}_{mode}_3dof{suffix}"] = closed_loop(
+                    valve, mode, 5.0, horizon, repeats, fused, crane="hiab_xs031_3dof.urdf"
+                )
     out["first_run_s"] = first_run_s()
     out["controller_step_us"] = controller_step_us(20 if smoke else 2000)
     out["chamber_eval_us"] = chamber_eval_us(20 if smoke else 5000)
@@ -210,6 +223,7 @@ def main(argv=None):
     print(f"{'case':<36}{'RTF':>8}{'wall [s]':>10}{'sim [s]':>9}{'steps':>9}{'derivs':>9}")
     cases = [f"{v}_{m}" for m in ("realistic", "ideal") for v in ("smimo", "four_way")]
     cases += [f"smimo_realistic_{kind}" for kind in PUMPS]
+    cases += [f"{v}_{m}_3dof" for m in ("realistic", "ideal") for v in ("smimo", "four_way")]
     for key in [k for case in cases for k in (case, f"{case}_fused")]:
         r = out[key]
         print(

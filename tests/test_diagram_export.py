@@ -184,3 +184,17 @@ def test_the_diagram_is_what_simulate_runs_and_verify_adds_the_recorder(tmp_path
     assert main(["diagram", "--mode", "ideal", "--loggers", "--out", str(ideal)]) == 0
     added = _systems(checked.read_text()) - _systems(ideal.read_text())
     assert added == {"power_flow_recorder", "log_power_flows"}
+
+
+def test_the_3dof_station_has_a_chamber_pair_block_per_cylinder():
+    """The telescope's crane: three chamber-pair blocks (lift, tilt, extension) in the
+    station, each with its named ports."""
+    config = load_config()
+    config.crane.urdf, config.trajectory = "hiab_xs031_3dof.urdf", "diamond"
+    station = build_diagram(config).station
+    inside = {s.get_name() for s in station.GetSystems()}
+    for c in ("lift", "tilt", "extension"):
+        assert f"{c}_chamber_pair" in inside
+        assert station.GetInputPort(f"{c}_valve_command").size() == 2
+        assert station.HasOutputPort(f"{c}_pressures_measured")
+    assert station.GetOutputPort("joint_state").size() == 6

@@ -17,7 +17,17 @@ OUT = options.Output("file", "FILE.svg or FILE.dot", suffixes=(".svg", ".dot"), 
 
 def add_arguments(parser):
     options.add_options(
-        parser, "config", "valve", "controller", "mode", "tf", "payload", "crane", "json", out=OUT
+        parser,
+        "config",
+        "valve",
+        "controller",
+        "mode",
+        "path",
+        "tf",
+        "payload",
+        "crane",
+        "json",
+        out=OUT,
     )
     parser.add_argument(
         "--max-depth",
