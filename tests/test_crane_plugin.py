@@ -159,6 +159,19 @@ def _unweld_payload(root):
     root.find("joint[@name='payload_weld']").append(ET.fromstring('<axis xyz="0 1 0"/>'))
 
 
+def _telescope(name):
+    """The payload on a prismatic joint ``name`` along the tilt boom, with no pins."""
+
+    def edit(root):
+        joint = root.find("joint[@name='payload_weld']")
+        joint.set("type", "prismatic")
+        joint.set("name", name)
+        joint.append(ET.fromstring('<axis xyz="1 0 0"/>'))
+        joint.append(ET.fromstring('<limit lower="0" upper="0.5" effort="1"/>'))
+
+    return edit
+
+
 BROKEN = {
     "no tool point": (_drop("tool_point"), "no frame named tool_point"),
     "no tilt joint": (_drop("tilt_joint"), "tool_point is on tilt_boom, must be on lift_boom"),
@@ -166,17 +179,14 @@ BROKEN = {
         _set("joint[@name='payload_weld']", "type", "prismatic"),
         "prismatic joint 'payload_weld': a moving joint is named <cylinder>_joint",
     ),
+    "a telescope with no pins": (
+        _telescope("extension_joint"),
+        "prismatic joint extension_joint has no cylinder: it needs the frames "
+        "extension_barrel_pin on tilt_boom and extension_rod_pin on payload "
+        "(no extension_barrel_pin)",
+    ),
     "a telescope with no cylinder": (
-        lambda root: (
-            [
-                root.find("joint[@name='payload_weld']").set(k, v)
-                for k, v in (("type", "prismatic"), ("name", "telescope_joint"))
-            ]
-            + [
-                root.find("joint[@name='telescope_joint']").append(ET.fromstring(e))
-                for e in ('<axis xyz="1 0 0"/>', '<limit lower="0" upper="0.5" effort="1"/>')
-            ]
-        ),
+        _telescope("telescope_joint"),
         "joint telescope_joint has no cylinder: hydraulics has none named telescope",
     ),
     "a prismatic lift": (

@@ -81,6 +81,15 @@ def _tables(out, tmp):
     assert (tmp / "reproduce.json").is_file()
 
 
+def _three_cylinder_tables(out, tmp):
+    """Tables II and III with a column per cylinder of the 3-DOF crane, the telescope's
+    indicator ``-`` (the diamond holds it)."""
+    _tables(out, tmp)
+    assert "SMIMO cyl 3" in out and "all 3 cylinders" in out
+    row = next(line for line in out.splitlines() if line.startswith("2.5 "))
+    assert row.split()[3] == "-"
+
+
 def _supply_tables(out, tmp):
     assert "pump shaft" in out
     assert list(tmp.glob("reproduce_supply_*.json"))
@@ -158,6 +167,12 @@ RUNS = {
         + ["--stop-time", SHORT, "--jobs", "2", "--quiet", "--out", "OUT"],
         True,
         _supply_tables,
+    ),
+    "drake-crane reproduce --crane hiab_xs031_3dof.urdf --path diamond": (
+        ["reproduce", "--crane", "hiab_xs031_3dof.urdf", "--path", "diamond", "--stop-time"]
+        + ["0.3", "--jobs", "2", "--quiet", "--out", "OUT"],
+        False,
+        _three_cylinder_tables,
     ),
     "drake-crane reproduce --controller baseline": (
         ["reproduce", "--controller", "baseline", "--stop-time", SHORT, "--jobs", "2", "--quiet"],
