@@ -141,3 +141,17 @@ def test_the_3dof_crane_tracks_the_diamond(valve, mode):
     assert s["command_saturations"] == 0
     assert s["cylinders"][2]["indicator_s"] is None  # the path holds the telescope still
     assert s["integration_scheme"] == ("radau3" if mode == "realistic" else "runge_kutta3")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("valve", ["smimo", "four_way"])
+def test_the_whole_diamond_at_the_slowest_speed(valve):
+    """The acceptance run: the whole diamond at t_f = 10 s (40 s), realistic mode: every
+    cylinder within 2 mm and not one saturated command (measured: 0.011 and 0.027 mm)."""
+    c = _config(valve=valve)
+    c.trajectory.t_f = 10.0
+    s = summary(simulate(c))
+    for cyl in s["cylinders"]:
+        assert cyl["max_abs_error_m"] < 2e-3, cyl
+    assert s["command_saturations"] == 0
+    assert s["health"]["healthy"]
