@@ -29,8 +29,8 @@ valve: !Smimo                 # one of !Smimo, !FourWay, or a name: smimo, four_
     k_fa: 4.5e-8              # [P] Table I: k_fak
     k_fb: 7.0e-8              # [P] Table I: k_fbk
     alpha: 217.3913043478261  # [P] Sec. VI: 1e5 Pa / 460 N
-  extension:                  # [D] the telescope's, as the lift's
-    k_x: 0.01                 # [D] a quarter of Table I's k_x (0.04, 0.02): stable with a 30 Hz spool (README)
+  extension:                  # [D] k_x = 3e-4: the telescope's velocity loop at 30 Hz, the spool's (the lift's 0.01 would put it at 174 Hz); 1e-3 rings, 1e-4 tracks joint_sines to 1.3 mm instead of 0.6
+    k_x: 3.0e-4               # [D] a quarter of Table I's k_x (0.04, 0.02): stable with a 30 Hz spool (README)
     k_fa: 5.0e-8              # [P] Table I: k_fak
     k_fb: 5.0e-8              # [P] Table I: k_fbk
     alpha: 217.3913043478261  # [P] Sec. VI: 1e5 Pa / 460 N
@@ -41,8 +41,8 @@ valve: !Smimo                 # one of !Smimo, !FourWay, or a name: smimo, four_
 #   tilt:
 #     k_x: 0.01               # [D] half of Table I's k_x (0.04, 0.02): stable with the spool
 #     k_f: 4.5e-8             # [D] the load-pressure force gain: Table I's k_fak
-#   extension:                # [D] the telescope's, as the lift's
-#     k_x: 0.02               # [D] half of Table I's k_x (0.04, 0.02): stable with the spool
+#   extension:                # [D] k_x = 3e-4: the telescope's velocity loop at 30 Hz (setups.smimo.TELESCOPE_K_X)
+#     k_x: 3.0e-4             # [D] half of Table I's k_x (0.04, 0.02): stable with the spool
 #     k_f: 5.0e-8             # [D] the load-pressure force gain: Table I's k_fak
 mode: realistic               # ideal | realistic
 payload_kg: 0.0               # [P] Sec. I: rated payload 475 kg; the experiments' payload is not stated
@@ -304,6 +304,16 @@ controller: !Vdc              # one of !Vdc, !Baseline, or a name: vdc, baseline
 #       k_pl: 2.5e-9          # [D] winner of python -m drake_crane.studies.baseline_tuning: load-pressure feedback [(m/s)/Pa]
 #       pressure_filter_hz: 1.0 # [D] winner of python -m drake_crane.studies.baseline_tuning: the pressures' filter corner [Hz]
 #       k_pp: 25.0            # [D] winner of python -m drake_crane.studies.baseline_tuning: rate of the floor pressure loop [1/s]
+#   extension:                # [D] the telescope's: the lift's, untuned
+#     four_way:               # with valve: four_way
+#       k_p: 7.071067811865475 # [D] winner of python -m drake_crane.studies.baseline_tuning: position gain [1/s]
+#       k_pl: 7.5e-10         # [D] winner of python -m drake_crane.studies.baseline_tuning: load-pressure feedback [(m/s)/Pa]
+#       pressure_filter_hz: 1.0 # [D] winner of python -m drake_crane.studies.baseline_tuning: the pressures' filter corner [Hz]
+#     smimo:                  # with valve: smimo
+#       k_p: 28.2842712474619 # [D] winner of python -m drake_crane.studies.baseline_tuning: position gain [1/s]
+#       k_pl: 1.0e-8          # [D] winner of python -m drake_crane.studies.baseline_tuning: load-pressure feedback [(m/s)/Pa]
+#       pressure_filter_hz: 1.0 # [D] winner of python -m drake_crane.studies.baseline_tuning: the pressures' filter corner [Hz]
+#       k_pp: 12.5            # [D] winner of python -m drake_crane.studies.baseline_tuning: rate of the floor pressure loop [1/s]
 sensors:
   encoder_resolution: 1.2e-6  # [P] Sec. VI: piston position resolution < 1.2e-3 mm
   pressure_noise_std: 20000.0 # [D] 0.2 bar, about 0.1 % of a 250 bar transducer's range

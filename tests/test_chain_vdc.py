@@ -155,3 +155,19 @@ def test_the_whole_diamond_at_the_slowest_speed(valve):
         assert cyl["max_abs_error_m"] < 2e-3, cyl
     assert s["command_saturations"] == 0
     assert s["health"]["healthy"]
+
+
+@pytest.mark.parametrize("valve", ["smimo", "four_way"])
+def test_the_telescope_tracks_the_source_joint_sines(valve):
+    """The source's joint-space mode moves all three joints, the telescope at 0.1 m/s: its
+    velocity loop at 30 Hz (k_x = 3e-4) tracks within 2 mm over the first second (measured
+    0.6 and 1.1 mm); the lift's k_x on the 6.7 kg telescope rings at 174 Hz instead, which
+    the implicit scheme can only follow in microsecond steps."""
+    c = _config(valve=valve)
+    c.trajectory = "joint_sines"
+    c.simulation.stop_time = 1.0
+    r = simulate(c)
+    s = summary(r)
+    for cyl in s["cylinders"]:
+        assert cyl["max_abs_error_m"] < 2e-3, cyl
+    assert r.steps < 10_000  # about one per 1 ms sample, not one per microseconds

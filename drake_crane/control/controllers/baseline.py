@@ -108,6 +108,7 @@ class Baseline(Settings):
     )
     lift: BaselineGains = section(BaselineGains, TUNED)
     tilt: BaselineGains = section(_tilt_gains, TUNED)
+    extension: BaselineGains = section(BaselineGains, "[D] the telescope's: the lift's, untuned")
 
     def validate(self, config):
         kind = config.valve.name

@@ -37,7 +37,10 @@ class FourWay(Settings):
     name = "four_way"
     lift: FourWayGains = dc.field(default_factory=FourWayGains)
     tilt: FourWayGains = dc.field(default_factory=_tilt_gains)
-    extension: FourWayGains = section(FourWayGains, "[D] the telescope's, as the lift's")
+    extension: FourWayGains = section(
+        lambda: FourWayGains(k_x=3.0e-4),
+        "[D] k_x = 3e-4: the telescope's velocity loop at 30 Hz (setups.smimo.TELESCOPE_K_X)",
+    )
 
 
 FourWayConstants = namedtuple("FourWayConstants", "unused")  # the law has no constants

@@ -45,6 +45,19 @@ def _tilt_gains():
     return SmimoGains(k_x=0.005, k_fa=4.5e-8, k_fb=7.0e-8)
 
 
+def _extension_gains():
+    return SmimoGains(k_x=3.0e-4)  # [D] TELESCOPE_K_X; Table I's k_fa, k_fb and alpha
+
+
+# The velocity error's gain k_x closes a spring of beta k_x [N/m] through the chamber
+# pressures (eqs. 18-19): sqrt(beta k_x / m) is 28 rad/s on the lift, 174 Hz with the lift's
+# gain on the 6.7 kg telescope of the 3-DOF crane, beyond the 1 ms sample and the 30 Hz spool.
+TELESCOPE_K_X = (
+    "[D] k_x = 3e-4: the telescope's velocity loop at 30 Hz, the spool's (the lift's 0.01 "
+    "would put it at 174 Hz); 1e-3 rings, 1e-4 tracks joint_sines to 1.3 mm instead of 0.6"
+)
+
+
 @dc.dataclass
 class Smimo(Settings):
     """Two 3-way valves per cylinder: the pressure split (eq. 17) and each cylinder's gains.
@@ -69,7 +82,7 @@ class Smimo(Settings):
     )
     lift: SmimoGains = dc.field(default_factory=SmimoGains)
     tilt: SmimoGains = dc.field(default_factory=_tilt_gains)
-    extension: SmimoGains = section(SmimoGains, "[D] the telescope's, as the lift's")
+    extension: SmimoGains = section(_extension_gains, TELESCOPE_K_X)
 
     def pressure_bounds(self, hydraulics) -> tuple:
         """``(low, high)``: the required pressures' range, ``pressure_margin`` inside
