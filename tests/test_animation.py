@@ -240,3 +240,24 @@ def test_animate_saves_the_frame_at_the_time_asked(tmp_path):
     last = screenshot(out, tmp_path / "last.png")
     pixels = [np.asarray(Image.open(p).convert("RGB")) for p in (png, again, last)]
     assert np.array_equal(pixels[0], pixels[1]) and not np.array_equal(pixels[0], pixels[2])
+
+
+def test_the_telescope_runs_out_in_the_animation():
+    """On the 3-DOF crane the telescope's rod pin moves out along its axis by the joint's
+    run-out, and the drawn rod with it, while its barrel stays on the tilt boom."""
+    from drake_crane.config import CraneConfig
+    from drake_crane.model.geometry import crane_geometry
+    from drake_crane.model.plant import make_plant
+
+    config = CraneConfig()
+    config.crane.urdf = "hiab_xs031_3dof.urdf"
+    g = crane_geometry(make_plant(urdf=config.crane.urdf)[0], config)
+    shapes = [CylinderShape.of(c) for _, c in config.cylinders()]
+    q_in, q_out = (-1.3, -1.9, 0.1), (-1.3, -1.9, 0.9)
+    poses = [cylinder_poses(g, shapes, q) for q in (q_in, q_out)]
+    pins = [g.pins_world(*q) for q in (q_in, q_out)]
+    moved = np.subtract(pins[1]["extension_rod"], pins[0]["extension_rod"])
+    assert np.linalg.norm(moved) == pytest.approx(0.8, rel=1e-9)
+    assert np.allclose(pins[0]["extension_barrel"], pins[1]["extension_barrel"])
+    rod = [p["extension_rod"].translation()[[0, 2]] for p in poses]
+    assert np.allclose(rod[1] - rod[0], moved, atol=1e-9)

@@ -29,6 +29,7 @@ from drake_crane.loop.run import simulate
 from drake_crane.model.geometry import CraneGeometry
 from drake_crane.viz.chromium import render_png
 
+PATH_SAMPLES = 200  # poses along the path for its drawn line and the view
 FPS = 64.0  # MeshcatVisualizer's default publish rate: one recorded frame per publish
 MESHCAT_HOST = "localhost"  # only this machine can connect; "*" opens every interface
 ROOT = "/crane_overlay"
@@ -131,28 +132,33 @@ class CylinderVisuals(LeafSystem):
         )
 
 
-def draw_reference_path(meshcat: Meshcat, corners):
-    """The closed reference rectangle of tool-point corners, as a line in front of the crane."""
-    pts = list(corners) + [corners[0]]
+def path_poses(path, samples=PATH_SAMPLES):
+    """The joint positions along the whole path, at ``samples`` times."""
+    return [tuple(path.joints(t)[0]) for t in np.linspace(0.0, path.duration, samples)]
+
+
+def draw_reference_path(meshcat: Meshcat, geometry: CraneGeometry, poses):
+    """The tool point's reference path through ``poses``, as a line in front of the crane."""
+    pts = [geometry.tool_position(*q) for q in poses]
     vertices = np.array([[p[0] for p in pts], [PATH_Y] * len(pts), [p[1] for p in pts]])
     meshcat.SetLine(f"{ROOT}/reference_path", vertices, 3.0, PATH_RGBA)
 
 
-def frame_bounds(geometry: CraneGeometry, corners, margin=0.8):
+def frame_bounds(geometry: CraneGeometry, poses, margin=0.8):
     """A side-view window (xmin, xmax, zmin, zmax) that holds the pillar, booms and path.
 
-    The booms' extremes are taken at the path's corners, from the cylinder pins.
+    The booms' extremes are taken along the path, from the cylinder pins and the tool point.
     """
-    points = [(0.0, -0.5), geometry.lift_pivot, *corners]
-    for c in corners:
-        points += geometry.pins_world(*geometry.joint_angles(c)).values()
+    points = [(0.0, -0.5), geometry.joints[0].pivot]
+    for q in poses:
+        points += [geometry.tool_position(*q), *geometry.pins_world(*q).values()]
     xs, zs = [p[0] for p in points], [p[1] for p in points]
     return min(xs) - margin, max(xs) + margin, min(zs) - margin, max(zs) + margin
 
 
-def set_view(meshcat: Meshcat, geometry: CraneGeometry, corners, render_2d=False):
+def set_view(meshcat: Meshcat, geometry: CraneGeometry, poses, render_2d=False):
     """Look at the crane from its side (-y): orthographic in 2D, else in perspective."""
-    xmin, xmax, zmin, zmax = frame_bounds(geometry, corners)
+    xmin, xmax, zmin, zmax = frame_bounds(geometry, poses)
     cx, cz = 0.5 * (xmin + xmax), 0.5 * (zmin + zmax)
     if render_2d:
         # The camera looks down its +y at the window's centre; the window is
@@ -237,9 +243,9 @@ def record(
         )
 
     handles = build_diagram(config, meshcat=meshcat, extend=extend)
-    corners = handles.path.corners
-    draw_reference_path(meshcat, corners)
-    set_view(meshcat, handles.geometry, corners, render_2d)
+    poses = path_poses(handles.path)
+    draw_reference_path(meshcat, handles.geometry, poses)
+    set_view(meshcat, handles.geometry, poses, render_2d)
     meshcat.StartRecording(FPS, live)
     try:
         results = simulate(config, handles, progress=progress)
