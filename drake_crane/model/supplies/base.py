@@ -2,10 +2,10 @@
 
 A supply's ``system()`` is a Drake system named ``supply`` with the output
 port ``supply_pressure`` [Pa] and, only where it needs them, the input ports
-``supply_flows`` (4: each chamber's flow drawn from supply, ``[Q_sa, Q_sb]``
-of lift then tilt [m^3/s]), ``chamber_pressures`` (4: ``[p_a, p_b]`` of lift
-then tilt [Pa]), ``supply_openings`` (4: how far each chamber's spool is
-open to supply [V]) and ``pressure_setpoint`` (1, from the controller's
+``supply_flows`` (2 per cylinder: each chamber's flow drawn from supply,
+``[Q_sa, Q_sb]`` of each cylinder base to tip [m^3/s]), ``chamber_pressures``
+(``[p_a, p_b]`` of each [Pa]), ``supply_openings`` (how far each chamber's
+spool is open to supply [V]) and ``pressure_setpoint`` (1, from the controller's
 ``supply_pressure_demand``). The loop connects whichever it declares, feeds
 ``supply_pressure`` to every chamber pair and to the controller's transducer,
 and logs every other output port as ``supply_<port>``. A dynamic supply keeps

@@ -69,7 +69,7 @@ class LoadSensingSupply(CompensatedPump):
     Extra output ``load_sensing``: ``[p_LS, p_set]`` [Pa].
     """
 
-    INPUTS = (("supply_flows", 4), ("chamber_pressures", 4), ("supply_openings", 4))
+    INPUTS = ("supply_flows", "chamber_pressures", "supply_openings")
     STATES = (*CompensatedPump.STATES, ("p_ls", MPA))
     SIGNALS = (("load_sensing", 2),)
 

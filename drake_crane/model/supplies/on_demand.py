@@ -46,7 +46,7 @@ class OnDemandSupply(CompensatedPump):
     (the demand of a crane at rest with no load). Extra output ``setpoint``: ``[p_set]`` [Pa].
     """
 
-    INPUTS = (("supply_flows", 4), ("pressure_setpoint", 1))
+    INPUTS = ("supply_flows", "pressure_setpoint")
     STATES = (*CompensatedPump.STATES, ("p_sp", MPA))
     SIGNALS = (("setpoint", 1),)
 

@@ -285,7 +285,8 @@ class PumpSupply(CompiledSystem):
     """A pump feeding the supply line (1), with its relief valve and its books.
 
     Subclasses give the relief's cracking pressure (``relief_cracking``) and
-    the displacement law: ``INPUTS`` (name, size), the extra
+    the displacement law: ``INPUTS`` (its input ports' names: every chamber's value, or
+    ``pressure_setpoint``'s one), the extra
     ``STATES`` (name, scale), ``initial()`` (physical initial values of
     ``p_s``, ``relief`` and the extra states), ``displacement(x)`` and
     ``rates(x, dp_s, inputs)``, and ``signals(x)`` for an extra output port.
@@ -295,11 +296,12 @@ class PumpSupply(CompiledSystem):
     [m^3/s], shaft power [W]) and ``energy`` ``ENERGY_TERMS`` [J].
     """
 
-    INPUTS = (("supply_flows", 4),)
+    INPUTS = ("supply_flows",)
     STATES = ()
     SIGNALS = ()  # (port name, size) of the subclass's extra output, if any
 
-    def __init__(self, hydraulics: HydraulicsConfig, params: PumpSupplySettings):
+    def __init__(self, hydraulics: HydraulicsConfig, params: PumpSupplySettings, chambers=4):
+        """``chambers``: how many chambers it feeds (two per cylinder)."""
         self.h, self.params = hydraulics, params
         self.cracking = self.relief_cracking(hydraulics, params)
         self.capacitance = params.line_volume / hydraulics.bulk_modulus
@@ -308,7 +310,8 @@ class PumpSupply(CompiledSystem):
         names = ("p_s", "relief", *(n for n, _ in self.STATES))
         scales = {"p_s": MPA, "relief": 1.0, **dict(self.STATES)}
         z = sym.MakeVectorVariable(len(names) + len(ENERGY_TERMS) - 1, "z")
-        inputs = {port: list(sym.MakeVectorVariable(size, port)) for port, size in self.INPUTS}
+        sizes = {port: 1 if port == "pressure_setpoint" else chambers for port in self.INPUTS}
+        inputs = {port: list(sym.MakeVectorVariable(n, port)) for port, n in sizes.items()}
         x = {n: self.x0[n] + scales[n] * z[k] for k, n in enumerate(names)}
         rates, outputs = self._laws(x, inputs)
         rates = [rates[n] / scales[n] for n in names] + [e / KJ for e in rates["energy"]]
@@ -434,7 +437,8 @@ class Pump(Supply):
     SYSTEM = PumpSupply
 
     def system(self):
-        return self.SYSTEM(self.config.hydraulics, self.config.supply)  # its own settings
+        chambers = 2 * len(self.config.cylinders())
+        return self.SYSTEM(self.config.hydraulics, self.config.supply, chambers)  # its settings
 
     def valve_sections(self) -> dict:
         h, s = self.config.hydraulics, self.config.supply
