@@ -29,7 +29,7 @@ from drake_crane.verification.checks import (
     trapezoid,
     verify,
 )
-from drake_crane.verification.power_flows import VCPS, RecorderOptions
+from drake_crane.verification.power_flows import RecorderOptions
 
 SHORT = 0.3  # s: the offset start's transient is over by then
 README = Path(__file__).resolve().parents[1] / "README.md"
@@ -77,8 +77,8 @@ def test_power_flows_are_exercised(ideal):
 def test_vpfs_cancel_in_the_whole_system_sum(ideal):
     """Eq. 31: the sum over all subsystems of (driven - driving) VPFs is round-off."""
     log = ideal.log
-    net = sum(log[f"{v}.p_driven"] - log[f"{v}.p_driving"] for v in VCPS)
-    size = max(np.max(np.abs(log[f"{v}.p_driven"])) for v in VCPS)
+    net = sum(log[f"{v}.p_driven"] - log[f"{v}.p_driving"] for v in log.flows.vcps)
+    size = max(np.max(np.abs(log[f"{v}.p_driven"])) for v in log.flows.vcps)
     assert np.max(np.abs(net)) < 1e-12 * size
 
 

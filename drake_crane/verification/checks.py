@@ -11,8 +11,8 @@ start and at every corner (``excitation``), and its log is checked against:
    frames agree about one force, this shows the force is the physical one;
 3. **subsystem:<name>**: eq. 3 in integrated form over each log interval,
    ``v(t1) - v(t0) <= -int(dissipation) + int(sum p_driven - sum p_driving)``,
-   for O0, O1, O2, the joint chains 1 and 3 and the cylinders 2 and 4
-   (eqs. 25, 29);
+   for every subsystem of the chain (``power_flows.Decomposition``): the base O0, each
+   body O_k, each joint chain 2k - 1 and each cylinder 2k (eqs. 25, 29);
 4. **whole_system**: eq. 31 with ``p_BCC1 = 0`` (fixed base) and ``p_G`` the
    world's pulse on the tool point: ``v(t) - v(t_0) + int(dissipation + p_G) <= 0``
    over each segment;
@@ -66,12 +66,8 @@ from drake_crane.loop.run import simulate
 from drake_crane.model.hydraulics import MPA
 from drake_crane.verification import excitation
 from drake_crane.verification.power_flows import (
-    CYLINDER_CHAIN,
-    CYLINDERS,
-    JOINTS,
     NO_FAULTS,
-    SUBSYSTEMS,
-    VCPS,
+    Decomposition,
     PowerFlowLog,
     RecorderOptions,
     recorder_extension,
@@ -176,6 +172,7 @@ class Report:
     checks: list
     excitations: list = dc.field(default_factory=list)
     path: str = ""  # the path's label (``PathSettings.label``)
+    flows: Decomposition | None = None  # the chain checked: names what ``worst_at`` says
 
     @property
     def passed(self):
@@ -296,7 +293,7 @@ def integrator_bounds(log: PowerFlowLog, accuracy):
     """
     h, steps = np.diff(log.times), log.steps
     B, W = {}, np.zeros(len(h))
-    for cyl in CYLINDERS:
+    for cyl in log.flows.cylinders:
         floor = pressure_floor(log, cyl, accuracy)
         B[cyl] = steps * _ends(np.sum(np.abs(log[f"{cyl}.dv_fd_dp"]) * floor, axis=0))
         force = np.sum(np.abs(log[f"{cyl}.dforce_dp"]) * floor, axis=0)
@@ -347,7 +344,7 @@ def subsystem_terms(log: PowerFlowLog, name):
     The net VPF uses each VCP's value from this subsystem's own side: driven
     points count from the driven side, driving points from the driving side.
     """
-    driven, driving = SUBSYSTEMS[name]
+    driven, driving = log.flows.subsystems[name]
     net = sum(log[f"{a}.p_driven"] for a in driven) - sum(log[f"{c}.p_driving"] for c in driving)
     size = sum(np.abs(log[f"{a}.p_driven"]) for a in driven) + sum(
         np.abs(log[f"{c}.p_driving"]) for c in driving
@@ -356,13 +353,15 @@ def subsystem_terms(log: PowerFlowLog, name):
 
 
 def check_pairwise(log: PowerFlowLog, tol) -> Check:
-    ok = log.valid
-    scale = np.max([log[f"{v}.p_scale"] for v in VCPS], axis=0)
+    """Both sides of every VCP at every sample, over the largest ``sum |V_i||F_i|`` of any VCP
+    at that instant."""
+    ok, vcps = log.valid, log.flows.vcps
+    scale = np.max([log[f"{v}.p_scale"] for v in vcps], axis=0)
     scale = np.where(scale > 0, scale, 1.0)
-    gaps = np.array([np.abs(log[f"{v}.p_driving"] - log[f"{v}.p_driven"]) for v in VCPS]) / scale
+    gaps = np.array([np.abs(log[f"{v}.p_driving"] - log[f"{v}.p_driven"]) for v in vcps]) / scale
     gaps[:, ~ok] = 0.0
     j, i = np.unravel_index(int(np.argmax(gaps)), gaps.shape)
-    return Check("pairwise", float(gaps[j, i]), tol, {"t": float(log.times[i]), "where": VCPS[j]})
+    return Check("pairwise", float(gaps[j, i]), tol, {"t": float(log.times[i]), "where": vcps[j]})
 
 
 def check_joint_forces(log: PowerFlowLog, tol) -> Check:
@@ -371,7 +370,7 @@ def check_joint_forces(log: PowerFlowLog, tol) -> Check:
     plant's accelerations, over the size of the terms of that sum (round-off)."""
     worst = _Worst()
     ok = log.valid
-    for joint in JOINTS:
+    for joint in log.flows.joints:
         gap = np.max(np.abs(log[f"{joint}.F_reaction"] - log[f"{joint}.F_newton"]), axis=0)
         scale = np.where(log[f"{joint}.F_scale"] > 0, log[f"{joint}.F_scale"], 1.0)
         gap = np.where(ok, gap / scale, 0.0)
@@ -385,14 +384,15 @@ def check_subsystems(
     """Eq. 3 over every log interval of each segment. An interval's tolerance is
     ``Tolerances.local``; residuals are shown on the segment's power scale, its largest
     interval throughput ``int(|dissipation| + sum |p|)`` summed over the subsystems. The
-    cylinders (``CYLINDER_CHAIN``) count from each segment's quiet start (Lemma 1)."""
-    t = log.times
+    cylinders (``Decomposition.cylinder_chain``) count from each segment's quiet start
+    (Lemma 1)."""
+    t, subsystems = log.times, log.flows.subsystems
     parts = parts or segments([], t[-1])
     B, W = integrator_bounds(log, tolerances.accuracy)
-    chain_of = {chain: cyl for cyl, chain in CYLINDER_CHAIN.items()}
-    terms = {name: subsystem_terms(log, name) for name in SUBSYSTEMS}
+    chain_of = {chain: cyl for cyl, chain in log.flows.cylinder_chain.items()}
+    terms = {name: subsystem_terms(log, name) for name in subsystems}
     throughput = sum(trapezoid(t, np.abs(d) + size) for _, d, _, size in terms.values())
-    worst = {name: _Worst() for name in SUBSYSTEMS}
+    worst = {name: _Worst() for name in subsystems}
     for name, (v, diss, net, _) in terms.items():
         residual = np.diff(v) - integrate(t, net - diss)
         cyl = chain_of.get(name)
@@ -407,7 +407,7 @@ def check_subsystems(
             scale = _tiny(np.max(throughput[mask], initial=0.0))
             tol = tolerances.local(bound[mask], quadrature[mask], scale)
             worst[name].add(residual[mask], tol, scale, t[:-1][mask], name)
-    return [worst[name].check(f"subsystem:{name}") for name in SUBSYSTEMS]
+    return [worst[name].check(f"subsystem:{name}") for name in subsystems]
 
 
 def check_whole_system(
@@ -417,7 +417,7 @@ def check_whole_system(
     ``v(t) - v(t_0) + int_t0^t (dissipation - p_BCC1 + p_G) <= 0``, on the segment's
     energy budget ``max v + int (dissipation + |p_BCC1| + |p_G|)``, within
     ``Tolerances.whole_system`` of it plus the quadrature's summed error estimate."""
-    ok, t, names = log.valid, log.times, list(SUBSYSTEMS)
+    ok, t, names = log.valid, log.times, list(log.flows.subsystems)
     parts = parts or segments([], t[-1])
     v = sum(log.v(n) for n in names)
     diss = sum(log.dissipation(n) for n in names)
@@ -448,7 +448,7 @@ def check_lemma1(log: PowerFlowLog, tolerances: Tolerances, integrate=trapezoid,
     parts = parts or segments([], t[-1])
     B, _ = integrator_bounds(log, tolerances.accuracy)
     checks = []
-    for cyl in CYLINDERS:
+    for cyl in log.flows.cylinders:
         loss, coupling = log[f"{cyl}.loss"], log[f"{cyl}.coupling"]
         throughput = trapezoid(t, loss + np.abs(coupling))
         residual = np.diff(log[f"{cyl}.v_fd"]) + integrate(t, loss + coupling)
@@ -566,7 +566,9 @@ def verify(
     applied = excitation.excitations(config, handles.path) if excite else []
     results = simulate(config, handles, progress=progress)
     recorder = handles.diagram.GetSubsystemByName("power_flow_recorder")
-    log = PowerFlowLog(results.times, results.logs["power_flows"], recorder.step_times, applied)
+    log = PowerFlowLog(
+        results.times, results.logs["power_flows"], recorder.step_times, applied, recorder.flows
+    )
     integrate = cubic if config.mode == "ideal" else trapezoid
     parts = segments(applied, float(results.times[-1]))
     checks = run_checks(log, tolerances, integrate, parts=parts)
@@ -574,7 +576,15 @@ def verify(
     if supply is not None:
         checks.append(supply)
     t_f = getattr(config.trajectory, "t_f", None)  # the rectangle's; None for another path
-    report = Report(config.valve.name, config.mode, t_f, checks, applied, config.trajectory.label())
+    report = Report(
+        config.valve.name,
+        config.mode,
+        t_f,
+        checks,
+        applied,
+        config.trajectory.label(),
+        recorder.flows,
+    )
     return Verification(report, results, log)
 
 
@@ -682,7 +692,11 @@ def format_report(report: Report) -> str:
         lines.append(f"excited at t = {e.t:.3f} s: {e.kind}, {e.what}")
     lines.append(f"{'check':<18} {'max residual':>12} {'tolerance':>10}  {'worst at':<28} result")
     for c in report.checks:
-        at = f"t = {c.worst_at['t']:.3f} s, {c.worst_at['where']}"
+        where = c.worst_at["where"]
+        label = report.flows.label(where) if report.flows is not None else None
+        if label is not None and label != where:
+            where = f"{where} ({label})"
+        at = f"t = {c.worst_at['t']:.3f} s, {where}"
         lines.append(
             f"{c.name:<18} {c.max_residual:>12.3e} {c.tolerance:>10.1e}  {at:<28} "
             f"{'ok' if c.passed else 'FAIL'}"

@@ -13,7 +13,7 @@ excited through the run (``verification`` in the configuration):
   pulse: its force and rate are continuous, so the integrator follows it),
   through the plant's spatial-force input. The world acts on the free end G
   of the decomposition (paper Fig. 4): its virtual power flow ``p_G`` is no
-  longer zero and enters O2's balance and eq. 31.
+  longer zero and enters the last body's balance and eq. 31.
 
 Each excitation starts a segment; the checks scale every residual by its own
 segment's flows (``verification.checks``).
@@ -28,7 +28,7 @@ from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import LeafSystem
 
-from drake_crane.config import CraneConfig
+from drake_crane.config import CraneConfig, VerificationConfig
 
 # A corner: a local minimum of the tool's speed below this fraction of its largest.
 CORNER_SPEED = 1e-3
@@ -69,12 +69,19 @@ def pulse_times(config: CraneConfig, path) -> list:
     return [t for t in times if t < duration]
 
 
+def piston_offsets(v: VerificationConfig, n: int) -> tuple:
+    """Each of the ``n`` pistons' start offset: ``piston_offset`` per cylinder, base to tip,
+    its last number for the cylinders beyond it."""
+    return tuple(v.piston_offset[min(k, len(v.piston_offset) - 1)] for k in range(n))
+
+
 def excitations(config: CraneConfig, path) -> list:
     """Every excitation of a verified run, in time order (the report lists them)."""
     v = config.verification
     out = []
     if any(v.piston_offset):
-        mm = ", ".join(f"{1e3 * x:g}" for x in v.piston_offset)
+        offsets = piston_offsets(v, len(config.cylinders()))
+        mm = ", ".join(f"{1e3 * x:g}" for x in offsets)
         out.append(Excitation(0.0, "piston offset", f"pistons ({mm}) mm ahead of the path"))
     if any(v.pulse_force):
         force = ", ".join(f"{f:g}" for f in v.pulse_force)

@@ -1,12 +1,13 @@
 """Virtual power flows at every virtual cutting point, recorded inside the diagram.
 
-The decomposition is the paper's Fig. 4 (docs/design.md): the world
-drives the base O0 through BCC1; O0 drives the lift joint (open chain 1,
-B1 -> T1) and the lift cylinder (open chain 2, B2 -> T2); both drive the lift
-boom O1; O1 drives the tilt joint (chain 3, B3 -> T3) and the tilt cylinder
-(chain 4, B4 -> T4); both drive the tilt boom O2, whose free end is G. At
-every VCP, ``F`` is the force that the driving subsystem exerts on the driven
-one, and ``p = (V_r - V)^T (F_r - F)`` (eq. 1).
+The decomposition is the paper's Fig. 4 (docs/design.md) over the crane's serial
+chain (``Decomposition``): the world drives the base O0 through BCC1; each body
+O_(k-1) drives link k's joint (open chain 2k - 1, B_(2k-1) -> T_(2k-1)) and its
+cylinder (open chain 2k, B_(2k) -> T_(2k)); both drive the body O_k; the last
+body's free end is G. For the 2-DOF crane: the lift joint and cylinder (chains 1
+and 2) drive the lift boom O1, the tilt joint and cylinder (chains 3 and 4) the
+tilt boom O2. At every VCP, ``F`` is the force that the driving subsystem exerts
+on the driven one, and ``p = (V_r - V)^T (F_r - F)`` (eq. 1).
 
 Vectors are planar, ``(x, z, about -y)``. The crane moves in its plane, so the
 out-of-plane components of ``V`` and ``V_r`` are identically zero and add
@@ -15,19 +16,24 @@ nothing to any ``p``.
 ``p`` is computed twice at each VCP, each time with only one side's
 quantities, in that side's own frame:
 
-* rigid bodies (O0, O1, O2) use their body twist from the plant, shifted to
+* rigid bodies (O0 .. On) use their body twist from the plant, shifted to
   the VCP, and their required twist from the controller;
 * the joint chains use the joint rate and propagate the twist of the body at
-  their other end through the joint (``V_T = U^T V_B + z qdot``);
+  their other end through the joint (``V_T = U^T V_B + z qdot``, ``z = (0, 0, 1)``
+  for a revolute joint, ``(axis, 0)`` for a prismatic one). A revolute joint carries
+  no moment; a prismatic one carries the moment and the force across its axis, so its
+  VPFs use the full planar wrench;
 * the cylinders are two-force members: only the axial components carry a
-  force, and the axial speed of one pin is that of the other plus ``xdot``.
+  force, and the axial speed of one pin is that of the other plus ``xdot``
+  (a prismatic joint's cylinder lies along it).
 
 Actual forces come from the plant: the joint reaction forces
 (``get_reaction_forces_output_port``) and the cylinder forces the plant was
 given. The cylinders act through generalized forces, so the reported joint
-wrench carries the cylinder's moment (as if a motor drove the joint) and lacks
-its linear push; ``physical_joint_force`` removes the cylinder pin force,
-shifted to the pivot. Required forces come from the controller's force
+wrench is a motor-driven joint's: a revolute one carries the cylinder's moment
+and lacks its linear push, a prismatic one carries the cylinder's force along
+its axis; ``physical_joint_force`` removes the cylinder's rod-pin force,
+shifted to the child's origin. Required forces come from the controller's force
 distribution (``vdc.rigid_chain``).
 
 The recorder also logs each subsystem's accompanying function and dissipation:
@@ -50,6 +56,7 @@ its discrete state, and the desired motion at that sample's time.
 """
 
 import dataclasses as dc
+import functools
 import math
 
 import numpy as np
@@ -67,34 +74,118 @@ from drake_crane.model.cylinders import CYLINDER_SIGNALS
 from drake_crane.model.geometry import cross, perp, planar, rot
 from drake_crane.verification import excitation
 
-VCPS = ("BCC1", "B1", "T1", "B2", "T2", "B3", "T3", "B4", "T4", "G")
 
-# Subsystem -> (driven VCPs, driving VCPs), paper Fig. 4 and eq. 31.
-SUBSYSTEMS = {
-    "O0": (("BCC1",), ("B1", "B2")),
-    "chain1": (("B1",), ("T1",)),
-    "chain2": (("B2",), ("T2",)),
-    "O1": (("T1", "T2"), ("B3", "B4")),
-    "chain3": (("B3",), ("T3",)),
-    "chain4": (("B4",), ("T4",)),
-    "O2": (("T3", "T4"), ("G",)),
-}
-LABELS = {
-    "O0": "base O0",
-    "chain1": "lift joint (chain 1)",
-    "chain2": "lift cylinder (chain 2)",
-    "O1": "lift boom O1",
-    "chain3": "tilt joint (chain 3)",
-    "chain4": "tilt cylinder (chain 4)",
-    "O2": "tilt boom O2",
-}
-# Subsystems with a non-zero accompanying function; the rest are massless or fixed.
-STORING = ("O1", "O2", "chain2", "chain4")
-CYLINDER_CHAIN = {"lift": "chain2", "tilt": "chain4"}
-# VCPs where ``flip_transform`` can break one side's transform (its angle or lever arm);
-# at B1, T1 and B2 the side it would touch has no velocity error that the transform carries.
-FLIPPABLE = ("T2", "B3", "T3", "B4", "T4")
-JOINTS = ("lift_joint", "tilt_joint")
+@dc.dataclass(frozen=True)
+class Decomposition:
+    """Paper Fig. 4 over a serial chain of ``n`` links, named by its cylinders (base to tip).
+
+    Link ``k = 1..n`` is the body ``O_k``, moved by the joint ``<c_k>_joint`` and driven by
+    the cylinder ``c_k``, both between ``O_(k-1)`` (``O_0``: the fixed base, driven by the
+    world through ``BCC1``) and ``O_k``: the joint is the open chain ``2k - 1``
+    (``B_(2k-1) -> T_(2k-1)``), the cylinder the open chain ``2k`` (``B_(2k) -> T_(2k)``).
+    The last body's free end is ``G``. Every name and label is built from the cylinders'.
+    """
+
+    cylinders: tuple
+
+    @property
+    def n(self) -> int:
+        return len(self.cylinders)
+
+    @property
+    def joints(self) -> tuple:
+        return tuple(f"{c}_joint" for c in self.cylinders)
+
+    @functools.cached_property
+    def vcps(self) -> tuple:
+        """``BCC1``, then ``B_i, T_i`` for ``i = 1..2n``, then ``G``."""
+        chains = (f"{end}{i}" for i in range(1, 2 * self.n + 1) for end in "BT")
+        return ("BCC1", *chains, "G")
+
+    @functools.cached_property
+    def subsystems(self) -> dict:
+        """Subsystem -> (driven VCPs, driving VCPs), base to tip (eq. 31)."""
+        out = {"O0": (("BCC1",), ("B1", "B2"))}
+        for k in range(1, self.n + 1):
+            j, c = 2 * k - 1, 2 * k
+            out[f"chain{j}"] = ((f"B{j}",), (f"T{j}",))
+            out[f"chain{c}"] = ((f"B{c}",), (f"T{c}",))
+            driving = ("G",) if k == self.n else (f"B{c + 1}", f"B{c + 2}")
+            out[f"O{k}"] = ((f"T{j}", f"T{c}"), driving)
+        return out
+
+    @functools.cached_property
+    def storing(self) -> tuple:
+        """The subsystems with a non-zero accompanying function: the moving bodies, then the
+        cylinders; the base is fixed and the joints are massless."""
+        bodies = tuple(f"O{k}" for k in range(1, self.n + 1))
+        return bodies + tuple(self.cylinder_chain.values())
+
+    @functools.cached_property
+    def cylinder_chain(self) -> dict:
+        """Each cylinder's open chain: ``chain<2k>``."""
+        return {c: f"chain{2 * k}" for k, c in enumerate(self.cylinders, start=1)}
+
+    @functools.cached_property
+    def flippable(self) -> tuple:
+        """The VCPs where ``RecorderOptions.flip_transform`` can break a transform: each
+        cylinder's rod-pin lever on its child (``T_(2k)``), and the joint's angles and the
+        barrel-pin lever on the parent (``B_(2k-1)``, ``T_(2k-1)``, ``B_(2k)``) where that
+        parent moves; on the fixed base they carry no velocity error."""
+        out = []
+        for k in range(1, self.n + 1):
+            j, c = 2 * k - 1, 2 * k
+            out += [f"T{c}"] if k == 1 else [f"B{j}", f"T{j}", f"B{c}", f"T{c}"]
+        return tuple(out)
+
+    def body(self, k) -> str:
+        """``O_k``'s label: the base, or the boom its cylinder moves."""
+        return "base O0" if k == 0 else f"{self.cylinders[k - 1]} boom O{k}"
+
+    @functools.cached_property
+    def labels(self) -> dict:
+        """Each subsystem's label, naming its cylinder: ``lift joint (chain 1)``."""
+        out = {}
+        for name in self.subsystems:
+            if name.startswith("O"):
+                out[name] = self.body(int(name[1:]))
+            else:
+                i = int(name.removeprefix("chain"))
+                part = "joint" if i % 2 else "cylinder"
+                out[name] = f"{self.cylinders[(i - 1) // 2]} {part} (chain {i})"
+        return out
+
+    @functools.cached_property
+    def vcp_labels(self) -> dict:
+        """Each VCP's label, from its driving to its driven subsystem."""
+        out = {"BCC1": "world -> base", "G": f"{self.cylinders[-1]} boom's free end"}
+        for k, c in enumerate(self.cylinders, start=1):
+            parent, child = self.body(k - 1).rsplit(" ", 1)[0], f"{c} boom"
+            for i, part in ((2 * k - 1, "joint"), (2 * k, "cylinder")):
+                out[f"B{i}"] = f"{parent} -> {c} {part}"
+                out[f"T{i}"] = f"{c} {part} -> {child}"
+        return out
+
+    def label(self, where: str) -> str | None:
+        """The label of a VCP, a subsystem or a joint, or ``None``."""
+        if where in self.vcp_labels:
+            return self.vcp_labels[where]
+        if where in self.labels:
+            return self.labels[where]
+        if where in self.joints:
+            return f"{where.removesuffix('_joint')} joint"
+        return None
+
+    @staticmethod
+    def body_side(vcp) -> int:
+        """The side whose frame is the rigid body at ``vcp`` (its vectors are the ones
+        logged): the driving one at a ``B`` and at ``G``, the driven one at a ``T`` and at
+        ``BCC1``."""
+        return 1 if vcp[0] == "T" or vcp == "BCC1" else 0
+
+
+# The paper's 2-DOF crane (cylinders 1 and 2), for logs recorded without their names.
+TWO_LINK = Decomposition(CYLINDERS)
 
 
 @dc.dataclass(frozen=True)
@@ -103,10 +194,11 @@ class RecorderOptions:
 
     ``K_A``: the dissipation gain the recorder assumes (``None``: the
     controller's). ``flip_transform``: a VCP where one side's transform is
-    applied with the wrong sign of its angle or lever arm. ``wrong_side_joint``:
+    applied with the wrong sign of its angle or lever arm
+    (``Decomposition.flippable``). ``wrong_side_joint``:
     a joint whose reaction is taken as the force on its parent instead of its
     child. ``uncorrected_joint``: a joint whose reaction is used as the plant
-    reports it, with the cylinder's moment and without its push
+    reports it, with the cylinder's moment or axial force and without its pin force
     (``physical_joint_force`` skipped). ``supply_volume_scale``: the supply line's
     volume the supply check assumes, over the configured one.
     """
@@ -117,15 +209,16 @@ class RecorderOptions:
     uncorrected_joint: str = ""
     supply_volume_scale: float = 1.0
 
-    def validate(self):
-        if self.flip_transform not in ("", *FLIPPABLE):
+    def validate(self, flows: Decomposition = TWO_LINK):
+        """A ``ConfigError`` for an option that names no VCP or joint of ``flows``."""
+        if self.flip_transform not in ("", *flows.flippable):
             raise ConfigError(
-                f"flip_transform = {self.flip_transform!r}: must be '' or one of {FLIPPABLE}"
+                f"flip_transform = {self.flip_transform!r}: must be '' or one of {flows.flippable}"
             )
         for field in ("wrong_side_joint", "uncorrected_joint"):
-            if getattr(self, field) not in ("", *JOINTS):
+            if getattr(self, field) not in ("", *flows.joints):
                 raise ConfigError(
-                    f"{field} = {getattr(self, field)!r}: must be '' or one of {JOINTS}"
+                    f"{field} = {getattr(self, field)!r}: must be '' or one of {flows.joints}"
                 )
         if self.K_A is not None and not (math.isfinite(self.K_A) and self.K_A > 0):
             raise ConfigError(f"K_A = {self.K_A!r}: must be a finite number > 0")
@@ -138,24 +231,24 @@ NO_FAULTS = RecorderOptions()
 
 
 class Layout:
-    """Named slices of the recorder's output vector."""
+    """Named slices of the recorder's output vector, for the chain ``flows``."""
 
-    def __init__(self):
+    def __init__(self, flows: Decomposition = TWO_LINK):
         self.slices = {}
         self.size = 0
-        for vcp in VCPS:
+        for vcp in flows.vcps:
             for part in ("V", "V_r", "F", "F_r"):
                 self._add(f"{vcp}.{part}", 3)
             for part in ("p_driving", "p_driven", "p_scale"):
                 self._add(f"{vcp}.{part}", 1)
-        for name in STORING:
+        for name in flows.storing:
             self._add(f"{name}.v", 1)
             self._add(f"{name}.dissipation", 1)
-        for joint in JOINTS:
+        for joint in flows.joints:
             self._add(f"{joint}.F_reaction", 3)  # from the plant's reaction forces
             self._add(f"{joint}.F_newton", 3)  # from the child body's Newton-Euler equations
             self._add(f"{joint}.F_scale", 1)
-        for cyl in CYLINDERS:
+        for cyl in flows.cylinders:
             self._add(f"{cyl}.v_fd", 1)  # eq. 26 (SMIMO) or its 4-way analogue
             self._add(f"{cyl}.loss", 1)  # eq. 27: dv_fd/dt <= -loss - coupling
             self._add(f"{cyl}.coupling", 1)
@@ -182,13 +275,15 @@ class PowerFlowLog:
 
     ``step_times``: when each integrator step ended (``PowerFlowRecorder.step_times``);
     ``excitations``: what was done to the loop (``excitation.Excitation``), which divides
-    the run into the segments the checks scale by.
+    the run into the segments the checks scale by; ``flows``: the chain's
+    ``Decomposition`` (the recorder's; by default the 2-DOF crane's).
     """
 
-    def __init__(self, times, data, step_times=None, excitations=()):
+    def __init__(self, times, data, step_times=None, excitations=(), flows=TWO_LINK):
         self.times = np.asarray(times)
         self.data = np.asarray(data)
-        self.layout = Layout()
+        self.flows = flows
+        self.layout = Layout(flows)
         self.step_times = None if step_times is None else np.asarray(step_times)
         self.excitations = list(excitations)
 
@@ -209,12 +304,12 @@ class PowerFlowLog:
 
     def v(self, subsystem):
         """The accompanying function of ``subsystem`` (zero for massless or fixed ones)."""
-        if subsystem in STORING:
+        if subsystem in self.flows.storing:
             return self[f"{subsystem}.v"]
         return np.zeros_like(self.times)
 
     def dissipation(self, subsystem):
-        if subsystem in STORING:
+        if subsystem in self.flows.storing:
             return self[f"{subsystem}.dissipation"]
         return np.zeros_like(self.times)
 
@@ -263,6 +358,10 @@ def _sub(a, b):
     return tuple(x - y for x, y in zip(a, b))
 
 
+def _add(a, b):
+    return tuple(x + y for x, y in zip(a, b))
+
+
 def vpf(V, V_r, F, F_r):
     """Eq. 1: ``p = (V_r - V)^T (F_r - F)``."""
     return sum((vr - v) * (fr - f) for v, vr, f, fr in zip(V, V_r, F, F_r))
@@ -274,80 +373,88 @@ def _scale(V, V_r, F, F_r):
 
 
 def physical_joint_force(F_reported, f_c, n, r_pin):
-    """The pin force a revolute joint really carries, on its child, at the pivot.
+    """The wrench a joint really carries, on its child, at the child's origin.
 
-    With the cylinder applied as generalized forces the plant reports the
-    joint wrench of a motor-driven joint: the cylinder's moment included, its
-    linear push missing. Subtract the cylinder's rod-pin force ``f_c n`` at
-    ``r_pin`` (child frame), shifted to the pivot.
+    With the cylinder applied as a generalized force ``J_x f_c`` the plant reports the
+    joint wrench of a motor-driven joint: a revolute joint's carries the cylinder's moment
+    and lacks its linear push; a prismatic joint's carries the cylinder's force along the
+    axis (its pins lie on the axis: ``n`` is the axis to the crane file's digits). Both:
+    subtract the cylinder's rod-pin force ``f_c n`` at ``r_pin`` (child frame), shifted to
+    the child's origin.
     """
     return _sub(F_reported, _pin_force(f_c, n, r_pin))
 
 
 @dc.dataclass
 class Snapshot:
-    """Everything both sides of every VCP need at one instant.
+    """Everything both sides of every VCP need at one instant, one entry per link (base to
+    tip), each in its body's own frame at its origin (its joint).
 
-    Actual (plant): ``q, qd``; body twists ``V1`` (O1 frame), ``V2`` (O2
-    frame); joint pin forces ``F_J1`` on O1 and ``F_J3`` on O2 (their own
-    frames); cylinder forces ``f_c``; piston speeds ``xdot``; cylinder axes
-    (barrel to rod) ``n2`` (O1 frame), ``n4_O1`` and ``n4`` (O2 frame) and in the
-    world ``n2_W``. Required (controller): ``V1r, V2r, qdot_r, xdot_r, f_cr,
-    f_T1`` (O1 frame), ``f_T3`` (O2 frame), and its axes ``n2r, n4r_O1, n4r``.
-    The world's force on the tool point (an excitation pulse) is ``-F_G``: ``F_G`` is
-    the force O2 exerts on the world at G (O2 frame).
+    Actual (plant): ``q, qd``; body twists ``V``; joint wrenches ``F_J`` (each on its
+    child, ``physical_joint_force``); cylinder forces ``f_c``; piston speeds ``xdot``;
+    cylinder axes (barrel to rod) ``n`` (child frame) and ``n_parent`` (parent frame; the
+    world for the first). Required (controller): ``V_r, qdot_r, xdot_r, f_cr``, the joint
+    wrenches ``f_T`` and the axes ``n_r``, ``n_r_parent``. The world's force on the tool
+    point (an excitation pulse) is ``-F_G``: ``F_G`` is the force the last body exerts on
+    the world at G (that body's frame).
     """
 
     q: tuple
     qd: tuple
-    V1: tuple
-    V2: tuple
-    F_J1: tuple
-    F_J3: tuple
+    V: tuple
+    F_J: tuple
     f_c: tuple
     xdot: tuple
-    n2: tuple
-    n4_O1: tuple
-    n4: tuple
-    n2_W: tuple
-    V1r: tuple
-    V2r: tuple
+    n: tuple
+    n_parent: tuple
+    V_r: tuple
     qdot_r: tuple
     xdot_r: tuple
     f_cr: tuple
-    f_T1: tuple
-    f_T3: tuple
-    n2r: tuple
-    n4r_O1: tuple
-    n4r: tuple
+    f_T: tuple
+    n_r: tuple
+    n_r_parent: tuple
     F_G: tuple = (0.0, 0.0, 0.0)
 
 
 def cylinder_axes(geometry, q):
-    """The cylinders' unit axes (barrel to rod) at ``q``, keyed as ``Snapshot`` names them:
-    ``n2_W`` in the world, ``n2`` and ``n4_O1`` in O1's frame, ``n4`` in O2's."""
+    """``(n, n_parent)``: each cylinder's unit axis (barrel to rod) at ``q`` in its child's
+    frame and in its parent's (the world for the first cylinder)."""
     pins = geometry.pins_world(*q)
-    phi1, phi2 = geometry.body_angles(*q)
-    n2_W = _unit(_sub(pins["lift_rod"], pins["lift_barrel"]))
-    n4_W = _unit(_sub(pins["tilt_rod"], pins["tilt_barrel"]))
-    return {"n2": rot(-phi1, n2_W), "n4_O1": rot(-phi1, n4_W), "n4": rot(-phi2, n4_W), "n2_W": n2_W}
+    phis = geometry.body_angles(*q)
+    n, n_parent = [], []
+    for k, name in enumerate(geometry.names):
+        n_W = _unit(_sub(pins[f"{name}_rod"], pins[f"{name}_barrel"]))
+        n.append(rot(-phis[k], n_W))
+        n_parent.append(n_W if k == 0 else rot(-phis[k - 1], n_W))
+    return tuple(n), tuple(n_parent)
+
+
+def _relative_turn(joint, q):
+    """The child's angle in the parent frame (``theta``) and in the joint frame (``rho``)."""
+    if joint.prismatic:  # the child slides: its frame keeps the joint's angle
+        return joint.angle, 0.0
+    return joint.angle + q, q
 
 
 def vcp_sides(s: Snapshot, geometry, options: RecorderOptions = NO_FAULTS):
     """``{vcp: (driving side, driven side)}``, each side ``(V, V_r, F, F_r)`` in its own frame.
 
-    Cylinder sides are axial: ``(x_axial, 0, 0)``, because a two-force member
-    carries neither a transverse force nor a moment.
+    Per link ``k`` with parent ``P`` (the fixed base for the first) and child ``C``, whose
+    origin ``o`` is the joint's (for a prismatic joint: where the child's origin is now):
+
+    * ``B_(2k-1)``: ``P`` at ``o`` drives the joint; the joint's side (in its frame on
+      the parent) propagates ``C``'s twist back through the joint: ``V_B = U (V_T - z
+      qdot)``, ``z = (0, 0, 1)`` revolute, ``(axis, 0)`` prismatic;
+    * ``T_(2k-1)``: the joint, ``V_T = U^T V_B + z qdot`` from ``P``'s twist, drives ``C``.
+      A revolute joint carries no moment; a prismatic one the full planar wrench;
+    * ``B_(2k)``, ``T_(2k)``: the cylinder, a two-force member: its sides are axial,
+      ``(x_axial, 0, 0)``, and the axial speed of one pin is that of the other plus
+      ``xdot``;
+
+    and ``BCC1`` (the world drives the fixed base: no power) and ``G`` (the last body's free
+    end, seen by the world in its own frame).
     """
-    g = geometry
-    phi1, _ = g.body_angles(*s.q)
-    th2 = g.tilt_angle + s.q[1]
-    p2, b4, r2, r4 = (
-        g.tilt_pivot,
-        g.tilt.barrel_pin_parent,
-        g.lift.rod_pin_child,
-        g.tilt.rod_pin_child,
-    )
     zero = (0.0, 0.0, 0.0)
 
     def sign(vcp):
@@ -359,123 +466,110 @@ def vcp_sides(s: Snapshot, geometry, options: RecorderOptions = NO_FAULTS):
     def along(V, n):
         return V[0] * n[0] + V[1] * n[1]
 
-    def joint_side(q, V, V_r, qd, qd_r, F, F_r):
-        """A joint's side in its parent-side frame: the child body's twist less the joint
-        rate, and the joint force, turned by ``q``."""
-        return (
-            _rotated(q, (V[0], V[1], V[2] - qd)),
-            _rotated(q, (V_r[0], V_r[1], V_r[2] - qd_r)),
-            _rotated(q, F),
-            _rotated(q, F_r),
-        )
-
     def pin_force(f, n):
         return (f * n[0], f * n[1], 0.0)
+
+    def at(V, r):
+        """A twist moved to the point ``r`` of its body; the fixed base's (``None``) is 0."""
+        return zero if V is None else _shift(V, r)
 
     def cylinder_side(k, V, V_r, r, n, n_r, stroke):
         """Cylinder ``k``'s axial side at an end whose pin moves with ``V`` at ``r``: that
         pin's speed along the axis, plus ``stroke`` (+1 rod, -1 barrel) times ``xdot``."""
         return axial(
-            along(_shift(V, r), n) + stroke * s.xdot[k],
-            along(_shift(V_r, r), n_r) + stroke * s.xdot_r[k],
+            along(at(V, r), n) + stroke * s.xdot[k],
+            along(at(V_r, r), n_r) + stroke * s.xdot_r[k],
             s.f_c[k],
             s.f_cr[k],
         )
 
-    F_T1r = (s.f_T1[0], s.f_T1[1], 0.0)
-    F_T3r = (s.f_T3[0], s.f_T3[1], 0.0)
-    F_B2 = (s.f_c[0] * s.n2_W[0], s.f_c[0] * s.n2_W[1], 0.0)
-    F_B2r = (*(s.f_cr[0] * c for c in rot(phi1, s.n2r)), 0.0)
-    sides = {}
-    # O0 is fixed (V = V_r = 0) and carries what B1 and B2 need: its VPFs vanish.
-    F_B1_W = _rotated(phi1, s.F_J1)
-    F_B1r_W = _rotated(phi1, F_T1r)
-    lever = (
-        g.lift.barrel_pin_parent[0] - g.lift_pivot[0],
-        g.lift.barrel_pin_parent[1] - g.lift_pivot[1],
-    )
-    shifted = _pin_force(s.f_c[0], s.n2_W, lever)
-    shifted_r = _pin_force(s.f_cr[0], rot(phi1, s.n2r), lever)
-    F_BCC = tuple(a + b for a, b in zip(F_B1_W, shifted))
-    F_BCCr = tuple(a + b for a, b in zip(F_B1r_W, shifted_r))
-    sides["BCC1"] = ((zero, zero, F_BCC, F_BCCr), (zero, zero, F_BCC, F_BCCr))
-    # B1: O0 (world frame) -> lift joint (its parent-side frame, O1 turned by -q1).
-    a = sign("B1") * phi1
-    sides["B1"] = (
-        (zero, zero, _rotated(a, s.F_J1), _rotated(a, F_T1r)),
-        joint_side(s.q[0], s.V1, s.V1r, s.qd[0], s.qdot_r[0], s.F_J1, F_T1r),
-    )
-    # T1: lift joint (V_T1 = U^T V_B1 + z qdot_1 with V_B1 = 0) -> O1.
-    a = sign("T1") * s.q[0]
-    sides["T1"] = (
-        ((0.0, 0.0, s.qd[0]), (0.0, 0.0, s.qdot_r[0]), _rotated(a, s.F_J1), _rotated(a, F_T1r)),
-        (s.V1, s.V1r, s.F_J1, F_T1r),
-    )
-    # B2: O0 (fixed) -> lift cylinder (barrel speed = rod speed - xdot along the axis).
-    sides["B2"] = (
-        (zero, zero, F_B2, F_B2r),
-        cylinder_side(0, s.V1, s.V1r, r2, s.n2, s.n2r, -1.0),
-    )
-    # T2: lift cylinder (rod speed = barrel speed 0 + xdot) -> O1 at the rod pin.
-    r = tuple(sign("T2") * c for c in r2)
-    sides["T2"] = (
-        axial(s.xdot[0], s.xdot_r[0], s.f_c[0], s.f_cr[0]),
-        (_shift(s.V1, r), _shift(s.V1r, r), pin_force(s.f_c[0], s.n2), pin_force(s.f_cr[0], s.n2r)),
-    )
-    # B3: O1 at the tilt pivot -> tilt joint (parent-side frame, O2 turned by -q2),
-    # whose twist is propagated back from O2: V_B3 = U (V_T3 - z qdot_2).
-    a = sign("B3") * th2
-    sides["B3"] = (
-        (_shift(s.V1, p2), _shift(s.V1r, p2), _rotated(a, s.F_J3), _rotated(a, F_T3r)),
-        joint_side(s.q[1], s.V2, s.V2r, s.qd[1], s.qdot_r[1], s.F_J3, F_T3r),
-    )
-    # T3: tilt joint (V_T3 = U^T V_B3 + z qdot_2, from O1) -> O2.
-    a = -sign("T3") * g.tilt_angle
-    V_B3, V_B3r = _shift(s.V1, p2), _shift(s.V1r, p2)
-    sides["T3"] = (
-        (
-            _rotated(a, (V_B3[0], V_B3[1], V_B3[2] + s.qd[1])),
-            _rotated(a, (V_B3r[0], V_B3r[1], V_B3r[2] + s.qdot_r[1])),
-            _rotated(s.q[1], s.F_J3),
-            _rotated(s.q[1], F_T3r),
-        ),
-        (s.V2, s.V2r, s.F_J3, F_T3r),
-    )
-    # B4: O1 at the tilt barrel pin -> tilt cylinder (barrel speed = rod speed - xdot).
-    r = tuple(sign("B4") * c for c in b4)
-    sides["B4"] = (
-        (
-            _shift(s.V1, r),
-            _shift(s.V1r, r),
-            pin_force(s.f_c[1], s.n4_O1),
-            pin_force(s.f_cr[1], s.n4r_O1),
-        ),
-        cylinder_side(1, s.V2, s.V2r, r4, s.n4, s.n4r, -1.0),
-    )
-    # T4: tilt cylinder (rod speed = barrel speed on O1 + xdot) -> O2 at the rod pin.
-    r = tuple(sign("T4") * c for c in b4)
-    sides["T4"] = (
-        cylinder_side(1, s.V1, s.V1r, r, s.n4_O1, s.n4r_O1, 1.0),
-        (
-            _shift(s.V2, r4),
-            _shift(s.V2r, r4),
-            pin_force(s.f_c[1], s.n4),
-            pin_force(s.f_cr[1], s.n4r),
-        ),
-    )
+    def through(joint, X, rate, rho):
+        """A spatial vector of the child, ``X - z rate``, in the joint frame."""
+        if joint.prismatic:
+            a = joint.axis
+            return (X[0] - a[0] * rate, X[1] - a[1] * rate, X[2])
+        return _rotated(rho, (X[0], X[1], X[2] - rate))
+
+    def onto(joint, X, rate):
+        """A spatial vector of the parent in the joint frame, ``X``, plus ``z rate``."""
+        if joint.prismatic:
+            a = joint.axis
+            return (X[0] + a[0] * rate, X[1] + a[1] * rate, X[2])
+        return (X[0], X[1], X[2] + rate)
+
+    def in_joint(joint, rho, F):
+        """A wrench on the child, in the joint frame (a prismatic child keeps its angle)."""
+        return F if joint.prismatic else _rotated(rho, F)
+
+    sides = {"BCC1": None}
+    V_P = V_Pr = None  # the parent's twists: the fixed base's first
+    phi = 0.0
+    for k, joint in enumerate(geometry.joints):
+        j, c = f"{2 * k + 1}", f"{2 * k + 2}"
+        q, qd, qd_r = s.q[k], s.qd[k], s.qdot_r[k]
+        theta, rho = _relative_turn(joint, q)
+        o = joint.child_origin(q)
+        V, V_r = s.V[k], s.V_r[k]
+        F = s.F_J[k]
+        F_r = s.f_T[k] if joint.prismatic else (s.f_T[k][0], s.f_T[k][1], 0.0)
+        if k == 0:
+            # O0 is fixed (V = V_r = 0) and carries what B1 and B2 need: its VPFs vanish.
+            lever = _sub(joint.cylinder.barrel_pin_parent, o)
+            F_BCC = _add(_rotated(theta, F), _pin_force(s.f_c[0], s.n_parent[0], lever))
+            F_BCCr = _add(_rotated(theta, F_r), _pin_force(s.f_cr[0], s.n_r_parent[0], lever))
+            sides["BCC1"] = ((zero, zero, F_BCC, F_BCCr), (zero, zero, F_BCC, F_BCCr))
+        # B_(2k-1): the parent at o -> the joint (its frame on the parent), whose twist is
+        # propagated back from the child: V_B = U (V_T - z qdot).
+        a = sign(f"B{j}") * theta
+        sides[f"B{j}"] = (
+            (at(V_P, o), at(V_Pr, o), _rotated(a, F), _rotated(a, F_r)),
+            (
+                through(joint, V, qd, rho),
+                through(joint, V_r, qd_r, rho),
+                in_joint(joint, rho, F),
+                in_joint(joint, rho, F_r),
+            ),
+        )
+        # T_(2k-1): the joint (V_T = U^T V_B + z qdot, from the parent) -> the child.
+        if V_P is None:
+            V_B, V_Br = zero, zero
+        else:
+            a = -sign(f"T{j}") * joint.angle
+            V_B, V_Br = _rotated(a, _shift(V_P, o)), _rotated(a, _shift(V_Pr, o))
+        sides[f"T{j}"] = (
+            (
+                onto(joint, V_B, qd),
+                onto(joint, V_Br, qd_r),
+                in_joint(joint, rho, F),
+                in_joint(joint, rho, F_r),
+            ),
+            (V, V_r, F, F_r),
+        )
+        # B_(2k): the parent at the barrel pin -> the cylinder (barrel speed = rod speed -
+        # xdot along the axis).
+        f, f_r = s.f_c[k], s.f_cr[k]
+        n, n_r, n_P, n_Pr = s.n[k], s.n_r[k], s.n_parent[k], s.n_r_parent[k]
+        b = tuple(sign(f"B{c}") * x for x in joint.cylinder.barrel_pin_parent)
+        sides[f"B{c}"] = (
+            (at(V_P, b), at(V_Pr, b), pin_force(f, n_P), pin_force(f_r, n_Pr)),
+            cylinder_side(k, V, V_r, joint.cylinder.rod_pin_child, n, n_r, -1.0),
+        )
+        # T_(2k): the cylinder (rod speed = barrel speed + xdot) -> the child at the rod pin.
+        r = tuple(sign(f"T{c}") * x for x in joint.cylinder.rod_pin_child)
+        sides[f"T{c}"] = (
+            cylinder_side(k, V_P, V_Pr, joint.cylinder.barrel_pin_parent, n_P, n_Pr, 1.0),
+            (_shift(V, r), _shift(V_r, r), pin_force(f, n), pin_force(f_r, n_r)),
+        )
+        V_P, V_Pr = V, V_r
+        phi = phi + theta
     # G: the free end, where the world pushes only during an excitation pulse (F_r = 0:
     # the controller expects none); the world sees it in its own frame.
-    V_G, V_Gr = _shift(s.V2, g.tool_point), _shift(s.V2r, g.tool_point)
-    phi2 = phi1 + th2
+    V_G, V_Gr = _shift(V_P, geometry.tool_point), _shift(V_Pr, geometry.tool_point)
     sides["G"] = (
         (V_G, V_Gr, s.F_G, zero),
-        (_rotated(phi2, V_G), _rotated(phi2, V_Gr), _rotated(phi2, s.F_G), zero),
+        (_rotated(phi, V_G), _rotated(phi, V_Gr), _rotated(phi, s.F_G), zero),
     )
     return sides
-
-
-# The side whose frame is the rigid body at the VCP: its vectors are the ones logged.
-_BODY_SIDE = {"BCC1": 1, "B1": 0, "T1": 1, "B2": 0, "T2": 1, "B3": 0, "T3": 1, "B4": 0, "T4": 1}
 
 
 def joint_force_from_motion(body, a_o, alpha, omega, loads):
@@ -497,6 +591,33 @@ def joint_force_from_motion(body, a_o, alpha, omega, loads):
 def _wrench_size(*wrenches):
     """The size of the terms of a wrench sum: ``sum |w_i|`` over its components."""
     return sum(abs(c) for w in wrenches for c in w)
+
+
+def chain_joint_forces(geometry, bodies, s: Snapshot, motion, names):
+    """``{joint: (F_J, newton, scale)}``: each joint's wrench on its child as ``s`` has it,
+    and as ``joint_force_from_motion`` gives it from the child's ``motion`` (per body:
+    ``(a_o, alpha, omega, gravity)`` in its frame) and every other load on it: its
+    cylinder's rod pin; the next link's barrel pin and joint wrench (shifted from the next
+    origin), or for the last body the world's force at G; its weight. ``scale``: the size
+    of the terms of that sum."""
+    joints, out = geometry.joints, {}
+    for k, (joint, body, (a_o, alpha, omega, gravity)) in enumerate(zip(joints, bodies, motion)):
+        loads = [_pin_force(s.f_c[k], s.n[k], joint.cylinder.rod_pin_child)]
+        if k + 1 < len(joints):
+            child = joints[k + 1]
+            theta, _ = _relative_turn(child, s.q[k + 1])
+            F_B = _rotated(theta, s.F_J[k + 1])  # on the next joint, at its child's origin
+            o = child.child_origin(s.q[k + 1])
+            loads.append(
+                _pin_force(-s.f_c[k + 1], s.n_parent[k + 1], child.cylinder.barrel_pin_parent)
+            )
+            loads.append((-F_B[0], -F_B[1], -F_B[2] - cross(o, F_B[:2])))
+        else:
+            loads.append(_pin_force(-1.0, s.F_G[:2], geometry.tool_point))
+        loads.append(_pin_force(body.mass, gravity, body.com))
+        newton = joint_force_from_motion(body, a_o, alpha, omega, loads)
+        out[names[k]] = (s.F_J[k], newton, _wrench_size(newton, *loads))
+    return out
 
 
 def rigid_body_terms(body, V, V_r, K_A):
@@ -565,16 +686,17 @@ def cylinder_terms(setup: ValveSetup, c: CylinderState, cyl, gains, beta):
 
 
 class PowerFlowRecorder(LeafSystem):
-    """Computes every VPF, accompanying function and dissipation term of the crane.
+    """Computes every VPF, accompanying function and dissipation term of the crane's chain.
 
     Inputs: ``plant_state``, ``reaction_forces`` and ``generalized_acceleration``
-    (the plant's), ``lift_cylinder``
-    and ``tilt_cylinder`` (each pair's ``CYLINDER_SIGNALS``: the force the plant
-    got), ``lift_pressures``, ``tilt_pressures``,
+    (the plant's), ``<c>_cylinder`` for each cylinder ``c`` (its pair's
+    ``CYLINDER_SIGNALS``: the force the plant got), ``<c>_pressures``,
     ``desired_piston``, ``supply_pressure`` (what the controller measures), in
-    realistic mode ``controller_state``, and with ``tool_force`` the world's force
+    realistic mode what the sampled controller holds (``required``, ``held_motion``,
+    ``sample_time``), and with ``tool_force`` the world's force
     on the tool point (``excitation.ToolForcePulse``). Output:
-    ``power_flows``, laid out by ``Layout``; a logger samples it. ``step_times`` collects
+    ``power_flows``, laid out by ``Layout`` over ``flows`` (the chain's
+    ``Decomposition``); a logger samples it. ``step_times`` collects
     the end of every integrator step (a per-step publish), which the checks' integrator
     bound counts.
     """
@@ -587,16 +709,17 @@ class PowerFlowRecorder(LeafSystem):
         tool_force=False,
     ):
         super().__init__()
-        options.validate()
-        self.set_name("power_flow_recorder")
-        self.config, self.options = config, options
         station = handles.station
         self.geometry = station.geometry
+        self.flows = Decomposition(self.geometry.names)
+        options.validate(self.flows)
+        self.set_name("power_flow_recorder")
+        self.config, self.options = config, options
         self.plant = station.plant
         self.plant_context = station.plant.CreateDefaultContext()
-        self.bodies = [station.plant.GetBodyByName(n) for n in ("lift_boom", "tilt_boom")]
+        self.bodies = [station.plant.GetBodyByName(j.child) for j in self.geometry.joints]
         self.gravity = planar(station.plant.gravity_field().gravity_vector())
-        self.joints = [int(station.plant.GetJointByName(n).index()) for n in JOINTS]
+        self.joints = [int(station.plant.GetJointByName(n).index()) for n in self.flows.joints]
         # VDC's own models and law, from the configuration: the same source the controller
         # was built from (the recorder reads the controller's signals through its ports)
         models = vdc_models(config, station)
@@ -607,20 +730,24 @@ class PowerFlowRecorder(LeafSystem):
         self.gains = station.setup.cylinder_gains(config)
         self.path = handles.path
         self.K_A = config.controller.K_A if options.K_A is None else options.K_A
-        self.layout = Layout()
+        self.layout = Layout(self.flows)
         self.step_times = []
         self.DeclarePerStepPublishEvent(self._count_step)
-        self._state = self.DeclareVectorInputPort("plant_state", 4)
+        n = self.flows.n
+        self._state = self.DeclareVectorInputPort("plant_state", 2 * n)
         self._reaction = self.DeclareAbstractInputPort(
             "reaction_forces", AbstractValue.Make([SpatialForce()])
         )
         self._cylinders = [
-            self.DeclareVectorInputPort(f"{n}_cylinder", len(CYLINDER_SIGNALS)) for n in CYLINDERS
+            self.DeclareVectorInputPort(f"{c}_cylinder", len(CYLINDER_SIGNALS))
+            for c in self.flows.cylinders
         ]
-        self._pressures = [self.DeclareVectorInputPort(f"{n}_pressures", 2) for n in CYLINDERS]
-        self._accel = self.DeclareVectorInputPort("generalized_acceleration", 2)
+        self._pressures = [
+            self.DeclareVectorInputPort(f"{c}_pressures", 2) for c in self.flows.cylinders
+        ]
+        self._accel = self.DeclareVectorInputPort("generalized_acceleration", n)
         self._tool = self.DeclareVectorInputPort("tool_force", 2) if tool_force else None
-        self._desired = self.DeclareVectorInputPort("desired_piston", 8)
+        self._desired = self.DeclareVectorInputPort("desired_piston", 4 * n)
         self._supply = self.DeclareVectorInputPort("supply_pressure", 1)
         self._theta = self._required = None
         if config.controller.adaptation.enabled:
@@ -628,7 +755,7 @@ class PowerFlowRecorder(LeafSystem):
         if config.mode == "realistic":  # what the sampled controller holds, by its ports
             port = handles.controller.GetOutputPort("required")
             self._required = self.DeclareVectorInputPort("required", port.size())
-            self._motion = self.DeclareVectorInputPort("held_motion", 4)
+            self._motion = self.DeclareVectorInputPort("held_motion", 2 * n)
             self._clock = self.DeclareVectorInputPort("sample_time", 1)
         self.DeclareVectorOutputPort(
             "power_flows",
@@ -664,16 +791,17 @@ class PowerFlowRecorder(LeafSystem):
         """The controller's required quantities: ``(Required, rows, theta_hat)`` or ``None``.
 
         ``rows`` per cylinder: ``(xdot_r, f_cr, f_pr, refs)`` with the set-up's
-        references; ``theta_hat``: O2's adapted parameters, or ``None`` without
+        references; ``theta_hat``: the tip link's adapted parameters, or ``None`` without
         adaptation.
         """
+        n = self.flows.n
         theta = None if self._theta is None else tuple(self._theta.Eval(context))
         if self._required is None:
             d = self._desired.Eval(context)
-            req = vdc.required(self.model, q, qd, d[0:2], d[2:4], d[4:6], tip=theta)
+            req = vdc.required(self.model, q, qd, d[0:n], d[n : 2 * n], d[2 * n : 3 * n], tip=theta)
             refs = self.law.references(req.f_pr, req.xdot_r, self._supply.Eval(context)[0])
             rows = [
-                (req.xdot_r[k], req.chain.f_c[k], req.f_pr[k], tuple(refs[k])) for k in range(2)
+                (req.xdot_r[k], req.chain.f_c[k], req.f_pr[k], tuple(refs[k])) for k in range(n)
             ]
             return req, rows, theta
         # What the sampled controller holds after its last sample.
@@ -681,24 +809,26 @@ class PowerFlowRecorder(LeafSystem):
         if t_k < 0:
             return None
         motion = self._motion.Eval(context)
-        x, xdot = motion[:2], motion[2:]
+        x, xdot = motion[:n], motion[n:]
         cyls = self.model.geometry.cylinders
-        q_k = [cyls[k].joint_angle(x[k]) for k in range(2)]
-        qd_k = [xdot[k] / cyls[k].piston(q_k[k])[1] for k in range(2)]
+        q_k = [cyls[k].joint_angle(x[k]) for k in range(n)]
+        qd_k = [xdot[k] / cyls[k].piston(q_k[k])[1] for k in range(n)]
         d = self.path.piston(t_k)
         req = vdc.required(self.model, q_k, qd_k, *d[:3], friction_at_required=True, tip=theta)
         held = self._required.Eval(context)
-        width = len(held) // 2
+        width = len(held) // n
         rows = [
             (*held[k * width : k * width + 3], tuple(held[k * width + 3 : (k + 1) * width]))
-            for k in range(2)
+            for k in range(n)
         ]
         return req, rows, theta
 
     def snapshot(self, context):
         """The ``Snapshot`` and the per-cylinder rows at this instant (``None`` before control)."""
+        n = self.flows.n
         state = self._state.Eval(context)
-        q, qd = (float(state[0]), float(state[1])), (float(state[2]), float(state[3]))
+        q = tuple(float(state[k]) for k in range(n))
+        qd = tuple(float(state[n + k]) for k in range(n))
         found = self.required_quantities(context, q, qd)
         if found is None:
             return None
@@ -706,7 +836,7 @@ class PowerFlowRecorder(LeafSystem):
         g = self.geometry
         self.plant.SetPositionsAndVelocities(self.plant_context, state)
         phis = g.body_angles(*q)
-        V1, V2 = (
+        V = tuple(
             _planar_twist_body(
                 self.plant.EvalBodySpatialVelocityInWorld(self.plant_context, b), phi
             )
@@ -715,54 +845,48 @@ class PowerFlowRecorder(LeafSystem):
         reactions = self._reaction.Eval(context)
         at = CYLINDER_SIGNALS.index("cylinder_force")
         f_c = tuple(float(port.Eval(context)[at]) for port in self._cylinders)
-        axes = cylinder_axes(g, q)
+        axes, axes_parent = cylinder_axes(g, q)
         F_J = []
-        for k, (f, n, r) in enumerate(
-            ((f_c[0], axes["n2"], g.lift.rod_pin_child), (f_c[1], axes["n4"], g.tilt.rod_pin_child))
-        ):
+        for k, (joint, name) in enumerate(zip(g.joints, self.flows.joints)):
             F = _planar_wrench(reactions[self.joints[k]])
-            if self.options.uncorrected_joint != JOINTS[k]:
-                F = physical_joint_force(F, f, n, r)
-            if self.options.wrong_side_joint == JOINTS[k]:
+            if self.options.uncorrected_joint != name:
+                F = physical_joint_force(F, f_c[k], axes[k], joint.cylinder.rod_pin_child)
+            if self.options.wrong_side_joint == name:
                 F = tuple(-c for c in F)  # the force on the parent, mistaken for the child's
             F_J.append(F)
         xdot = tuple(cyl.piston(q[k])[1] * qd[k] for k, cyl in enumerate(g.cylinders))
         world = (0.0, 0.0) if self._tool is None else tuple(self._tool.Eval(context))
-        F_G = (*rot(-phis[1], (-world[0], -world[1])), 0.0)  # O2 on the world, O2 frame
+        F_G = (*rot(-phis[-1], (-world[0], -world[1])), 0.0)  # the tip on the world, its frame
         ch = req.chain
         snap = Snapshot(
             q=q,
             qd=qd,
-            V1=V1,
-            V2=V2,
-            F_J1=F_J[0],
-            F_J3=F_J[1],
+            V=V,
+            F_J=tuple(F_J),
             f_c=f_c,
             xdot=xdot,
-            **axes,
-            V1r=ch.V_r[0],
-            V2r=ch.V_r[1],
+            n=axes,
+            n_parent=axes_parent,
+            V_r=tuple(ch.V_r),
             qdot_r=tuple(req.qdot_r),
             xdot_r=tuple(r[0] for r in rows),
             f_cr=tuple(r[1] for r in rows),
-            f_T1=tuple(ch.f_T[0][:2]),
-            f_T3=tuple(ch.f_T[1][:2]),
-            n2r=tuple(ch.n[0]),
-            n4r_O1=tuple(ch.n_parent[1]),
-            n4r=tuple(ch.n[1]),
+            f_T=tuple(tuple(f) for f in ch.f_T),
+            n_r=tuple(tuple(a) for a in ch.n),
+            n_r_parent=tuple(tuple(a) for a in ch.n_parent),
             F_G=F_G,
         )
         return snap, rows, theta
 
     def joint_forces(self, context, s: Snapshot):
-        """``{joint: (reaction, newton, scale)}``: each joint's pin force on its child, as the
+        """``{joint: (reaction, newton, scale)}``: each joint's wrench on its child, as the
         snapshot has it (the plant's reaction forces, corrected), and as the child body's
         Newton-Euler equations give it from the plant's accelerations and the other loads.
 
-        ``scale`` is the size of the terms of the Newton-Euler sum. The tilt boom O2 carries
-        the tilt cylinder's rod pin, the world's force at G and gravity; the lift boom O1
-        the lift cylinder's rod pin, the tilt cylinder's barrel pin, the tilt joint's pin
-        force (its reaction) and gravity.
+        ``scale`` is the size of the terms of the Newton-Euler sum. Each body carries its
+        cylinder's rod pin and gravity; the last one the world's force at G, every other
+        one its child's cylinder's barrel pin and its child's joint wrench (that joint's
+        reaction, at the child's origin).
         """
         g, plant, ctx = self.geometry, self.plant, self.plant_context
         A = plant.CalcSpatialAccelerationsFromVdot(ctx, self._accel.Eval(context))
@@ -772,27 +896,7 @@ class PowerFlowRecorder(LeafSystem):
             w = plant.EvalBodySpatialVelocityInWorld(ctx, body).rotational()
             a_o = rot(-phi, (float(a.translational()[0]), float(a.translational()[2])))
             motion.append((a_o, -float(a.rotational()[1]), -float(w[1]), rot(-phi, self.gravity)))
-        O1, O2 = self.truth.bodies[0], self.truth.bodies[1]
-        loads2 = (
-            _pin_force(s.f_c[1], s.n4, g.tilt.rod_pin_child),
-            _pin_force(-1.0, s.F_G[:2], g.tool_point),
-            _pin_force(O2.mass, motion[1][3], O2.com),
-        )
-        F_B3 = _rotated(g.tilt_angle + s.q[1], s.F_J3)  # on the tilt joint, at the tilt pivot
-        p2 = g.tilt_pivot
-        loads1 = (
-            _pin_force(s.f_c[0], s.n2, g.lift.rod_pin_child),
-            _pin_force(-s.f_c[1], s.n4_O1, g.tilt.barrel_pin_parent),
-            (-F_B3[0], -F_B3[1], -F_B3[2] - cross(p2, F_B3[:2])),
-            _pin_force(O1.mass, motion[0][3], O1.com),
-        )
-        out = {}
-        for joint, body, (a_o, alpha, omega, _), loads, F in zip(
-            JOINTS, (O1, O2), motion, (loads1, loads2), (s.F_J1, s.F_J3)
-        ):
-            newton = joint_force_from_motion(body, a_o, alpha, omega, loads)
-            out[joint] = (F, newton, _wrench_size(newton, *loads))
-        return out
+        return chain_joint_forces(g, self.truth.bodies, s, motion, self.flows.joints)
 
     def _calc(self, context, out):
         found = self.snapshot(context)
@@ -801,9 +905,9 @@ class PowerFlowRecorder(LeafSystem):
             out.SetFromVector(y)
             return
         s, rows, theta = found
-        L = self.layout.slices
+        L, flows = self.layout.slices, self.flows
         for vcp, sides in vcp_sides(s, self.geometry, self.options).items():
-            body = sides[_BODY_SIDE.get(vcp, 0)]
+            body = sides[flows.body_side(vcp)]
             for part, value in zip(("V", "V_r", "F", "F_r"), body):
                 y[L[f"{vcp}.{part}"]] = value
             y[L[f"{vcp}.p_driving"]] = vpf(*sides[0])
@@ -813,18 +917,16 @@ class PowerFlowRecorder(LeafSystem):
             y[L[f"{joint}.F_reaction"]] = F
             y[L[f"{joint}.F_newton"]] = newton
             y[L[f"{joint}.F_scale"]] = size
-        for name, body, V, V_r in (
-            ("O1", self.truth.bodies[0], s.V1, s.V1r),
-            ("O2", self.truth.bodies[1], s.V2, s.V2r),
-        ):
-            y[L[f"{name}.v"]], y[L[f"{name}.dissipation"]] = rigid_body_terms(
-                body, V, V_r, self.K_A
-            )
+        for k, (body, V, V_r) in enumerate(zip(self.truth.bodies, s.V, s.V_r), start=1):
+            y[L[f"O{k}.v"]], y[L[f"O{k}.dissipation"]] = rigid_body_terms(body, V, V_r, self.K_A)
         if theta is not None:
-            # Zhu's parameter-error term: 1/2 sum (theta_hat_i - theta_i)^2 / rho_i.
+            # Zhu's parameter-error term of the adapting tip link:
+            # 1/2 sum (theta_hat_i - theta_i)^2 / rho_i.
             rho = self.config.controller.adaptation.rho
-            true = self.truth.bodies[1].theta
-            y[L["O2.v"]] += 0.5 * sum((a - b) ** 2 / r for a, b, r in zip(theta, true, rho))
+            true = self.truth.bodies[-1].theta
+            y[L[f"O{flows.n}.v"]] += 0.5 * sum(
+                (a - b) ** 2 / r for a, b, r in zip(theta, true, rho)
+            )
         h = self.config.hydraulics
         for k, ((name, cyl), gains) in enumerate(zip(self.config.cylinders(), self.gains)):
             xdot_r, f_cr, f_pr, refs = rows[k]
@@ -854,7 +956,7 @@ class PowerFlowRecorder(LeafSystem):
                 friction_slope(s.xdot[k], cyl.friction) * abs(J) * max(1.0, abs(s.qd[k]))
             )
             y[L[f"{name}.k_x"]] = gains.k_x
-            chain = CYLINDER_CHAIN[name]
+            chain = flows.cylinder_chain[name]
             y[L[f"{chain}.v"]] = v_fd / gains.k_x  # eq. 28
             y[L[f"{chain}.dissipation"]] = loss / gains.k_x  # eq. 29
         y[L["valid"]] = 1.0
@@ -892,9 +994,10 @@ def recorder_extension(config: CraneConfig, options: RecorderOptions = NO_FAULTS
         handles.loggers["power_flows"] = logger
         if excite and any(v.piston_offset):
             cyls = handles.geometry.cylinders
+            offsets = excitation.piston_offsets(v, len(cyls))
             handles.q0 = tuple(
-                cyls[k].joint_angle(cyls[k].piston(handles.q0[k])[0] + v.piston_offset[k])
-                for k in range(2)
+                cyl.joint_angle(cyl.piston(q)[0] + x)
+                for cyl, q, x in zip(cyls, handles.q0, offsets)
             )
 
     return extend

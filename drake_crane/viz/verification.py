@@ -6,7 +6,6 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from drake_crane.verification.checks import Verification, segments, subsystem_terms, trapezoid
-from drake_crane.verification.power_flows import LABELS, SUBSYSTEMS, VCPS
 from drake_crane.viz.style import COLOURS, DPI
 
 
@@ -19,7 +18,7 @@ def plot_bound(v: Verification):
     """The whole system's ``v(t)`` (eq. 30) against its bound (eq. 31): from each segment's
     quiet start ``t_0``, ``v(t_0) - int (dissipation - p_BCC1 + p_G)``; shaded: the pulses."""
     log, ok = v.log, v.log.valid
-    names = list(SUBSYSTEMS)
+    names = list(log.flows.subsystems)
     total = sum(log.v(n) for n in names)
     drain = sum(log.dissipation(n) for n in names) - log["BCC1.p_driven"] + log["G.p_driving"]
     fig = Figure(figsize=(8, 4), layout="constrained")
@@ -44,17 +43,20 @@ def plot_bound(v: Verification):
 
 
 def plot_vpfs(v: Verification):
-    """The VPF at each VCP from both sides (lift side red, tilt side blue, as the paper)."""
-    colour = {n: COLOURS[0] for n in ("B1", "T1", "B2", "T2")}
-    colour.update({n: COLOURS[1] for n in ("B3", "T3", "B4", "T4")})
+    """The VPF at each VCP from both sides, each link's in its own colour (the lift's red,
+    the tilt's blue, as the paper)."""
     log, ok = v.log, v.log.valid
+    vcps = log.flows.vcps
+    links = {vcp: (int(vcp[1:]) - 1) // 2 for vcp in vcps[1:-1]}
+    colour = {v: COLOURS[k] if k < len(COLOURS) else f"C{k}" for v, k in links.items()}
     t = log.times[ok]
-    fig = Figure(figsize=(10, 11), layout="constrained")
-    axes = fig.subplots(5, 2, sharex=True)
-    for ax, vcp in zip(axes.T.flat, VCPS):
+    rows = (len(vcps) + 1) // 2
+    fig = Figure(figsize=(10, 2.2 * rows), layout="constrained")
+    axes = fig.subplots(rows, 2, sharex=True)
+    for ax, vcp in zip(axes.T.flat, vcps):
         ax.plot(t, log[f"{vcp}.p_driving"][ok], color=colour.get(vcp, "k"), label="driving side")
         ax.plot(t, log[f"{vcp}.p_driven"][ok], "k:", lw=1.0, label="driven side")
-        ax.set_title(vcp, fontsize=9)
+        ax.set_title(f"{vcp}: {log.flows.label(vcp)}", fontsize=9)
         ax.set_ylabel("p [W]")
         ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=7)
@@ -67,7 +69,7 @@ def plot_vpfs(v: Verification):
 def plot_balances(v: Verification):
     """Each subsystem's ``v(t) - v(0)`` against the integral of eq. 3's right-hand side."""
     log, ok = v.log, v.log.valid
-    t, names = log.times[ok], list(SUBSYSTEMS)
+    t, names = log.times[ok], list(log.flows.subsystems)
     fig = Figure(figsize=(8, 2 * len(names)), layout="constrained")
     axes = fig.subplots(len(names), 1, sharex=True)
     for ax, name in zip(axes, names):
@@ -75,7 +77,7 @@ def plot_balances(v: Verification):
         ax.plot(t, vs - vs[0], "k-", label="v(t) - v(0)")
         bound = np.concatenate([[0.0], np.cumsum(trapezoid(t, net - diss))])
         ax.plot(t, bound, "--", color="tab:red", label="int(sum p_driven - sum p_driving - diss)")
-        ax.set_title(LABELS[name], fontsize=9)
+        ax.set_title(log.flows.labels[name], fontsize=9)
         ax.set_ylabel("[J]")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
