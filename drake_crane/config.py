@@ -510,7 +510,8 @@ class VerificationConfig:
 
     From exact initial conditions the ideal loop tracks exactly and every
     virtual power flow stays at round-off: nothing could fail. So each piston
-    starts ``piston_offset`` [m] ahead of its path, and at each of
+    starts ``piston_offset`` [m] ahead of its path (one number per cylinder, base to
+    tip; a shorter list repeats its last), and at each of
     ``pulse_times`` [s] (empty: each corner of the path after the start, where
     the tool sets off from rest) a force ``pulse_force`` [N] (world x, z) acts
     on the tool point as a Hann pulse of ``pulse_duration`` [s]: a knock on
@@ -1241,10 +1242,16 @@ def _check_faults(f, h):
         )
 
 
-def _check_verification(v: VerificationConfig, margin):
-    """Two offsets within the stroke margin, a planar force, pulses one after another."""
-    for field, value in (("piston_offset", v.piston_offset), ("pulse_force", v.pulse_force)):
-        require(len(value) == 2, f"verification.{field}", value, "two numbers")
+def _check_verification(v: VerificationConfig, margin, cylinders):
+    """An offset per cylinder (a shorter list repeats its last) within the stroke margin, a
+    planar force, pulses one after another."""
+    require(
+        1 <= len(v.piston_offset) <= cylinders,
+        "verification.piston_offset",
+        v.piston_offset,
+        f"1 to {cylinders} numbers: one per cylinder, base to tip (the last repeats)",
+    )
+    require(len(v.pulse_force) == 2, "verification.pulse_force", v.pulse_force, "two numbers")
     for k, x in enumerate(v.piston_offset):
         require(
             abs(x) <= margin,
@@ -1284,7 +1291,9 @@ def validate(config: CraneConfig) -> None:
     _check_sample_period(config)
     _check_simulation(config.simulation)
     _check_faults(config.faults, h)
-    _check_verification(config.verification, config.trajectory.stroke_margin)
+    _check_verification(
+        config.verification, config.trajectory.stroke_margin, len(config.cylinders())
+    )
     for field in SLOTS:
         getattr(config, field).validate(config)
     _check_samples(config)

@@ -1,6 +1,7 @@
 """The recorder's pieces against independent derivations: Drake's own forces and inertias,
 and the chamber equations the plant integrates."""
 
+import dataclasses as dc
 import math
 
 import numpy as np
@@ -16,16 +17,24 @@ from drake_crane.control.references import make_path
 from drake_crane.control.references.rectangle import Rectangle
 from drake_crane.control.references.waypoints import Waypoints
 from drake_crane.control.setups import setup_for
+from drake_crane.control.vdc import controller_model
 from drake_crane.loop.build import build_diagram
 from drake_crane.model import friction
 from drake_crane.model.geometry import crane_geometry, cross, planar, rot
 from drake_crane.model.hydraulics import chamber_rates, four_way_flows, smimo_flows
-from drake_crane.verification.excitation import ToolForcePulse, corner_times
+from drake_crane.model.plant import boom_params, make_plant, set_payload
+from drake_crane.verification.excitation import ToolForcePulse, corner_times, piston_offsets
 from drake_crane.verification.power_flows import (
     CylinderState,
+    Decomposition,
     Layout,
     RecorderOptions,
+    Snapshot,
+    _planar_twist_body,
     _planar_wrench,
+    _scale,
+    chain_joint_forces,
+    cylinder_axes,
     cylinder_terms,
     friction_slope,
     joint_force_from_motion,
@@ -33,6 +42,7 @@ from drake_crane.verification.power_flows import (
     pressure_sensitivity,
     recorder_extension,
     rigid_body_terms,
+    vcp_sides,
     vpf,
 )
 
@@ -382,3 +392,281 @@ def test_corners_are_where_the_tool_sets_off_from_rest(geometry):
     )
     times = corner_times(make_path(geometry, t), 12.5, 1e-3)
     assert times == pytest.approx([3.5, 5.5, 8.0, 10.0])
+
+
+# The 3-DOF crane: lift and tilt revolute, the telescope prismatic along the tilt boom.
+CRANE3 = "hiab_xs031_3dof.urdf"
+# (q, qd, qdd, K) of the chain's links, within the joints' ranges; the last at rest.
+CHAIN_STATES = [
+    ((-1.8, -1.2, 0.3), (0.1, -0.2, 0.05), (0.5, -0.3, 0.4), 500.0),
+    ((-1.3, -0.4, 0.9), (-0.3, 0.4, -0.12), (-1.0, 2.0, -0.7), 2000.0),
+    ((-1.75, -1.9, 0.02), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0),
+]
+CHAIN_FORCES = [(5.0e4, -2.0e4, 3.0e3), (-3.0e4, 1.5e4, -1.2e4)]
+
+
+@pytest.fixture(scope="module", params=[0.0, 200.0], ids=["no_payload", "payload"])
+def crane3(request):
+    """The 3-DOF crane's plant (a context with the payload), geometry and exact model."""
+    config = CraneConfig()
+    config.crane.urdf = CRANE3
+    plant = make_plant(urdf=CRANE3)[0]
+    ctx = plant.CreateDefaultContext()
+    set_payload(plant, ctx, request.param)
+    g = crane_geometry(plant, config)
+    bodies = [boom_params(plant, ctx, j.child) for j in g.joints]
+    gains = setup_for(config.valve).cylinder_gains(config)
+    return plant, ctx, g, controller_model(config, g, bodies, gains)
+
+
+def _axes_world(g, q):
+    pins = g.pins_world(*q)
+    return [_unit(pins[f"{c}_barrel"], pins[f"{c}_rod"]) for c in g.names]
+
+
+def _chain_driven(plant, ctx, g, q, qd, f_c, pins, tool_force=(0.0, 0.0)):
+    """Drake's plant at ``(q, qd)`` with each cylinder ``f_c[k]`` applied as the station
+    applies it (the generalized force ``J_x f``, ``pins`` false) or as equal-and-opposite
+    pin forces along the pin-to-pin axis (``pins`` true), and a world force on the tool
+    point: each joint's planar reaction (on the child, in its frame) and the accelerations."""
+    spatial = [_pin_force(plant, g.joints[-1].child, g.tool_point, tool_force)]
+    tau = np.zeros(len(q))
+    for k, (joint, n_W) in enumerate(zip(g.joints, _axes_world(g, q))):
+        c = joint.cylinder
+        if pins:
+            spatial.append(
+                _pin_force(plant, joint.child, c.rod_pin_child, [f_c[k] * x for x in n_W])
+            )
+            spatial.append(
+                _pin_force(plant, joint.parent, c.barrel_pin_parent, [-f_c[k] * x for x in n_W])
+            )
+        else:
+            tau[k] = c.piston(q[k])[1] * f_c[k]
+    plant.SetPositions(ctx, q)
+    plant.SetVelocities(ctx, qd)
+    plant.get_applied_generalized_force_input_port().FixValue(ctx, tau)
+    plant.get_applied_spatial_force_input_port().FixValue(ctx, spatial)
+    F = plant.get_reaction_forces_output_port().Eval(ctx)
+    joints = [int(plant.GetJointByName(f"{c}_joint").index()) for c in g.names]
+    qdd = plant.get_generalized_acceleration_output_port().Eval(ctx).copy()
+    return [_planar_wrench(F[j]) for j in joints], qdd
+
+
+def _misalignment(g, q):
+    """How far (rad) each prismatic cylinder's pin-to-pin axis is off its joint's axis."""
+    n = cylinder_axes(g, q)[0]
+    return max(
+        (abs(cross(n[k], j.axis)) for k, j in enumerate(g.joints) if j.prismatic), default=0.0
+    )
+
+
+@pytest.mark.parametrize("q,qd,_qdd,_K", CHAIN_STATES)
+@pytest.mark.parametrize("f_c", CHAIN_FORCES)
+def test_chain_reaction_force_trap(crane3, q, qd, _qdd, _K, f_c):
+    """On every joint of the chain, the prismatic one included, the station's generalized
+    forces corrected by ``physical_joint_force`` give the wrench of a plant driven by
+    pin-force pairs: a revolute joint then carries no moment, the prismatic one no force
+    along its axis (the telescope's reported wrench carries its cylinder's force there)."""
+    plant, ctx, g, _ = crane3
+    generalized, acc_a = _chain_driven(plant, ctx, g, q, qd, f_c, pins=False)
+    physical, acc_b = _chain_driven(plant, ctx, g, q, qd, f_c, pins=True)
+    np.testing.assert_allclose(acc_a, acc_b, rtol=1e-9, atol=1e-9)
+    n = cylinder_axes(g, q)[0]
+    for k, joint in enumerate(g.joints):
+        corrected = physical_joint_force(generalized[k], f_c[k], n[k], joint.cylinder.rod_pin_child)
+        size = math.hypot(*physical[k][:2]) + abs(f_c[k])
+        np.testing.assert_allclose(corrected, physical[k], rtol=1e-9, atol=1e-9 * size)
+        if joint.prismatic:
+            along = generalized[k][0] * joint.axis[0] + generalized[k][1] * joint.axis[1]
+            assert along == pytest.approx(f_c[k], rel=1e-9)  # the trap: the axial force
+            assert abs(physical[k][0] * joint.axis[0] + physical[k][1] * joint.axis[1]) < (
+                1e-9 * size
+            )
+            assert abs(physical[k][2]) > 1.0  # the telescope carries a moment
+        else:
+            assert abs(generalized[k][2]) > 1e2  # the trap: a motor moment
+            assert abs(physical[k][2]) < 1e-9 * size
+
+
+@pytest.mark.parametrize("q,qd,qdd,_K", CHAIN_STATES)
+def test_chain_required_forces_are_drakes_joint_reactions(crane3, q, qd, qdd, _K):
+    """The chain's inverse dynamics (``rigid_chain`` at ``w_r = qd``, ``a_r = qdd``,
+    ``K = 0``) against Drake's plant driven by its cylinder forces as pin-force pairs: the
+    accelerations are ``qdd`` and each joint's reaction is ``f_T``, the telescope's
+    transverse force and moment included. The chain splits the telescope's wrench along
+    the pins' axis, Drake along the joint's: they differ by that misalignment."""
+    plant, ctx, g, model = crane3
+    chain = vdc.rigid_chain(model, q, qd, qd, qdd, 0.0)
+    reactions, accel = _chain_driven(plant, ctx, g, q, qd, chain.f_c, pins=True)
+    delta = _misalignment(g, q)
+    assert 0.0 < delta < 1e-8  # the crane file's pins lie on the telescope's axis
+    # The telescope's force along its joint differs from f_c by up to delta |f_T|: the
+    # accelerations by M^-1 of that.
+    along = [
+        delta * math.hypot(*f[:2]) if j.prismatic else 0.0 for j, f in zip(g.joints, chain.f_T)
+    ]
+    slack = np.abs(np.linalg.solve(plant.CalcMassMatrix(ctx), along))
+    np.testing.assert_array_less(
+        np.abs(accel - np.array(qdd)), 1e-9 + 1e-9 * np.abs(qdd) + 2 * slack
+    )
+    for joint, F, f_T in zip(g.joints, reactions, chain.f_T):
+        size = math.hypot(*F[:2]) + abs(F[2])
+        assert size > 10.0  # every joint carries weight
+        np.testing.assert_allclose(F, f_T, rtol=1e-9, atol=(1e-9 + 2 * delta) * size)
+        if joint.prismatic:
+            assert abs(F[2]) > 1.0
+        else:
+            assert abs(F[2]) < 1e-9 * size
+
+
+def _chain_snapshot(crane3, q, qd, qdd, K, f_c, tool=(300.0, -800.0)):
+    """A ``Snapshot`` of the 3-DOF crane: the actual quantities from Drake's plant driven by
+    ``f_c`` as the station drives it (generalized forces, reactions corrected) and a world
+    force on the tool point; the required ones from the chain at required rates
+    ``w_r = qd + (0.2, -0.1, 0.05)`` and accelerations ``qdd`` with gain ``K``. Also each
+    body's motion (``chain_joint_forces``'s argument) from Drake's accelerations."""
+    plant, ctx, g, model = crane3
+    reported, accel = _chain_driven(plant, ctx, g, q, qd, f_c, pins=False, tool_force=tool)
+    n, n_parent = cylinder_axes(g, q)
+    F_J = tuple(
+        physical_joint_force(F, f_c[k], n[k], j.cylinder.rod_pin_child)
+        for k, (F, j) in enumerate(zip(reported, g.joints))
+    )
+    phis = g.body_angles(*q)
+    bodies = [plant.GetBodyByName(j.child) for j in g.joints]
+    V = tuple(
+        _planar_twist_body(plant.EvalBodySpatialVelocityInWorld(ctx, b), phi)
+        for b, phi in zip(bodies, phis)
+    )
+    A = plant.CalcSpatialAccelerationsFromVdot(ctx, accel)
+    gravity = planar(plant.gravity_field().gravity_vector())
+    motion = []
+    for b, phi in zip(bodies, phis):
+        a = A[int(b.index())]
+        w = plant.EvalBodySpatialVelocityInWorld(ctx, b).rotational()
+        a_o = rot(-phi, planar(a.translational()))
+        motion.append((a_o, -float(a.rotational()[1]), -float(w[1]), rot(-phi, gravity)))
+    w_r = tuple(a + b for a, b in zip(qd, (0.2, -0.1, 0.05)))
+    chain = vdc.rigid_chain(model, q, qd, w_r, qdd, K)
+    J = [c.piston(q[k])[1] for k, c in enumerate(g.cylinders)]
+    s = Snapshot(
+        q=q,
+        qd=qd,
+        V=V,
+        F_J=F_J,
+        f_c=tuple(f_c),
+        xdot=tuple(J[k] * qd[k] for k in range(3)),
+        n=n,
+        n_parent=n_parent,
+        V_r=tuple(chain.V_r),
+        qdot_r=w_r,
+        xdot_r=tuple(J[k] * w_r[k] for k in range(3)),
+        f_cr=tuple(chain.f_c),
+        f_T=tuple(tuple(f) for f in chain.f_T),
+        n_r=tuple(tuple(a) for a in chain.n),
+        n_r_parent=tuple(tuple(a) for a in chain.n_parent),
+        F_G=(*rot(-phis[-1], (-tool[0], -tool[1])), 0.0),
+    )
+    return s, motion, chain
+
+
+@pytest.mark.parametrize("q,qd,qdd,K", CHAIN_STATES)
+@pytest.mark.parametrize("f_c", CHAIN_FORCES)
+def test_chain_vcps_agree_from_both_sides(crane3, q, qd, qdd, K, f_c):
+    """At every VCP of the 3-DOF chain the driving and the driven side, each from its own
+    body's quantities (Drake's twists and reactions, the chain's required twists and
+    forces), give the same VPF to round-off; the flows are exercised everywhere but on the
+    fixed base, and each subsystem's VPFs cancel in the whole chain's sum (eq. 31)."""
+    _, _, g, _ = crane3
+    s, _, chain = _chain_snapshot(crane3, q, qd, qdd, K, f_c)
+    flows = Decomposition(g.names)
+    sides = vcp_sides(s, g)
+    assert tuple(sides) == flows.vcps
+    scale = max(max(_scale(*a), _scale(*b)) for a, b in sides.values())
+    for vcp, (driving, driven) in sides.items():
+        p = vpf(*driving)
+        assert p == pytest.approx(vpf(*driven), abs=1e-12 * scale), vcp
+        if vcp not in ("BCC1", "B1", "B2", "T1"):  # the base is still; the lift pin too
+            assert abs(p) > 1e-6 * scale, vcp  # exercised
+    # The actual twists through the telescope (V_T = U^T V_B + (axis, 0) qdot) are Drake's,
+    # and the chain's at w_r = qd.
+    np.testing.assert_allclose(vdc.rigid_chain(crane3[3], q, qd, qd, qdd, K).V, s.V, atol=1e-12)
+    net = {
+        name: sum(vpf(*sides[a][1]) for a in driven) - sum(vpf(*sides[c][0]) for c in driving)
+        for name, (driven, driving) in flows.subsystems.items()
+    }
+    boundary = vpf(*sides["BCC1"][1]) - vpf(*sides["G"][0])
+    assert sum(net.values()) == pytest.approx(boundary, abs=1e-11 * scale)
+
+
+@pytest.mark.parametrize("q,qd,qdd,K", CHAIN_STATES)
+@pytest.mark.parametrize("f_c", CHAIN_FORCES)
+def test_chain_newton_euler_gives_drakes_joint_reactions(crane3, q, qd, qdd, K, f_c):
+    """``chain_joint_forces``: each link's Newton-Euler equations (the composite bodies,
+    Drake's accelerations, every other load) give the corrected reaction Drake reports at
+    its joint, on the 3-DOF chain; the reaction as reported (the telescope's cylinder force
+    left in it) or from the wrong side does not."""
+    _, _, g, model = crane3
+    s, motion, _ = _chain_snapshot(crane3, q, qd, qdd, K, f_c)
+    out = chain_joint_forces(g, model.bodies, s, motion, Decomposition(g.names).joints)
+    assert list(out) == ["lift_joint", "tilt_joint", "extension_joint"]
+    for F, newton, size in out.values():
+        np.testing.assert_allclose(newton, F, rtol=0, atol=1e-11 * size)
+    k = 2  # the telescope
+    wrong = [
+        dc.replace(s, F_J=s.F_J[:k] + (tuple(-x for x in s.F_J[k]),)),
+        dc.replace(
+            s,
+            F_J=s.F_J[:k]
+            + (tuple(a + b for a, b in zip(s.F_J[k], (f_c[k] * g.joints[k].axis[0], 0.0, 0.0))),),
+        ),
+    ]
+    for broken in wrong:
+        F, newton, size = chain_joint_forces(g, model.bodies, broken, motion, ("a", "b", "c"))["c"]
+        assert np.max(np.abs(np.subtract(F, newton))) > 1e-3 * size
+
+
+@pytest.mark.parametrize("vcp", ["B5", "T5", "B6", "T6", "B3", "T2"])
+def test_a_flipped_transform_breaks_its_vcp_on_the_chain(crane3, vcp):
+    """``flip_transform`` on the 3-DOF chain: the flipped VCP's sides disagree, no other's."""
+    _, _, g, _ = crane3
+    q, qd, qdd, K = CHAIN_STATES[1]
+    s, _, _ = _chain_snapshot(crane3, q, qd, qdd, K, CHAIN_FORCES[0])
+    flows = Decomposition(g.names)
+    assert vcp in flows.flippable
+    options = RecorderOptions(flip_transform=vcp)
+    options.validate(flows)
+    sides = vcp_sides(s, g, options)
+    scale = max(max(_scale(*a), _scale(*b)) for a, b in sides.values())
+    for name, (driving, driven) in sides.items():
+        gap = abs(vpf(*driving) - vpf(*driven))
+        assert (gap > 1e-6 * scale) == (name == vcp), name
+
+
+def test_decomposition_names_every_link_from_its_cylinder():
+    flows = Decomposition(("lift", "tilt", "extension"))
+    assert flows.vcps == ("BCC1", *(f"{e}{i}" for i in range(1, 7) for e in "BT"), "G")
+    assert flows.subsystems["O2"] == (("T3", "T4"), ("B5", "B6"))
+    assert flows.subsystems["O3"] == (("T5", "T6"), ("G",))
+    assert flows.storing == ("O1", "O2", "O3", "chain2", "chain4", "chain6")
+    assert flows.labels["chain5"] == "extension joint (chain 5)"
+    assert flows.labels["chain6"] == "extension cylinder (chain 6)"
+    assert flows.label("B5") == "tilt boom -> extension joint"
+    assert flows.label("G") == "extension boom's free end"
+    assert flows.flippable == ("T2", "B3", "T3", "B4", "T4", "B5", "T5", "B6", "T6")
+    two = Decomposition(("lift", "tilt"))
+    assert two.vcps == ("BCC1", "B1", "T1", "B2", "T2", "B3", "T3", "B4", "T4", "G")
+    assert list(two.subsystems) == ["O0", "chain1", "chain2", "O1", "chain3", "chain4", "O2"]
+    assert two.labels["O1"] == "lift boom O1" and two.labels["chain2"] == "lift cylinder (chain 2)"
+    layout = Layout(flows)
+    assert "extension_joint.F_newton" in layout.slices and "chain6.v" in layout.slices
+    with pytest.raises(ConfigError):
+        RecorderOptions(uncorrected_joint="extension_joint").validate(two)
+    RecorderOptions(uncorrected_joint="extension_joint").validate(flows)
+
+
+def test_piston_offsets_repeat_the_last_for_the_cylinders_beyond_the_list():
+    v = CraneConfig().verification
+    assert piston_offsets(v, 2) == (1e-3, 1e-3) and piston_offsets(v, 3) == (1e-3,) * 3
+    v.piston_offset = [2e-3, -1e-3]
+    assert piston_offsets(v, 3) == (2e-3, -1e-3, -1e-3)

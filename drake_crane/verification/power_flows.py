@@ -128,10 +128,11 @@ class Decomposition:
 
     @functools.cached_property
     def flippable(self) -> tuple:
-        """The VCPs where ``RecorderOptions.flip_transform`` can break a transform: each
-        cylinder's rod-pin lever on its child (``T_(2k)``), and the joint's angles and the
-        barrel-pin lever on the parent (``B_(2k-1)``, ``T_(2k-1)``, ``B_(2k)``) where that
-        parent moves; on the fixed base they carry no velocity error."""
+        """The VCPs where ``RecorderOptions.flip_transform`` can break a transform: where
+        link ``k``'s parent moves, the joint's angles (``B_(2k-1)``, ``T_(2k-1)``) and the
+        cylinder's barrel-pin lever on the parent (``B_(2k)``, ``T_(2k)``); on the fixed
+        base these carry no velocity error, and ``T_2`` flips the rod-pin lever on the
+        child instead."""
         out = []
         for k in range(1, self.n + 1):
             j, c = 2 * k - 1, 2 * k
@@ -555,9 +556,13 @@ def vcp_sides(s: Snapshot, geometry, options: RecorderOptions = NO_FAULTS):
             cylinder_side(k, V, V_r, joint.cylinder.rod_pin_child, n, n_r, -1.0),
         )
         # T_(2k): the cylinder (rod speed = barrel speed + xdot) -> the child at the rod pin.
-        r = tuple(sign(f"T{c}") * x for x in joint.cylinder.rod_pin_child)
+        b, r = joint.cylinder.barrel_pin_parent, joint.cylinder.rod_pin_child
+        if V_P is None:
+            r = tuple(sign(f"T{c}") * x for x in r)
+        else:
+            b = tuple(sign(f"T{c}") * x for x in b)
         sides[f"T{c}"] = (
-            cylinder_side(k, V_P, V_Pr, joint.cylinder.barrel_pin_parent, n_P, n_Pr, 1.0),
+            cylinder_side(k, V_P, V_Pr, b, n_P, n_Pr, 1.0),
             (_shift(V, r), _shift(V_r, r), pin_force(f, n), pin_force(f_r, n_r)),
         )
         V_P, V_Pr = V, V_r
