@@ -652,7 +652,9 @@ def test_decomposition_names_every_link_from_its_cylinder():
     assert flows.labels["chain5"] == "extension joint (chain 5)"
     assert flows.labels["chain6"] == "extension cylinder (chain 6)"
     assert flows.label("B5") == "tilt boom -> extension joint"
-    assert flows.label("G") == "extension boom's free end"
+    assert flows.label("T6") == "extension cylinder -> extension boom"
+    assert flows.label("chain6") == "extension cylinder" and flows.label("O0") == "base"
+    assert flows.label("G") == "extension boom's free end" and flows.label("x") is None
     assert flows.flippable == ("T2", "B3", "T3", "B4", "T4", "B5", "T5", "B6", "T6")
     two = Decomposition(("lift", "tilt"))
     assert two.vcps == ("BCC1", "B1", "T1", "B2", "T2", "B3", "T3", "B4", "T4", "G")

@@ -60,6 +60,10 @@ def test_ideal_mode_passes_every_check(ideal):
     assert {"subsystem:O1", "subsystem:O2", "subsystem:chain2", "subsystem:chain4"} <= set(names)
     assert {"lemma1:lift", "lemma1:tilt"} <= set(names)
     assert ideal.report.note is None
+    # The text names what each subsystem is; the JSON keeps the bare names.
+    assert "chain2 (lift cylinder)" in format_report(ideal.report)
+    rows = {c["name"]: c for c in ideal.report.to_dict()["checks"]}
+    assert rows["subsystem:chain2"]["worst_at"]["where"] == "chain2"
 
 
 def test_power_flows_are_exercised(ideal):

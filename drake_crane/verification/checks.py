@@ -690,15 +690,15 @@ def format_report(report: Report) -> str:
         lines.append(f"note: {report.note}")
     for e in report.excitations:
         lines.append(f"excited at t = {e.t:.3f} s: {e.kind}, {e.what}")
-    lines.append(f"{'check':<18} {'max residual':>12} {'tolerance':>10}  {'worst at':<28} result")
+    lines.append(f"{'check':<18} {'max residual':>12} {'tolerance':>10}  {'worst at':<48} result")
     for c in report.checks:
         where = c.worst_at["where"]
         label = report.flows.label(where) if report.flows is not None else None
-        if label is not None and label != where:
+        if label is not None:
             where = f"{where} ({label})"
         at = f"t = {c.worst_at['t']:.3f} s, {where}"
         lines.append(
-            f"{c.name:<18} {c.max_residual:>12.3e} {c.tolerance:>10.1e}  {at:<28} "
+            f"{c.name:<18} {c.max_residual:>12.3e} {c.tolerance:>10.1e}  {at:<48} "
             f"{'ok' if c.passed else 'FAIL'}"
         )
     return "\n".join(lines)

@@ -140,42 +140,44 @@ class Decomposition:
         return tuple(out)
 
     def body(self, k) -> str:
-        """``O_k``'s label: the base, or the boom its cylinder moves."""
-        return "base O0" if k == 0 else f"{self.cylinders[k - 1]} boom O{k}"
+        """``O_k``'s name: the base, or the boom its cylinder moves."""
+        return "base" if k == 0 else f"{self.cylinders[k - 1]} boom"
 
     @functools.cached_property
-    def labels(self) -> dict:
-        """Each subsystem's label, naming its cylinder: ``lift joint (chain 1)``."""
+    def parts(self) -> dict:
+        """What each subsystem is, naming its cylinder: ``lift joint``, ``tilt boom``."""
         out = {}
         for name in self.subsystems:
             if name.startswith("O"):
                 out[name] = self.body(int(name[1:]))
             else:
                 i = int(name.removeprefix("chain"))
-                part = "joint" if i % 2 else "cylinder"
-                out[name] = f"{self.cylinders[(i - 1) // 2]} {part} (chain {i})"
+                out[name] = f"{self.cylinders[(i - 1) // 2]} {'joint' if i % 2 else 'cylinder'}"
         return out
 
     @functools.cached_property
+    def labels(self) -> dict:
+        """Each subsystem's label for a plot: ``lift joint (chain 1)``, ``lift boom O1``."""
+        return {
+            name: f"{part} O{name[1:]}"
+            if name.startswith("O")
+            else f"{part} ({name[:5]} {name[5:]})"
+            for name, part in self.parts.items()
+        }
+
+    @functools.cached_property
     def vcp_labels(self) -> dict:
-        """Each VCP's label, from its driving to its driven subsystem."""
-        out = {"BCC1": "world -> base", "G": f"{self.cylinders[-1]} boom's free end"}
-        for k, c in enumerate(self.cylinders, start=1):
-            parent, child = self.body(k - 1).rsplit(" ", 1)[0], f"{c} boom"
-            for i, part in ((2 * k - 1, "joint"), (2 * k, "cylinder")):
-                out[f"B{i}"] = f"{parent} -> {c} {part}"
-                out[f"T{i}"] = f"{c} {part} -> {child}"
+        """Each VCP from its driving to its driven subsystem: ``lift cylinder -> lift boom``."""
+        out = {"BCC1": "world -> base", "G": f"{self.body(self.n)}'s free end"}
+        for k in range(1, self.n + 1):
+            for i in (2 * k - 1, 2 * k):
+                out[f"B{i}"] = f"{self.body(k - 1)} -> {self.parts[f'chain{i}']}"
+                out[f"T{i}"] = f"{self.parts[f'chain{i}']} -> {self.body(k)}"
         return out
 
     def label(self, where: str) -> str | None:
-        """The label of a VCP, a subsystem or a joint, or ``None``."""
-        if where in self.vcp_labels:
-            return self.vcp_labels[where]
-        if where in self.labels:
-            return self.labels[where]
-        if where in self.joints:
-            return f"{where.removesuffix('_joint')} joint"
-        return None
+        """What a VCP or a subsystem is (``None`` for anything else)."""
+        return self.vcp_labels.get(where, self.parts.get(where))
 
     @staticmethod
     def body_side(vcp) -> int:
