@@ -511,7 +511,7 @@ class VerificationConfig:
     From exact initial conditions the ideal loop tracks exactly and every
     virtual power flow stays at round-off: nothing could fail. So each piston
     starts ``piston_offset`` [m] ahead of its path (one number per cylinder, base to
-    tip; a shorter list repeats its last), and at each of
+    tip; the pistons beyond the list start on their path), and at each of
     ``pulse_times`` [s] (empty: each corner of the path after the start, where
     the tool sets off from rest) a force ``pulse_force`` [N] (world x, z) acts
     on the tool point as a Hann pulse of ``pulse_duration`` [s]: a knock on
@@ -1243,13 +1243,13 @@ def _check_faults(f, h):
 
 
 def _check_verification(v: VerificationConfig, margin, cylinders):
-    """An offset per cylinder (a shorter list repeats its last) within the stroke margin, a
-    planar force, pulses one after another."""
+    """At most an offset per cylinder, each within the stroke margin, a planar force, pulses
+    one after another."""
     require(
-        1 <= len(v.piston_offset) <= cylinders,
+        len(v.piston_offset) <= cylinders,
         "verification.piston_offset",
         v.piston_offset,
-        f"1 to {cylinders} numbers: one per cylinder, base to tip (the last repeats)",
+        f"at most {cylinders} numbers: one per cylinder, base to tip",
     )
     require(len(v.pulse_force) == 2, "verification.pulse_force", v.pulse_force, "two numbers")
     for k, x in enumerate(v.piston_offset):

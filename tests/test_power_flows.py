@@ -667,8 +667,8 @@ def test_decomposition_names_every_link_from_its_cylinder():
     RecorderOptions(uncorrected_joint="extension_joint").validate(flows)
 
 
-def test_piston_offsets_repeat_the_last_for_the_cylinders_beyond_the_list():
+def test_the_pistons_beyond_the_offsets_start_on_their_path():
     v = CraneConfig().verification
-    assert piston_offsets(v, 2) == (1e-3, 1e-3) and piston_offsets(v, 3) == (1e-3,) * 3
-    v.piston_offset = [2e-3, -1e-3]
-    assert piston_offsets(v, 3) == (2e-3, -1e-3, -1e-3)
+    assert piston_offsets(v, 2) == (1e-3, 1e-3) and piston_offsets(v, 3) == (1e-3, 1e-3, 0.0)
+    v.piston_offset = []
+    assert piston_offsets(v, 3) == (0.0, 0.0, 0.0)

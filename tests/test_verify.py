@@ -1,6 +1,7 @@
 """The power-flow checks: they pass on the ideal loop and fail when the model is broken."""
 
 import contextlib
+import dataclasses as dc
 import io
 import json
 import re
@@ -135,6 +136,130 @@ def test_valve_coefficient_mismatch_fails_lemma1(valve):
     assert not report.check("lemma1:lift").passed
     assert not report.check("lemma1:tilt").passed
     assert report.check("pairwise").passed
+
+
+# The 3-DOF crane: lift and tilt revolute, the telescope prismatic along the tilt boom (held at
+# its run-out by the rectangle). The default excitation offsets the lift and tilt pistons by
+# 1 mm and leaves the telescope on its path; its VPFs are excited through the chain.
+CRANE3 = "hiab_xs031_3dof.urdf"
+TELESCOPE_VCPS = ("B5", "T5", "B6", "T6")
+
+
+def _config3(valve="smimo", stop_time=SHORT):
+    c = _config(valve, stop_time=stop_time)
+    c.crane.urdf = CRANE3
+    return c
+
+
+@pytest.fixture(scope="module", params=["smimo", "four_way"])
+def ideal3(request):
+    return verify(_config3(request.param))
+
+
+def test_the_3dof_chain_passes_every_check_at_every_cutting_point(ideal3):
+    report, log = ideal3.report, ideal3.log
+    assert report.passed, format_report(report)
+    assert log.flows.vcps == ("BCC1", *(f"{e}{i}" for i in range(1, 7) for e in "BT"), "G")
+    names = [c.name for c in report.checks]
+    chain = [f"subsystem:{n}" for n in ("O0", "chain1", "chain2", "O1", "chain3", "chain4")]
+    chain += [f"subsystem:{n}" for n in ("O2", "chain5", "chain6", "O3")]
+    assert names == ["pairwise", "joint_forces", *chain, "whole_system"] + [
+        f"lemma1:{c}" for c in ("lift", "tilt", "extension")
+    ]
+    assert report.check("pairwise").max_residual < 1e-14
+    assert report.check("joint_forces").max_residual < 1e-14
+    for vcp in TELESCOPE_VCPS:  # the telescope's flows are exercised (watts)
+        assert np.max(np.abs(log[f"{vcp}.p_driven"])) > 0.5, vcp
+    assert np.max(log["chain6.v"]) > 0.0 and np.max(log["O3.v"]) > 0.0
+    net = sum(log[f"{v}.p_driven"] - log[f"{v}.p_driving"] for v in log.flows.vcps)
+    size = max(np.max(np.abs(log[f"{v}.p_driven"])) for v in log.flows.vcps)
+    assert np.max(np.abs(net)) < 1e-12 * size
+    assert ideal3.results.command_saturations == 0
+    assert "T6 (extension cylinder -> extension boom)" in format_report(
+        dc.replace(
+            report,
+            checks=[dc.replace(report.check("pairwise"), worst_at={"t": 0.0, "where": "T6"})],
+        )
+    )
+
+
+@pytest.mark.parametrize(
+    "options,check,where",
+    [
+        ({"flip_transform": "B5"}, "pairwise", "B5"),
+        ({"flip_transform": "T6"}, "pairwise", "T6"),
+        ({"wrong_side_joint": "extension_joint"}, "joint_forces", "extension_joint"),
+        ({"uncorrected_joint": "extension_joint"}, "joint_forces", "extension_joint"),
+    ],
+)
+def test_faults_at_the_telescope_fail_their_check(options, check, where):
+    """A wrong transform at the telescope's joint or cylinder, and its joint's reaction taken
+    from the wrong side or left with its cylinder's axial force: the matching check fails
+    there by orders of magnitude; a force error leaves pairwise agreement intact."""
+    report, c = _fails("smimo", check, _config3(), **options)
+    assert not c.passed and c.worst_at["where"] == where, format_report(report)
+    assert c.max_residual > 1e3 * c.tolerance
+    if check == "joint_forces":
+        assert report.check("pairwise").passed
+    else:
+        assert report.check("joint_forces").passed
+
+
+def test_a_wrong_K_A_fails_the_3dof_balances():
+    report, check = _fails("four_way", "whole_system", _config3("four_way"), K_A=1000.0)
+    assert not check.passed, format_report(report)
+    assert not report.check("subsystem:O3").passed
+    assert report.check("pairwise").passed
+
+
+@pytest.mark.parametrize("valve", ["smimo", "four_way"])
+def test_a_valve_coefficient_mismatch_fails_the_3dof_chain(valve):
+    """The controller's valve coefficients 20 % high: eq. 31 fails by two orders of magnitude,
+    and Lemma 1 per interval. The faulty loop steps by stability, 43 integrator steps per
+    1 ms log interval at any accuracy (the nominal one 1.8), so Lemma 1's bound, one step's
+    floor times the steps, needs the accuracy at 1e-4 to see it."""
+    c = _config3(valve)
+    c.controller.model_flow_scale = 1.2
+    c.simulation.simulator.accuracy = 1e-4
+    v = verify(c)
+    report = v.report
+    assert np.mean(v.log.steps) > 20
+    assert _ratio(report.check("whole_system")) > 100, format_report(report)
+    assert not report.check("lemma1:lift").passed and not report.check("lemma1:tilt").passed
+    assert report.check("pairwise").passed and report.check("joint_forces").passed
+
+
+@pytest.mark.parametrize("valve", ["smimo", "four_way"])
+def test_cli_verifies_the_3dof_crane(valve, tmp_path):
+    """``drake-crane verify --crane hiab_xs031_3dof.urdf --valve V --mode ideal``, shortened:
+    exit 0, every check of the chain's 16 passed, the telescope's named, the three plots."""
+    args = ["--crane", CRANE3, "--valve", valve, "--mode", "ideal", "--stop-time", "0.3"]
+    out = _cli(*args, "--json", "--out", str(tmp_path))
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert len(list(tmp_path.glob("*.png"))) == 3
+    report = json.loads(out.stdout)
+    checks = {c["name"]: c for c in report["checks"]}
+    assert len(checks) == 16 and all(c["passed"] for c in checks.values())
+    assert {"subsystem:chain5", "subsystem:chain6", "subsystem:O3", "lemma1:extension"} <= set(
+        checks
+    )
+    assert report["excitations"][0]["what"] == "pistons (1, 1, 0) mm ahead of the path"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("valve", ["smimo", "four_way"])
+def test_the_3dof_chain_passes_over_its_whole_path(valve):
+    """The rectangle at t_f = 2.5 s on the 3-DOF crane, full length (16 s each), from the
+    offset start without the corner pulses: a knock on the tool point saturates the
+    telescope's valve (50 N at 0.4 s into the path at t_f = 5 s: 2 to 14 samples at the
+    limit), where the proof's assumption fails and eq. 31 shows it."""
+    c = _config3(valve, stop_time=0.0)
+    c.verification.pulse_force = [0.0, 0.0]
+    start = time.perf_counter()
+    v = verify(c)
+    print(f"\n{format_report(v.report)}\nwall {time.perf_counter() - start:.0f} s")
+    assert v.results.sim_time_s == pytest.approx(10.0)
+    assert v.report.passed, format_report(v.report)
 
 
 def _readme_block(section, language):
@@ -280,7 +405,6 @@ def test_realistic_mode_says_why_it_fails():
         ("piston_offset", [0.1, 0.0], "verification.piston_offset[0] = 0.1: must be at most"),
         ("pulse_force", [1.0], "verification.pulse_force = [1.0]: must be two numbers"),
         ("piston_offset", [1e-3] * 3, "verification.piston_offset = [0.001, 0.001, 0.001]: must"),
-        ("piston_offset", [], "verification.piston_offset = []: must be 1 to 2 numbers"),
     ],
 )
 def test_bad_excitations_are_config_errors(field, value, message):

@@ -70,9 +70,12 @@ def pulse_times(config: CraneConfig, path) -> list:
 
 
 def piston_offsets(v: VerificationConfig, n: int) -> tuple:
-    """Each of the ``n`` pistons' start offset: ``piston_offset`` per cylinder, base to tip,
-    its last number for the cylinders beyond it."""
-    return tuple(v.piston_offset[min(k, len(v.piston_offset) - 1)] for k in range(n))
+    """Each of the ``n`` pistons' start offset: ``piston_offset`` per cylinder, base to tip;
+    the pistons beyond the list start on their path (the 2-DOF crane's default, 1 mm each,
+    leaves the telescope of the 3-DOF crane on its path: its valve cannot follow the friction
+    compensation's swing as its piston sets off from rest, and the lift's and tilt's offsets
+    excite its virtual power flows through the chain)."""
+    return tuple(v.piston_offset[k] if k < len(v.piston_offset) else 0.0 for k in range(n))
 
 
 def excitations(config: CraneConfig, path) -> list:
