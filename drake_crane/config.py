@@ -511,7 +511,8 @@ class VerificationConfig:
     From exact initial conditions the ideal loop tracks exactly and every
     virtual power flow stays at round-off: nothing could fail. So each piston
     starts ``piston_offset`` [m] ahead of its path (one number per cylinder, base to
-    tip; the pistons beyond the list start on their path), and at each of
+    tip: the pistons beyond the list start on their path, numbers beyond the crane's
+    cylinders are not used), and at each of
     ``pulse_times`` [s] (empty: each corner of the path after the start, where
     the tool sets off from rest) a force ``pulse_force`` [N] (world x, z) acts
     on the tool point as a Hann pulse of ``pulse_duration`` [s]: a knock on
@@ -1242,15 +1243,8 @@ def _check_faults(f, h):
         )
 
 
-def _check_verification(v: VerificationConfig, margin, cylinders):
-    """At most an offset per cylinder, each within the stroke margin, a planar force, pulses
-    one after another."""
-    require(
-        len(v.piston_offset) <= cylinders,
-        "verification.piston_offset",
-        v.piston_offset,
-        f"at most {cylinders} numbers: one per cylinder, base to tip",
-    )
+def _check_verification(v: VerificationConfig, margin):
+    """Offsets within the stroke margin, a planar force, pulses one after another."""
     require(len(v.pulse_force) == 2, "verification.pulse_force", v.pulse_force, "two numbers")
     for k, x in enumerate(v.piston_offset):
         require(
@@ -1291,9 +1285,7 @@ def validate(config: CraneConfig) -> None:
     _check_sample_period(config)
     _check_simulation(config.simulation)
     _check_faults(config.faults, h)
-    _check_verification(
-        config.verification, config.trajectory.stroke_margin, len(config.cylinders())
-    )
+    _check_verification(config.verification, config.trajectory.stroke_margin)
     for field in SLOTS:
         getattr(config, field).validate(config)
     _check_samples(config)

@@ -672,3 +672,5 @@ def test_the_pistons_beyond_the_offsets_start_on_their_path():
     assert piston_offsets(v, 2) == (1e-3, 1e-3) and piston_offsets(v, 3) == (1e-3, 1e-3, 0.0)
     v.piston_offset = []
     assert piston_offsets(v, 3) == (0.0, 0.0, 0.0)
+    v.piston_offset = [1e-3, 2e-3, 5e-4]
+    assert piston_offsets(v, 2) == (1e-3, 2e-3)

@@ -404,7 +404,6 @@ def test_realistic_mode_says_why_it_fails():
         ("pulse_times", [-1.0], "verification.pulse_times[0] = -1.0: must be >= 0 s"),
         ("piston_offset", [0.1, 0.0], "verification.piston_offset[0] = 0.1: must be at most"),
         ("pulse_force", [1.0], "verification.pulse_force = [1.0]: must be two numbers"),
-        ("piston_offset", [1e-3] * 3, "verification.piston_offset = [0.001, 0.001, 0.001]: must"),
     ],
 )
 def test_bad_excitations_are_config_errors(field, value, message):

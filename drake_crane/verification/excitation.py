@@ -71,7 +71,8 @@ def pulse_times(config: CraneConfig, path) -> list:
 
 def piston_offsets(v: VerificationConfig, n: int) -> tuple:
     """Each of the ``n`` pistons' start offset: ``piston_offset`` per cylinder, base to tip;
-    the pistons beyond the list start on their path (the 2-DOF crane's default, 1 mm each,
+    the pistons beyond the list start on their path, and numbers beyond the ``n`` cylinders
+    are not used (the 2-DOF crane's default, 1 mm each,
     leaves the telescope of the 3-DOF crane on its path: its valve cannot follow the friction
     compensation's swing as its piston sets off from rest, and the lift's and tilt's offsets
     excite its virtual power flows through the chain)."""
