@@ -521,7 +521,9 @@ class VerificationConfig:
 
     From exact initial conditions the ideal loop tracks exactly and every
     virtual power flow stays at round-off: nothing could fail. So each piston
-    starts ``piston_offset`` [m] ahead of its path, and at each of
+    starts ``piston_offset`` [m] ahead of its path (one number per cylinder, base to
+    tip: the pistons beyond the list start on their path, numbers beyond the crane's
+    cylinders are not used), and at each of
     ``pulse_times`` [s] (empty: each corner of the path after the start, where
     the tool sets off from rest) a force ``pulse_force`` [N] (world x, z) acts
     on the tool point as a Hann pulse of ``pulse_duration`` [s]: a knock on
@@ -1259,9 +1261,8 @@ def _check_faults(f, h):
 
 
 def _check_verification(v: VerificationConfig, margin):
-    """Two offsets within the stroke margin, a planar force, pulses one after another."""
-    for field, value in (("piston_offset", v.piston_offset), ("pulse_force", v.pulse_force)):
-        require(len(value) == 2, f"verification.{field}", value, "two numbers")
+    """Offsets within the stroke margin, a planar force, pulses one after another."""
+    require(len(v.pulse_force) == 2, "verification.pulse_force", v.pulse_force, "two numbers")
     for k, x in enumerate(v.piston_offset):
         require(
             abs(x) <= margin,
