@@ -7,7 +7,9 @@ import signal
 import subprocess
 import sys
 
+import numpy as np
 import pytest
+from pydrake.multibody.tree import MultibodyForces
 
 from drake_crane.config import CraneConfig
 from drake_crane.control.setups import setup_for
@@ -43,6 +45,15 @@ def model_and_plant(request, plant, geometry, config):
         setup_for(config.valve).cylinder_gains(config),
     )
     return model, ctx
+
+
+def drake_tau(plant, ctx, q, qd, qdd):
+    """Drake's joint forces for ``qdd`` at ``(q, qd)``, gravity included (inverse dynamics)."""
+    plant.SetPositions(ctx, q)
+    plant.SetVelocities(ctx, qd)
+    forces = MultibodyForces(plant)
+    plant.CalcForceElementsContribution(ctx, forces)  # gravity
+    return plant.CalcInverseDynamics(ctx, np.asarray(qdd), forces)
 
 
 def run_cli(*argv, stdin=None, timeout=300):

@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from pydrake.multibody.tree import MultibodyForces
+from conftest import drake_tau as _drake_tau
 
 from drake_crane.config import CraneConfig
 from drake_crane.control import vdc
@@ -44,14 +44,6 @@ def _states(n=6):
     for _ in range(n):
         q = np.array([-1.3, -1.9, 0.5]) + RNG.uniform(-0.3, 0.3, 3) * (1, 1, 0.5)
         yield q, RNG.normal(0, 0.3, 3), RNG.normal(0, 1.0, 3)
-
-
-def _drake_tau(plant, ctx, q, qd, qdd):
-    plant.SetPositions(ctx, q)
-    plant.SetVelocities(ctx, qd)
-    forces = MultibodyForces(plant)
-    plant.CalcForceElementsContribution(ctx, forces)  # gravity
-    return plant.CalcInverseDynamics(ctx, qdd, forces)
 
 
 def test_the_chain_reproduces_drakes_inverse_dynamics(station):

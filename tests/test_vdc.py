@@ -4,8 +4,8 @@ import dataclasses
 
 import numpy as np
 import pytest
+from conftest import drake_tau as _drake_tau
 from conftest import piston_motion
-from pydrake.multibody.tree import MultibodyForces
 
 from drake_crane.config import CraneConfig, HydraulicsConfig
 from drake_crane.control import vdc
@@ -19,14 +19,6 @@ STATES = [
     ((-1.3, -0.4), (-0.3, 0.4), (-1.0, 2.0)),
     ((-1.75, -1.9), (0.0, 0.0), (0.0, 0.0)),
 ]
-
-
-def _drake_tau(plant, ctx, q, qd, qdd):
-    plant.SetPositions(ctx, q)
-    plant.SetVelocities(ctx, qd)
-    forces = MultibodyForces(plant)
-    plant.CalcForceElementsContribution(ctx, forces)  # gravity
-    return plant.CalcInverseDynamics(ctx, np.asarray(qdd), forces)
 
 
 def test_coriolis_matrix_is_skew(model_and_plant):

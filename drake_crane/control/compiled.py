@@ -229,15 +229,7 @@ def sampled_update(P, z, x_m, q_m, p, ps, ps_plan, d, new, held, raw):
     fields = vdc.required_tuple(lean, kin, q, qd, d, True, _tip(P, theta))
     x_r, xdot_m, xdot_r, _, chain, f_pr = fields
     if P.adapting:
-        dtheta = vdc.adaptation_rate_of(
-            chain[0][nc - 1],
-            chain[1][nc - 1],
-            chain[3][nc - 1],
-            theta,
-            P.rho,
-            P.theta_min,
-            P.theta_max,
-        )
+        dtheta = _tip_rate(P, chain, theta)
         theta = (
             theta[0] + T * dtheta[0],
             theta[1] + T * dtheta[1],
@@ -273,13 +265,21 @@ def sampled_update(P, z, x_m, q_m, p, ps, ps_plan, d, new, held, raw):
 
 
 @register_jitable
+def _tip_rate(P, chain, theta):
+    """The tip link's parameter rates (``vdc.adaptation_rate_of``) on the chain's fields."""
+    tip = len(P.lean.cylinders) - 1
+    return vdc.adaptation_rate_of(
+        chain[0][tip], chain[1][tip], chain[3][tip], theta, P.rho, P.theta_min, P.theta_max
+    )
+
+
+@register_jitable
 def _state(P, s):
     """The plant state ``s`` as joint positions and rates, and each cylinder's piston."""
     nc = len(P.lean.cylinders)
     q = [s[k] for k in range(nc)]
     qd = [s[nc + k] for k in range(nc)]
-    kin = [P.lean.cylinders[k].link.piston(q[k]) for k in range(nc)]
-    return q, qd, kin
+    return q, qd, vdc.pistons(P.lean, q)
 
 
 @register_jitable
@@ -287,19 +287,10 @@ def ideal_adaptation_rate(P, s, d, theta, out):
     """``out``: the tip link's parameter rates (``vdc.adaptation_rate``) at the plant state
     ``s``."""
     lean = P.lean
-    nc = len(lean.cylinders)
     q, qd, kin = _state(P, s)
     th = (theta[0], theta[1], theta[2], theta[3])
     chain = vdc.required_tuple(lean, kin, q, qd, d, False, th)[4]
-    rates = vdc.adaptation_rate_of(
-        chain[0][nc - 1],
-        chain[1][nc - 1],
-        chain[3][nc - 1],
-        th,
-        P.rho,
-        P.theta_min,
-        P.theta_max,
-    )
+    rates = _tip_rate(P, chain, th)
     for i in range(4):
         out[i] = rates[i]
 

@@ -617,7 +617,9 @@ def _as_required(fields):
     return Required(x, xdot, xr, wr, ChainResult(*chain), f_pr)
 
 
-def _pistons(m, q):
+@register_jitable
+def pistons(m, q):
+    """Each cylinder's ``piston(q_k)``: ``x, J_x, dJ_x/dq``."""
     return [m.cylinders[k].link.piston(q[k]) for k in range(len(q))]
 
 
@@ -634,7 +636,7 @@ def required(model: ControllerModel, q, qd, x_d, xd_d, xdd_d, friction_at_requir
     q, qd = list(map(float, q)), list(map(float, qd))
     d = _floats([*x_d, *xd_d, *xdd_d])
     tip = m.thetas[-1] if tip is None else tuple(tip)
-    return _as_required(required_tuple(m, _pistons(m, q), q, qd, d, friction_at_required, tip))
+    return _as_required(required_tuple(m, pistons(m, q), q, qd, d, friction_at_required, tip))
 
 
 @register_jitable
@@ -644,7 +646,7 @@ def required_along_tuple(m, eps, q, qd, qdd, d, tip, dtip):
     qe = [q[k] + eps * qd[k] for k in range(n)]
     qde = [qd[k] + eps * qdd[k] for k in range(n)]
     de = [d[i] + eps * d[n + i] for i in range(3 * n)]
-    kin = [m.cylinders[k].link.piston(qe[k]) for k in range(n)]
+    kin = pistons(m, qe)
     tip = (
         tip[0] + eps * dtip[0],
         tip[1] + eps * dtip[1],
