@@ -522,7 +522,7 @@ class VerificationConfig:
     From exact initial conditions the ideal loop tracks exactly and every
     virtual power flow stays at round-off: nothing could fail. So each piston
     starts ``piston_offset`` [m] ahead of its path (one number per cylinder, base to
-    tip: the pistons beyond the list start on their path, numbers beyond the crane's
+    tip: the pistons beyond the list take its last, numbers beyond the crane's
     cylinders are not used), and at each of
     ``pulse_times`` [s] (empty: each corner of the path after the start, where
     the tool sets off from rest) a force ``pulse_force`` [N] (world x, z) acts

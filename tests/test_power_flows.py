@@ -667,9 +667,11 @@ def test_decomposition_names_every_link_from_its_cylinder():
     RecorderOptions(uncorrected_joint="extension_joint").validate(flows)
 
 
-def test_the_pistons_beyond_the_offsets_start_on_their_path():
+def test_the_pistons_beyond_the_offsets_take_the_last():
     v = CraneConfig().verification
-    assert piston_offsets(v, 2) == (1e-3, 1e-3) and piston_offsets(v, 3) == (1e-3, 1e-3, 0.0)
+    assert piston_offsets(v, 2) == (1e-3, 1e-3) and piston_offsets(v, 3) == (1e-3, 1e-3, 1e-3)
+    v.piston_offset = [2e-3, -1e-3]
+    assert piston_offsets(v, 3) == (2e-3, -1e-3, -1e-3)
     v.piston_offset = []
     assert piston_offsets(v, 3) == (0.0, 0.0, 0.0)
     v.piston_offset = [1e-3, 2e-3, 5e-4]

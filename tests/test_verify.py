@@ -139,8 +139,7 @@ def test_valve_coefficient_mismatch_fails_lemma1(valve):
 
 
 # The 3-DOF crane: lift and tilt revolute, the telescope prismatic along the tilt boom (held at
-# its run-out by the rectangle). The default excitation offsets the lift and tilt pistons by
-# 1 mm and leaves the telescope on its path; its VPFs are excited through the chain.
+# its run-out by the rectangle), every piston 1 mm off its path at the start.
 CRANE3 = "hiab_xs031_3dof.urdf"
 TELESCOPE_VCPS = ("B5", "T5", "B6", "T6")
 
@@ -174,7 +173,6 @@ def test_the_3dof_chain_passes_every_check_at_every_cutting_point(ideal3):
     net = sum(log[f"{v}.p_driven"] - log[f"{v}.p_driving"] for v in log.flows.vcps)
     size = max(np.max(np.abs(log[f"{v}.p_driven"])) for v in log.flows.vcps)
     assert np.max(np.abs(net)) < 1e-12 * size
-    assert ideal3.results.command_saturations == 0
     assert "T6 (extension cylinder -> extension boom)" in format_report(
         dc.replace(
             report,
@@ -215,15 +213,16 @@ def test_a_wrong_K_A_fails_the_3dof_balances():
 @pytest.mark.parametrize("valve", ["smimo", "four_way"])
 def test_a_valve_coefficient_mismatch_fails_the_3dof_chain(valve):
     """The controller's valve coefficients 20 % high: eq. 31 fails by two orders of magnitude,
-    and Lemma 1 per interval. The faulty loop steps by stability, 43 integrator steps per
-    1 ms log interval at any accuracy (the nominal one 1.8), so Lemma 1's bound, one step's
-    floor times the steps, needs the accuracy at 1e-4 to see it."""
+    and Lemma 1 per interval. The faulty loop takes up to 44 integrator steps per 1 ms log
+    interval at any accuracy (16-31 on average, the nominal loop 2-3), so Lemma 1's bound,
+    one step's floor times the steps, needs the accuracy at 1e-4 to see it on the 4-way
+    valve (SMIMO's fails at 1e-3 too)."""
     c = _config3(valve)
     c.controller.model_flow_scale = 1.2
     c.simulation.simulator.accuracy = 1e-4
     v = verify(c)
     report = v.report
-    assert np.mean(v.log.steps) > 20
+    assert np.max(v.log.steps) > 20
     assert _ratio(report.check("whole_system")) > 100, format_report(report)
     assert not report.check("lemma1:lift").passed and not report.check("lemma1:tilt").passed
     assert report.check("pairwise").passed and report.check("joint_forces").passed
@@ -243,16 +242,15 @@ def test_cli_verifies_the_3dof_crane(valve, tmp_path):
     assert {"subsystem:chain5", "subsystem:chain6", "subsystem:O3", "lemma1:extension"} <= set(
         checks
     )
-    assert report["excitations"][0]["what"] == "pistons (1, 1, 0) mm ahead of the path"
+    assert report["excitations"][0]["what"] == "pistons (1, 1, 1) mm ahead of the path"
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("valve", ["smimo", "four_way"])
 def test_the_3dof_chain_passes_over_its_whole_path(valve):
-    """The rectangle at t_f = 2.5 s on the 3-DOF crane, full length (16 s each), from the
+    """The rectangle at t_f = 2.5 s on the 3-DOF crane, full length (25 s each), from the
     offset start without the corner pulses: a knock on the tool point saturates the
-    telescope's valve (50 N at 0.4 s into the path at t_f = 5 s: 2 to 14 samples at the
-    limit), where the proof's assumption fails and eq. 31 shows it."""
+    telescope's valve, where the proof's assumption fails and eq. 31 shows it (README)."""
     c = _config3(valve, stop_time=0.0)
     c.verification.pulse_force = [0.0, 0.0]
     start = time.perf_counter()

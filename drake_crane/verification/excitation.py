@@ -71,12 +71,10 @@ def pulse_times(config: CraneConfig, path) -> list:
 
 def piston_offsets(v: VerificationConfig, n: int) -> tuple:
     """Each of the ``n`` pistons' start offset: ``piston_offset`` per cylinder, base to tip;
-    the pistons beyond the list start on their path, and numbers beyond the ``n`` cylinders
-    are not used (the 2-DOF crane's default, 1 mm each,
-    leaves the telescope of the 3-DOF crane on its path: its valve cannot follow the friction
-    compensation's swing as its piston sets off from rest, and the lift's and tilt's offsets
-    excite its virtual power flows through the chain)."""
-    return tuple(v.piston_offset[k] if k < len(v.piston_offset) else 0.0 for k in range(n))
+    the pistons beyond the list take its last number (the default's 1 mm is every piston's),
+    an empty list none, and numbers beyond the ``n`` cylinders are not used."""
+    given = v.piston_offset
+    return tuple(given[min(k, len(given) - 1)] if given else 0.0 for k in range(n))
 
 
 def excitations(config: CraneConfig, path) -> list:
