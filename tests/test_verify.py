@@ -173,6 +173,10 @@ def test_the_3dof_chain_passes_every_check_at_every_cutting_point(ideal3):
     net = sum(log[f"{v}.p_driven"] - log[f"{v}.p_driving"] for v in log.flows.vcps)
     size = max(np.max(np.abs(log[f"{v}.p_driven"])) for v in log.flows.vcps)
     assert np.max(np.abs(net)) < 1e-12 * size
+    # Every piston 1 mm off: no command reaches its limit in these 0.3 s (measured); from the
+    # telescope on its path SMIMO's b valve (k_x = 3e-4) touched it at two log samples, 52 and
+    # 65 ms after the excitation, every check passing: as many are allowed
+    assert ideal3.results.command_saturations <= 2
     assert "T6 (extension cylinder -> extension boom)" in format_report(
         dc.replace(
             report,
