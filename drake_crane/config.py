@@ -102,9 +102,11 @@ def cited(default, cite: str):
     return dc.field(default=default, metadata={"cite": cite})
 
 
-def section(factory, cite: str = ""):
-    """A field made by ``factory`` (a section, a list) and its source."""
-    return dc.field(default_factory=factory, metadata={"cite": cite})
+def section(factory, cite: str = "", fields=None):
+    """A field made by ``factory`` (a section, a list) and its source; ``fields``: the sources
+    of the values in which ``factory``'s section differs from its class's defaults (written
+    beside them in ``default.yaml`` instead of the class's)."""
+    return dc.field(default_factory=factory, metadata={"cite": cite, "fields": fields or {}})
 
 
 class Settings:
@@ -276,14 +278,29 @@ def _tilt_cylinder() -> CylinderConfig:
 
 def _extension_cylinder() -> CylinderConfig:
     """The telescope's cylinder T2 of the 3-DOF crane."""
-    extension_valve = 2.52e-8  # [R] Q_N / sqrt(dp_N) = (40 L/min) / sqrt(70 bar), per volt
+    extension_valve = 2.52e-8  # EXTENSION_CITES["valve"]: 6.67e-4 m^3/s / sqrt(7e6 Pa) / 10 V
     return CylinderConfig(
-        bore_diameter=0.050,  # [R] 50 mm
-        rod_diameter=0.030,  # [R] 30 mm
-        stroke=1.1,  # [R] 1.1 m
-        dead_length=1.241,  # [R] pins 0.041 + 1.2 m apart retracted (the crane file sets it)
+        bore_diameter=0.050,
+        rod_diameter=0.030,
+        stroke=1.1,
+        dead_length=1.241,
         valve=ValveConfig(*(extension_valve,) * 4),
     )
+
+
+EXTENSION_CITES = {
+    "bore_diameter": "[R] 50 mm bore (A_a = 1.9635e-3 m^2)",
+    "rod_diameter": "[R] 30 mm rod (A_b = 1.2566e-3 m^2)",
+    "stroke": "[R] 1.1 m",
+    "dead_length": "[R] pins 0.041 + 1.2 m apart retracted (the crane file sets it)",
+    "valve": {
+        "": "[R] valve T2: Q_N / sqrt(dp_N), per volt, on every edge",
+        **{
+            edge: "[R] (40 L/min) / sqrt(70 bar) / 10 V"
+            for edge in ("c_pa", "c_na", "c_pb", "c_nb")
+        },
+    },
+}
 
 
 @dc.dataclass
@@ -337,6 +354,7 @@ class HydraulicsConfig:
         _extension_cylinder,
         "[R] the telescope's cylinder T2 (a crane with an extension_joint): 50/30 mm, 1.1 m, "
         "a 40 L/min valve ([R]'s 5 L hoses: valves at the cylinder, as on lift and tilt)",
+        EXTENSION_CITES,
     )
 
 
@@ -1365,16 +1383,22 @@ def _line(indent: int, text: str, cite: str, commented: bool) -> str:
     return line
 
 
-def _yaml_lines(node, indent=0, commented=False):
+def _yaml_lines(node, indent=0, commented=False, given=None):
     """The fields of ``node`` (a dataclass or Drake config struct) with their defaults and
     sources, one per line; a plug-in field shows its default's settings, then the other
-    plug-ins' as comments."""
+    plug-ins' as comments. ``given``: sources that replace the class's for this section's
+    values (``section``'s ``fields``: where its factory departs from the class's defaults)."""
     lines = []
-    cites = (
-        {f.name: f.metadata.get("cite", "") for f in dc.fields(node)}
-        if dc.is_dataclass(node)
-        else SIMULATOR_CITES
-    )
+    if dc.is_dataclass(node):
+        given = given or {}
+        cites = {f.name: f.metadata.get("cite", "") for f in dc.fields(node)}
+        sections = {f.name: f.metadata.get("fields") for f in dc.fields(node)}
+        for name, value in given.items():
+            cites[name], sections[name] = (
+                (value.get("", ""), value) if isinstance(value, dict) else (value, None)
+            )
+    else:
+        cites, sections = SIMULATOR_CITES, {}
     for name, kind in schema_fields(type(node)):
         value = getattr(node, name)
         cite = cites.get(name, "")
@@ -1389,7 +1413,7 @@ def _yaml_lines(node, indent=0, commented=False):
                     lines += _yaml_lines(other(), indent + 2, True)
         elif schema_fields(type(value)):
             lines.append(_line(indent, f"{name}:", cite, commented))
-            lines += _yaml_lines(value, indent + 2, commented)
+            lines += _yaml_lines(value, indent + 2, commented, sections.get(name))
         else:
             lines.append(_line(indent, f"{name}: {_yaml_value(value)}", cite, commented))
     return lines

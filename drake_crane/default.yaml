@@ -108,18 +108,18 @@ hydraulics:
       stribeck_decay: 10.0    # [R] phi_v
       smoothing: 1000.0       # [D] tanh slope, 1/(1 mm/s); [R]'s delta1 = 30000 is too stiff (20 us)
   extension:                  # [R] the telescope's cylinder T2 (a crane with an extension_joint): 50/30 mm, 1.1 m, a 40 L/min valve ([R]'s 5 L hoses: valves at the cylinder, as on lift and tilt)
-    bore_diameter: 0.05       # [R] 80 mm bore
-    rod_diameter: 0.03        # [R] 45 mm rod
-    stroke: 1.1               # [R] 0.59 m
-    dead_length: 1.241        # [R] x_k0: pin-to-pin length at x = 0
+    bore_diameter: 0.05       # [R] 50 mm bore (A_a = 1.9635e-3 m^2)
+    rod_diameter: 0.03        # [R] 30 mm rod (A_b = 1.2566e-3 m^2)
+    stroke: 1.1               # [R] 1.1 m
+    dead_length: 1.241        # [R] pins 0.041 + 1.2 m apart retracted (the crane file sets it)
     dead_volume_a: 5.0e-4     # [D] valves close to the cylinders ([P] Sec. VI); [R] has 3-4 L of hose
     dead_volume_b: 5.0e-4     # [D]
     leakage: 1.0e-16          # [R] cross-piston leakage, m^3/(s Pa)
-    valve:                    # [P] Table I, m^3/(s sqrt(Pa) V)
-      c_pa: 2.52e-8           # [P] Table I: c_pk1 (cylinder k)
-      c_na: 2.52e-8           # [P] Table I: c_nk1
-      c_pb: 2.52e-8           # [P] Table I: c_pk2
-      c_nb: 2.52e-8           # [P] Table I: c_nk2
+    valve:                    # [R] valve T2: Q_N / sqrt(dp_N), per volt, on every edge
+      c_pa: 2.52e-8           # [R] (40 L/min) / sqrt(70 bar) / 10 V
+      c_na: 2.52e-8           # [R] (40 L/min) / sqrt(70 bar) / 10 V
+      c_pb: 2.52e-8           # [R] (40 L/min) / sqrt(70 bar) / 10 V
+      c_nb: 2.52e-8           # [R] (40 L/min) / sqrt(70 bar) / 10 V
     friction:                 # [R] Zhu & Piedboeuf parameters
       coulomb_pos: 4000.0     # [R] F_Cp
       coulomb_neg: 4000.0     # [R] F_Cn
