@@ -14,7 +14,13 @@ from drake_crane.config import dump_config, load_config
 from drake_crane.control.controllers.vdc import vdc_models
 from drake_crane.loop.build import build_diagram
 from drake_crane.studies.case import FUSED
-from drake_crane.studies.robustness import NAMES, SCENARIOS, adaptation_gain, run_scenarios
+from drake_crane.studies.robustness import (
+    NAMES,
+    SCENARIOS,
+    adaptation_gain,
+    format_table,
+    run_scenarios,
+)
 from drake_crane.studies.sweep import configure
 
 BY_NAME = {s.name: s for s in SCENARIOS}
@@ -217,3 +223,30 @@ def test_another_controller_runs_the_scenarios_it_has():
     bulk = table["bulk x0.5"]
     assert bulk["status"] == "ok" and "residual" not in bulk
     assert bulk["lift_indicator_s"] > 0
+
+
+def _row(scenario, indicators, energy):
+    row = {"scenario": scenario, "status": "ok", "sim_time_s": 1.0, "max_ratio": 1.5}
+    row.update(indicator_ratio=1.0, energy_ratio=1.0, outcome="stable", healthy=True)
+    for name, value in indicators.items():
+        row[f"{name}_indicator_s"] = value
+        row[f"{name}_final_abs_error_m"] = 1e-4
+        row[f"{name}_energy_kJ"] = energy
+    return row
+
+
+def test_the_table_has_a_column_per_cylinder_of_the_crane():
+    """The 3-DOF crane's table shows the telescope's indicator; a cylinder its path holds
+    still (no indicator) prints ``-``; the 2-DOF crane's header is the two columns."""
+    config = load_config(text="crane: {urdf: hiab_xs031_3dof.urdf}")
+    rows = [_row("nominal", {"lift": 2e-3, "tilt": 3e-3, "extension": None}, 1.0)]
+    rows.append(_row("bulk x0.5", {"lift": 2e-3, "tilt": 3e-3, "extension": 4.5e-3}, 2.0))
+    lines = format_table(rows, config).splitlines()
+    head = lines[1].split()
+    assert head[1:9] == ["lift", "ind.", "[ms]", "tilt", "ind.", "[ms]", "extension", "ind."]
+    assert lines[2].split()[1:4] == ["2.000", "3.000", "-"]
+    assert lines[3].split()[4] == "4.500"  # after "bulk x0.5", lift and tilt
+    two = format_table([_row("nominal", {"lift": 2e-3, "tilt": 3e-3}, 1.0)], load_config())
+    assert two.splitlines()[1].startswith(
+        f"{'scenario':<26} {'lift ind. [ms]':>14} {'tilt ind. [ms]':>14} {'x nominal':>9}"
+    )

@@ -261,9 +261,14 @@ def adaptation_gain(table) -> float:
 def format_table(table, config) -> str:
     """The scenario table as fixed-width text."""
     has_residual = any("residual" in r for r in table)
+    names = [name for name, _ in config.cylinders()]
+    columns = [(f"{name} ind. [ms]", f"{name}_indicator_s") for name in names]
+    widths = [max(14, len(title)) for title, _ in columns]
     head = (
-        f"{'scenario':<26} {'lift ind. [ms]':>14} {'tilt ind. [ms]':>14} {'x nominal':>9} "
-        f"{'expected':>9} {'final [mm]':>10} {'energy [kJ]':>11} {'x nominal':>9}"
+        f"{'scenario':<26} "
+        + "".join(f"{title:>{w}} " for (title, _), w in zip(columns, widths))
+        + f"{'x nominal':>9} {'expected':>9} {'final [mm]':>10} "
+        + f"{'energy [kJ]':>11} {'x nominal':>9}"
     )
     lines = [
         f"{config.valve} / {config.mode} / {config.trajectory.label()}, "
@@ -274,9 +279,12 @@ def format_table(table, config) -> str:
         if r["status"] != "ok":
             lines.append(f"{r['scenario']:<26} {r['outcome']}: {r['message']}")
             continue
+        cells = "".join(
+            f"{'-' if r.get(key) is None else format(r[key] * 1e3, '.3f'):>{w}} "
+            for (_, key), w in zip(columns, widths)
+        )
         line = (
-            f"{r['scenario']:<26} {r['lift_indicator_s'] * 1e3:>14.3f} "
-            f"{r['tilt_indicator_s'] * 1e3:>14.3f} {r['indicator_ratio']:>9.2f} "
+            f"{r['scenario']:<26} {cells}{r['indicator_ratio']:>9.2f} "
             f"{'<= ' + format(r['max_ratio'], 'g'):>9} {_final_error(r) * 1e3:>10.4f} "
             f"{_energy(r):>11.2f} {r['energy_ratio']:>9.2f}"
         )
