@@ -487,10 +487,11 @@ class SimulationConfig:
         "stiff_time_constant (Hairer & Wanner's Radau IIA, L-stable)",
     )
     stiff_time_constant: float = positive(
-        1e-5,
-        "[D] s: the 2-DOF crane's lift (0.5 ms) and tilt (0.1 ms) keep the simulator's "
-        "scheme at about 0.6 ms steps (measured); the 3-DOF telescope's 1.5 us takes the stiff "
-        "one (the explicit one steps at 4.8 us there)",
+        5e-5,
+        "[D] s: runge_kutta3 is stable below 2.5 tau, so under 50 us it steps below 0.13 ms, "
+        "where radau3 steps at the 1 ms sample: the 3-DOF telescope empty (1.5 us; explicit "
+        "steps 4.8 us) and with 475 kg (18 us; 4 s of the diamond at 1.6x real time, "
+        "runge_kutta3 0.33x); the 2-DOF lift (0.5 ms) and tilt (0.1 ms) keep runge_kutta3",
     )
     settle_time: float = non_negative(0.0)
     stop_time: float = 0.0

@@ -362,7 +362,7 @@ simulation:
   log_period: 0.001
   ideal_log_period: 0.01      # [D] ideal mode logs every 10 ms: a 1 ms log would bound its steps (40071 instead of about 5400 per 40 s); verify records at 1 ms
   stiff_integration_scheme: radau3 # [D] realistic mode: the scheme where a cylinder's friction time constant is below stiff_time_constant (Hairer & Wanner's Radau IIA, L-stable)
-  stiff_time_constant: 1.0e-5 # [D] s: the 2-DOF crane's lift (0.5 ms) and tilt (0.1 ms) keep the simulator's scheme at about 0.6 ms steps (measured); the 3-DOF telescope's 1.5 us takes the stiff one (the explicit one steps at 4.8 us there)
+  stiff_time_constant: 5.0e-5 # [D] s: runge_kutta3 is stable below 2.5 tau, so under 50 us it steps below 0.13 ms, where radau3 steps at the 1 ms sample: the 3-DOF telescope empty (1.5 us; explicit steps 4.8 us) and with 475 kg (18 us; 4 s of the diamond at 1.6x real time, runge_kutta3 0.33x); the 2-DOF lift (0.5 ms) and tilt (0.1 ms) keep runge_kutta3
   settle_time: 0.0
   stop_time: 0.0
   fuse_pairs: false           # [D] true: one compiled block for both pairs, one Python call per stage instead of two, identical results (the studies' choice)

@@ -108,7 +108,12 @@ def test_the_telescope_is_stiff_and_takes_the_implicit_scheme():
     assert taus[2] == pytest.approx(
         1 / ((f.smoothing * f.coulomb_pos + f.viscous_pos) * M_inv[2, 2]), rel=1e-12
     )
-    assert taus[2] < 1e-5 < min(taus[:2])
+    assert taus[2] < 1e-5 < 5e-5 < min(taus[:2])
+    assert integration_scheme(c, h, ctx) == "radau3"
+    # With the rated 475 kg on the hook the telescope's mode slows to 18 us: still stiff.
+    set_payload(h.plant, ctx, 475.0)
+    loaded = friction_time_constants(h.plant, ctx, h.geometry, [y for _, y in c.cylinders()])
+    assert 1e-5 < loaded[2] < c.simulation.stiff_time_constant
     assert integration_scheme(c, h, ctx) == "radau3"
     c.hydraulics.extension.friction.smoothing = 1.0
     assert integration_scheme(c, h, ctx) == "runge_kutta3"
