@@ -605,12 +605,26 @@ def crane_cylinders(urdf: str) -> tuple:
     """The cylinders' names of a crane file, base to tip: each moving joint ``<name>_joint``
     is driven by the cylinder ``hydraulics.<name>``. A file that cannot be read or parsed gives the
     2-DOF crane's names, so that ``plant.add_crane`` reports what is wrong with it."""
+    return tuple(name for name, _ in _moving_joints(urdf))
+
+
+def crane_links(urdf: str) -> tuple:
+    """The moved links' names of a crane file, base to tip: each moving joint's child (the
+    2-DOF crane's ``lift_boom``, ``tilt_boom``), as ``crane_cylinders`` reads the file."""
+    return tuple(link for _, link in _moving_joints(urdf))
+
+
+def _moving_joints(urdf: str) -> tuple:
+    """``(cylinder, child link)`` of each moving joint, base to tip (``crane_cylinders``)."""
     try:
         path = crane_file(urdf)
         st = path.stat()
     except OSError:
-        return CYLINDERS
+        return CRANE_CHAIN
     return _cylinders_of(str(path), st.st_mtime_ns, st.st_size)
+
+
+CRANE_CHAIN = (("lift", "lift_boom"), ("tilt", "tilt_boom"))  # the 2-DOF crane's joints
 
 
 @functools.lru_cache(maxsize=32)
@@ -618,7 +632,7 @@ def _cylinders_of(path, _mtime, _size):
     try:
         root = xml_tree(Path(path).read_bytes())
     except (OSError, expat.ExpatError):
-        return CYLINDERS
+        return CRANE_CHAIN
     below = {}  # parent link -> its joints
     for joint in root.findall("joint"):
         parent, child = joint.find("parent"), joint.find("child")
@@ -633,9 +647,10 @@ def _cylinders_of(path, _mtime, _size):
         for joint, child in below.get(link, []):
             name = joint.get("name", "")
             if joint.get("type") in MOVING_JOINTS and name.endswith("_joint"):
-                names.append(name.removesuffix("_joint"))  # others: ``add_crane`` refuses
+                # the cylinder and the link it moves; other joints: ``add_crane`` refuses
+                names.append((name.removesuffix("_joint"), child))
             todo.append(child)
-    return tuple(names) if names else CYLINDERS
+    return tuple(names) if names else CRANE_CHAIN
 
 
 def crane_file(name: str) -> Path:
@@ -735,8 +750,21 @@ def _check_keys(data, schema, path):
             if not isinstance(value, dict):
                 raise ConfigError(f"{where}: expected a mapping, got {value!r}")
             _check_keys(value, ftype, where)
+        elif _dataclass_items(ftype):  # a list of sections: each item's keys
+            if not isinstance(value, list):
+                raise ConfigError(f"{where}: expected a list, got {value!r}")
+            for i, item in enumerate(value):
+                if not isinstance(item, dict):
+                    raise ConfigError(f"{where}[{i}]: expected a mapping, got {item!r}")
+                _check_keys(item, _dataclass_items(ftype), f"{where}[{i}]")
         elif not (isinstance(ftype, type) and schema_fields(ftype)):
             _check_type(where, _from_yaml(value, ftype), ftype)  # name the field in type errors
+
+
+def _dataclass_items(annotation):
+    """The item type of ``list[<a dataclass>]``, else ``None``."""
+    args = typing.get_args(annotation) if typing.get_origin(annotation) is list else ()
+    return args[0] if args and dc.is_dataclass(args[0]) else None
 
 
 # What a path that is not a regular file is, as the error message says it.
@@ -954,6 +982,8 @@ def _schema():
 def _numbers(tree, schema):
     """``tree`` with the strings PyYAML leaves for numbers such as ``1e9`` (no dot) made
     floats where ``schema`` wants one, so that it can be written again as it was read."""
+    if isinstance(tree, list) and _dataclass_items(schema):
+        return [_numbers(item, _dataclass_items(schema)) for item in tree]
     if not isinstance(tree, dict):
         return _from_yaml(tree, schema)
     fields = dict(schema_fields(schema))
@@ -963,7 +993,9 @@ def _numbers(tree, schema):
             kind = SLOTS[key].tagged(value.tag)
         if kind is not None:
             tree[key] = (
-                _numbers(value, kind) if isinstance(value, dict) else _from_yaml(value, kind)
+                _numbers(value, kind)
+                if isinstance(value, dict) or _dataclass_items(kind)
+                else _from_yaml(value, kind)
             )
     return tree
 

@@ -280,6 +280,7 @@ controller: !Vdc              # one of !Vdc, !Baseline, or a name: vdc, baseline
     rho: [2000.0, 4000.0, 1500.0, 8000.0]
     theta_min: [30.0, 15.0, 5.0, 20.0]
     theta_max: [700.0, 1400.0, 550.0, 3000.0]
+    links: []
 # controller: !Baseline
 #   sample_period: 0.001      # [P] Sec. VI: 1 ms, as VDC's
 #   velocity_feedforward: 1.0 # [D] the whole desired velocity (Jelali & Kroll 2003)

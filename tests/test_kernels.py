@@ -148,7 +148,7 @@ def _ideal_reference(law, s, p, ps, d, theta, dtheta):
     pressures = [tuple(p[:2]), tuple(p[2:])]
     xdot = [cyl.piston(qk)[1] * w for cyl, qk, w in zip(model.geometry.cylinders, q, qd)]
     qdd = vdc.forward_dynamics(model, q, qd, vdc.model_cylinder_forces(model, pressures, xdot))
-    if not law.adaptation.enabled:
+    if not law.adapting:
         theta = dtheta = None
 
     def along(eps):
@@ -202,8 +202,8 @@ def test_compiled_sampled_step_is_the_python_step(valve, policy, adapting):
             cyl.piston(q)[0] + RNG.normal(0, 1e-4) for cyl, q in zip(h.geometry.cylinders, s)
         )
         named.started = RNG.choice([0.0, 1.0])  # started, or the first sample
-        theta = np.array(law.theta0) * RNG.uniform(0.5, 1.5, 4)
-        named.theta_m, named.theta_mx, named.theta_mz, named.theta_I = theta
+        at = law.state_layout.theta
+        z[at : at + len(law.theta0)] = np.array(law.theta0) * RNG.uniform(0.5, 1.5, len(law.theta0))
         # the encoders' readings: the pistons at the joint angles, and the angles
         x_m = np.array([cyl.piston(q)[0] for cyl, q in zip(h.geometry.cylinders, s)])
         q_m, plan = np.array(s[:2]), law.available(ps)
@@ -224,13 +224,15 @@ def test_compiled_ideal_output_is_the_float_model(valve, policy, adapting):
     n, _, n_log = law.steps.sizes
     for _ in range(25):
         s, p, ps, d = _random_inputs(h, config)
-        theta = np.array(law.theta0) * RNG.uniform(0.5, 1.5, 4)
+        theta = np.array(law.theta0) * RNG.uniform(0.5, 1.5, len(law.theta0))
         model = vdc_models(config, h.station).controller_model
-        req = vdc.required(model, s[:2], s[2:], d[0:2], d[2:4], d[4:6], tip=theta)
-        dtheta = np.array(vdc.adaptation_rate(req.chain, theta, law.adaptation))
-        expected = _ideal_reference(law, s, p, ps, d, theta, dtheta)
+        adapted = {a.index: theta[4 * j : 4 * j + 4] for j, a in enumerate(law.adapting)}
+        req = vdc.required(model, s[:2], s[2:], d[0:2], d[2:4], d[4:6], adapted=adapted)
+        rates = vdc.adaptation_rate(req.chain, adapted, law.adapting)
+        dtheta = np.array([v for a in law.adapting for v in rates[a.index]])
+        expected = _ideal_reference(law, s, p, ps, d, adapted, rates)
         for steps in (law.steps, python):
-            rate = np.empty(4)
+            rate = np.empty(len(theta))
             steps.ideal_adaptation_rate(s, d, theta, rate)
             np.testing.assert_allclose(rate, dtheta, rtol=1e-12, atol=1e-12)
             out = np.empty(n_log)

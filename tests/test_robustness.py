@@ -11,6 +11,7 @@ from pydrake.systems.analysis import Simulator
 
 from drake_crane.cli.main import main
 from drake_crane.config import dump_config, load_config
+from drake_crane.control.controller import THETA_FIELDS
 from drake_crane.control.controllers.vdc import vdc_models
 from drake_crane.loop.build import build_diagram
 from drake_crane.studies.case import FUSED
@@ -141,10 +142,11 @@ def test_unknown_payload_is_in_the_plant_not_in_the_model(base):
     ahead = (2e-3, -2e-3)
     s, f = _first_sample(h, ahead), _first_sample(nominal, ahead)
     assert (s.lift_f_cr, s.tilt_f_cr) == (f.lift_f_cr, f.tilt_f_cr)
-    theta0 = [s.theta_m, s.theta_mx, s.theta_mz, s.theta_I]
-    adaptive = _first_sample(_built(base, "payload 475 kg, adaptive"), ahead)
-    assert theta0 == [f.theta_m, f.theta_mx, f.theta_mz, f.theta_I]
-    assert [adaptive.theta_m, adaptive.theta_mx, adaptive.theta_mz, adaptive.theta_I] != theta0
+    adaptive = _built(base, "payload 475 kg, adaptive")
+    theta0 = list(adaptive.controller.law.theta0)
+    assert theta0 == list(_models(nominal).plant_model.bodies[1].theta)  # the tilt boom's own
+    moved = _first_sample(adaptive, ahead)
+    assert [getattr(moved, f"tilt_boom_{f}") for f in THETA_FIELDS] != theta0
 
 
 def test_supply_drops_at_the_middle_of_the_built_path(base):

@@ -17,6 +17,7 @@ from conftest import fix_readings, readings
 from pydrake.multibody.tree import MultibodyForces
 
 from drake_crane.config import run_config
+from drake_crane.control.controller import THETA_FIELDS
 from drake_crane.loop.build import build_diagram
 from drake_crane.model.hydraulics import chamber_rates, four_way_flows, smimo_flows
 from drake_crane.model.plant import set_payload
@@ -95,9 +96,8 @@ def test_first_sample_at_rest_holds_the_static_load(valve):
         assert getattr(s, f"{name}_f_pr") == pytest.approx(f, rel=1e-10)  # no friction at rest
     assert load[0] > 1e3 and load[1] > 1e2  # the booms do weigh on the cylinders
     assert s.started == 1.0 and s.saturations == 0.0
-    np.testing.assert_array_equal(
-        [s.theta_m, s.theta_mx, s.theta_mz, s.theta_I], rig.controller.law.theta0
-    )
+    assert rig.controller.law.theta0 == ()  # no link adapts: no parameters in the state
+    assert not any("theta" in f for f in rig.controller.fields)
 
 
 @pytest.mark.parametrize("valve", VALVES)
@@ -240,6 +240,6 @@ def test_adaptation_steps_by_the_ideal_controllers_rate():
     ideal.GetInputPort("supply_pressure_measured").FixValue(ctx, [rig.ps])
     rate = ideal.GetOutputPort("adaptation_rate").Eval(ctx)
     theta0 = np.array(rig.controller.law.theta0)
-    theta = [s.theta_m, s.theta_mx, s.theta_mz, s.theta_I]
+    theta = [getattr(s, f"tilt_boom_{f}") for f in THETA_FIELDS]
     np.testing.assert_allclose(theta, theta0 + rig.period * rate, rtol=1e-12)
     assert np.all(np.abs(theta - theta0) > 1e-9 * np.abs(theta0))  # it did adapt

@@ -10,7 +10,9 @@ controller computes once from the state's named slices. ``ideal_output``
 is the ideal controller's output: the model's forward dynamics, the
 complex step through the whole chain (the references' exact rates along
 the state) and the valve laws; ``ideal_adaptation_rate`` its adaptation
-law.
+law. The adapting links' parameters (``VdcLaw.adapting``) are one vector,
+four numbers per link in the chain's order: the ``theta`` slice of the
+sampled state, the ideal controller's continuous state.
 
 The valve set-up enters through ``law_references``, ``law_command`` and
 ``law_log``, which call its ``CylinderLaw``. A set-up whose law keeps its
@@ -47,11 +49,12 @@ def state_layout(slices) -> StateLayout:
 
 LawParams = namedtuple(
     "LawParams",
-    "lean laws commands references log_row limit adapting rho theta_min theta_max period filter "
-    "state",
+    "lean laws commands references log_row limit adapting slots rho theta_min theta_max period "
+    "filter state",
 )  # a ``VdcLaw``: the model, each cylinder's law (or its constants), the set-up's
-# sizes per cylinder, the command limit, adaptation, the sample period and filter gain,
-# and the sampled controller's ``StateLayout``
+# sizes per cylinder, the command limit, adaptation (how many links adapt; per link: its
+# place among them or -1, ``vdc._chain``'s ``slots``, and its gains and bounds), the sample period
+# and filter gain, and the sampled controller's ``StateLayout``
 
 _COMPILED_LAWS = {}  # constants class -> (references, command, log_values)
 
@@ -120,8 +123,14 @@ def _compiled_log(law, refs, rates):
 def law_params(law, period=1.0, filter_gain=1.0) -> LawParams:
     """``law`` (a ``VdcLaw``) for these functions: its laws' constants where registered, and
     its ``state_layout``."""
-    a, setup = law.adaptation, law.setup
+    setup, n = law.setup, len(law.model.bodies)
     laws = tuple(w.constants for w in law.laws) if compilable(law.laws) else tuple(law.laws)
+    slots, rho, low, high = [-1] * n, [(0.0,) * 4] * n, [(0.0,) * 4] * n, [(0.0,) * 4] * n
+    for j, a in enumerate(law.adapting):  # in the chain's order
+        slots[a.index] = j
+        rho[a.index] = tuple(map(float, a.rho))
+        low[a.index] = tuple(map(float, a.theta_min))
+        high[a.index] = tuple(map(float, a.theta_max))
     return LawParams(
         lean=law.model.lean,
         laws=laws,
@@ -129,10 +138,11 @@ def law_params(law, period=1.0, filter_gain=1.0) -> LawParams:
         references=len(setup.reference_names),
         log_row=len(setup.log_fields()),
         limit=float(law.limit),
-        adapting=bool(a.enabled),
-        rho=tuple(map(float, a.rho)),
-        theta_min=tuple(map(float, a.theta_min)),
-        theta_max=tuple(map(float, a.theta_max)),
+        adapting=len(law.adapting),
+        slots=tuple(slots),
+        rho=tuple(rho),
+        theta_min=tuple(low),
+        theta_max=tuple(high),
         period=float(period),
         filter=float(filter_gain),
         state=law.state_layout,
@@ -187,11 +197,13 @@ def saturate(u, limit):
 
 
 @register_jitable
-def _tip(P, theta):
-    """The last link's inertial parameters: adapted (``theta``) or the model's."""
-    if P.adapting:
-        return (theta[0], theta[1], theta[2], theta[3])
-    return P.lean.thetas[len(P.lean.thetas) - 1]
+def _adapted(P, theta, at):
+    """The adapting links' parameters in ``theta[at:]``, four numbers per link in turn: one
+    tuple per link (``vdc._chain``'s ``adapted``)."""
+    return [
+        (theta[at + 4 * j], theta[at + 4 * j + 1], theta[at + 4 * j + 2], theta[at + 4 * j + 3])
+        for j in range(P.adapting)
+    ]
 
 
 @register_jitable
@@ -225,17 +237,11 @@ def sampled_update(P, z, x_m, q_m, p, ps, ps_plan, d, new, held, raw):
         xdot.append(vk)
         kin.append(kk)
         qd.append(vk / kk[1])
-    theta = (z[TH], z[TH + 1], z[TH + 2], z[TH + 3])
-    fields = vdc.required_tuple(lean, kin, q, qd, d, True, _tip(P, theta))
+    adapted = _adapted(P, z, TH)
+    fields = vdc.required_tuple(lean, kin, q, qd, d, True, P.slots, adapted)
     x_r, xdot_m, xdot_r, _, chain, f_pr = fields
-    if P.adapting:
-        dtheta = _tip_rate(P, chain, theta)
-        theta = (
-            theta[0] + T * dtheta[0],
-            theta[1] + T * dtheta[1],
-            theta[2] + T * dtheta[2],
-            theta[3] + T * dtheta[3],
-        )
+    dtheta = np.empty(4 * P.adapting)
+    _rates(P, chain, adapted, dtheta)
     flat = np.empty(n_ref)
     references(P, f_pr, xdot_r, ps_plan, flat)
     rate = np.empty(n_ref)
@@ -258,19 +264,18 @@ def sampled_update(P, z, x_m, q_m, p, ps, ps_plan, d, new, held, raw):
     new[PREV : PREV + n_ref] = flat
     new[RATE : RATE + n_ref] = rate
     new[at.started], new[at.saturations], new[at.demand] = 1.0, saturations, 0.0
-    for i in range(4):
-        new[TH + i] = theta[i]
+    for j in range(P.adapting):
+        for i in range(4):
+            new[TH + 4 * j + i] = adapted[j][i] + T * dtheta[4 * j + i]
     for i in range(n):
         held[i] = new[LOG + i]
 
 
 @register_jitable
-def _tip_rate(P, chain, theta):
-    """The tip link's parameter rates (``vdc.adaptation_rate_of``) on the chain's fields."""
-    tip = len(P.lean.cylinders) - 1
-    return vdc.adaptation_rate_of(
-        chain[0][tip], chain[1][tip], chain[3][tip], theta, P.rho, P.theta_min, P.theta_max
-    )
+def _rates(P, chain, adapted, out):
+    """``out``: the adapting links' parameter rates (``vdc.adaptation_rates_of``) on the
+    chain's fields."""
+    vdc.adaptation_rates_of(chain, P.slots, adapted, P.rho, P.theta_min, P.theta_max, out)
 
 
 @register_jitable
@@ -284,15 +289,12 @@ def _state(P, s):
 
 @register_jitable
 def ideal_adaptation_rate(P, s, d, theta, out):
-    """``out``: the tip link's parameter rates (``vdc.adaptation_rate``) at the plant state
-    ``s``."""
-    lean = P.lean
+    """``out``: the adapting links' parameter rates (``vdc.adaptation_rate``) at the plant
+    state ``s``, for their parameters ``theta``."""
     q, qd, kin = _state(P, s)
-    th = (theta[0], theta[1], theta[2], theta[3])
-    chain = vdc.required_tuple(lean, kin, q, qd, d, False, th)[4]
-    rates = _tip_rate(P, chain, th)
-    for i in range(4):
-        out[i] = rates[i]
+    adapted = _adapted(P, theta, 0)
+    chain = vdc.required_tuple(P.lean, kin, q, qd, d, False, P.slots, adapted)[4]
+    _rates(P, chain, adapted, out)
 
 
 @register_jitable
@@ -301,7 +303,7 @@ def ideal_output(P, s, p, ps, ps_plan, d, theta, dtheta, out):
 
     ``s``: the plant state; ``p``: every cylinder's ``[p_a, p_b]`` in turn; ``ps``: the
     supply pressure (``ps_plan``: what the references may plan for); ``theta``/``dtheta``:
-    the tip link's adapted parameters and their rates (read only when adapting).
+    the adapting links' parameters and their rates (empty when none adapts).
     """
     lean = P.lean
     nc = len(lean.cylinders)
@@ -312,13 +314,9 @@ def ideal_output(P, s, p, ps, ps_plan, d, theta, dtheta, out):
         xdot[k] = kin[k][1] * qd[k]
     f_c = vdc.model_cylinder_forces_of(lean, p, xdot)
     qdd = vdc.forward_dynamics_of(lean, q, qd, f_c)
-    if P.adapting:
-        th = (theta[0], theta[1], theta[2], theta[3])
-        dth = (dtheta[0], dtheta[1], dtheta[2], dtheta[3])
-    else:
-        th, dth = lean.thetas[nc - 1], (0.0, 0.0, 0.0, 0.0)
+    th, dth = _adapted(P, theta, 0), _adapted(P, dtheta, 0)
     h = COMPLEX_STEP
-    fields = vdc.required_along_tuple(lean, complex(0.0, h), q, qd, qdd, d, th, dth)
+    fields = vdc.required_along_tuple(lean, complex(0.0, h), q, qd, qdd, d, P.slots, th, dth)
     x, xdot_a, xdot_r, _, chain, f_pr = fields
     z = np.empty(m + 5 * nc, dtype=np.complex128)
     references(P, f_pr, xdot_r, ps_plan, z)

@@ -21,12 +21,28 @@ import numpy as np
 from pydrake.common.containers import namedview
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from drake_crane.config import CraneConfig
+from drake_crane.config import CraneConfig, crane_links
 from drake_crane.control import compiled, vdc
 from drake_crane.control.setups import ValveSetup
 from drake_crane.model.supplies import make_supply
 
-THETA_FIELDS = ("theta_m", "theta_mx", "theta_mz", "theta_I")  # the tip link's parameters
+THETA_FIELDS = ("theta_m", "theta_mx", "theta_mz", "theta_I")  # a link's (m, m c_x, m c_z, I_o)
+
+
+def theta_fields(adapting) -> tuple:
+    """The adapting links' parameters by name, ``<link>_theta_m`` etc., four per link in
+    turn; ``adapting``: the links' names, base to tip."""
+    return tuple(f"{link}_{f}" for link in adapting for f in THETA_FIELDS)
+
+
+def adapting_links(config: CraneConfig) -> tuple:
+    """The names of the links whose parameters adapt, base to tip (``VdcLaw.adapting``);
+    none for a controller without adaptation."""
+    a = getattr(config.controller, "adaptation", None)
+    if a is None or not a.enabled:
+        return ()
+    links = crane_links(config.crane.urdf)
+    return tuple(links[entry[1]] for entry in a.entries(links))
 
 
 def control_log_fields(setup: ValveSetup, names) -> tuple:
@@ -58,8 +74,12 @@ class VdcLaw:
         self.names = tuple(name for name, _ in config.cylinders())
         self.limit = config.hydraulics.command_limit
         self.num_commands = setup.num_commands(len(laws))
-        self.adaptation = config.controller.adaptation
-        self.theta0 = model.bodies[-1].theta
+        # the links that adapt (``AdaptationConfig.adapting``), from the model's initial values
+        self.adapting = config.controller.adaptation.adapting(
+            tuple(j.child for j in model.geometry.joints), model.bodies
+        )
+        self.theta0 = tuple(v for a in self.adapting for v in model.bodies[a.index].theta)
+        self.adapting_names = tuple(a.name for a in self.adapting)
         supply = make_supply(config)
         self.available = supply.available_pressure
         self.demands = supply.takes_setpoint  # the sampled controller computes its demand
@@ -70,7 +90,7 @@ class VdcLaw:
         self.period = c.sample_period
         self.filter = 1.0 - math.exp(-2 * math.pi * c.rate_filter_hz * c.sample_period)
         # where the sampled steps keep what
-        self.state_layout = sampled_state_layout(setup, self.names)
+        self.state_layout = sampled_state_layout(setup, self.names, self.adapting_names)
         self.steps = compiled.CompiledLaw(compiled.law_params(self, self.period, self.filter))
 
     def references(self, f_pr, xdot_r, ps):
@@ -153,17 +173,18 @@ class IdealVdcController(LeafSystem):
         self.law = law
         self.inputs = _Inputs(self, law.names, measured=False)
         everything = {self.all_input_ports_ticket(), self.time_ticket()}
-        self.adapting = law.adaptation.enabled
+        self.adapting = bool(law.adapting)
+        size = len(law.theta0)
         if self.adapting:
-            # The tip link's estimated inertial parameters are continuous states.
+            # The adapting links' estimated inertial parameters are continuous states.
             self.DeclareContinuousState(BasicVector(list(law.theta0)))
             everything.add(self.xc_ticket())
             self.rate_port = self.DeclareVectorOutputPort(
-                "adaptation_rate", 4, self._calc_rate, prerequisites_of_calc=everything
+                "adaptation_rate", size, self._calc_rate, prerequisites_of_calc=everything
             )
             self.DeclareVectorOutputPort(
                 "adapted_parameters",
-                4,
+                size,
                 lambda c, o: o.SetFromVector(c.get_continuous_state_vector().CopyToVector()),
                 prerequisites_of_calc={self.xc_ticket()},
             )
@@ -174,7 +195,7 @@ class IdealVdcController(LeafSystem):
             prerequisites_of_calc=everything,
         )
         _command_output(self, law, self.log_port)
-        self.no_theta = np.zeros(4)
+        self.no_theta = np.zeros(0)
         self.LogView = control_log_view(law.setup, law.names)
         self.DeclareVectorOutputPort(
             "supply_pressure_demand",
@@ -226,12 +247,13 @@ class IdealVdcController(LeafSystem):
         )
 
 
-def sampled_state_slices(setup: ValveSetup, names) -> tuple:
+def sampled_state_slices(setup: ValveSetup, names, adapting=()) -> tuple:
     """The sampled controller's discrete state as named slices ``(slice, fields)``, in order:
     the log row, the measured positions and filtered velocities, the references' previous
-    values and filtered rates, the counters and the tip link's adapted parameters. The one
-    layout: the names (``sampled_state_fields``) and the offsets (``sampled_state_layout``)
-    follow. ``names``: the cylinders'."""
+    values and filtered rates, the counters and the adapting links' parameters
+    (``theta_fields``, empty when none adapts). The one layout: the names
+    (``sampled_state_fields``) and the offsets (``sampled_state_layout``) follow. ``names``:
+    the cylinders'; ``adapting``: the adapting links' (``adapting_links``)."""
     refs = [f"{c}_{r}" for c in names for r in setup.reference_names]
     return (
         ("log", control_log_fields(setup, names)),
@@ -242,18 +264,18 @@ def sampled_state_slices(setup: ValveSetup, names) -> tuple:
         ("started", ("started",)),
         ("saturations", ("saturations",)),
         ("demand", ("supply_pressure_demand",)),
-        ("theta", THETA_FIELDS),
+        ("theta", theta_fields(adapting)),
     )
 
 
-def sampled_state_fields(setup: ValveSetup, names) -> tuple:
+def sampled_state_fields(setup: ValveSetup, names, adapting=()) -> tuple:
     """The sampled controller's discrete state, by name (``sampled_state_slices``)."""
-    return tuple(f for _, fields in sampled_state_slices(setup, names) for f in fields)
+    return tuple(f for _, fields in sampled_state_slices(setup, names, adapting) for f in fields)
 
 
-def sampled_state_layout(setup: ValveSetup, names) -> compiled.StateLayout:
+def sampled_state_layout(setup: ValveSetup, names, adapting=()) -> compiled.StateLayout:
     """Where each slice of ``sampled_state_slices`` starts, for the compiled steps."""
-    slices = sampled_state_slices(setup, names)
+    slices = sampled_state_slices(setup, names, adapting)
     return compiled.state_layout((s, len(fields)) for s, fields in slices)
 
 
@@ -275,12 +297,12 @@ class SampledVdcController(LeafSystem):
         self.T = law.period
         names = law.names
         self.inputs = _Inputs(self, names, measured=True)
-        self.fields = sampled_state_fields(setup, names)
+        self.fields = sampled_state_fields(setup, names, law.adapting_names)
         self.State = namedview("SampledControllerState", self.fields)
         at = law.state_layout
         log = slice(at.log, at.log + len(control_log_fields(setup, names)))
         z0 = np.zeros(len(self.fields))
-        z0[at.theta : at.theta + len(THETA_FIELDS)] = law.theta0
+        z0[at.theta : at.theta + len(law.theta0)] = law.theta0
         self.raw_commands = np.zeros(law.num_commands)  # before saturation, for the demand
         self.x_m = np.zeros(len(names))  # the encoders' readings, gathered
         self.held = np.zeros(law.num_commands)  # the held commands, each cylinder's in turn
@@ -347,11 +369,11 @@ class SampledVdcController(LeafSystem):
             self._calc_sample_time,
             prerequisites_of_calc={self.xd_ticket(), self.time_ticket()},
         )
-        if self.law.adaptation.enabled:
-            theta = slice(at.theta, at.theta + len(THETA_FIELDS))
+        if self.law.adapting:
+            theta = slice(at.theta, at.theta + len(self.law.theta0))
             self.DeclareVectorOutputPort(
                 "adapted_parameters",
-                len(THETA_FIELDS),
+                len(self.law.theta0),
                 lambda ctx, o: o.SetFromVector(ctx.get_discrete_state(0).value()[theta]),
                 prerequisites_of_calc=ticket,
             )

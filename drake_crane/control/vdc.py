@@ -177,7 +177,12 @@ class CylinderModel(
 ChainLink = namedtuple(
     "ChainLink", "prismatic pivot angle axis rod barrel"
 )  # one joint of the chain in its parent body's frame, and its cylinder's pins (``ChainJoint``)
-Lean = namedtuple("Lean", "cylinders links thetas gravity K_A")
+Lean = namedtuple("Lean", "cylinders links thetas fixed gravity K_A")
+# ``fixed``: every link's adaptation slot (``_chain``) at -1, none adapting
+AdaptingLink = namedtuple(
+    "AdaptingLink", "index name field rho theta_min theta_max"
+)  # one link whose inertial parameters adapt: its place in the chain (base to tip), its name,
+# its settings' path in the configuration and its gains and bounds (``adaptation_rate_of``)
 
 
 def _lean(model):
@@ -202,6 +207,7 @@ def _lean(model):
             for j in g.joints
         ),
         thetas=tuple(b.theta for b in model.bodies),
+        fixed=tuple(-1 for _ in model.bodies),
         gravity=model.gravity,
         K_A=model.K_A,
     )
@@ -335,15 +341,16 @@ class ChainResult:
 
 
 @register_jitable
-def _chain(m, q, qd, w_r, a_r, K, tip, G):
+def _chain(m, q, qd, w_r, a_r, K, slots, adapted, G):
     """``rigid_chain`` on the lean constants: ``ChainResult``'s fields, in order.
 
     Zhu's open chain: the twists from the base to the tip through each joint's velocity
     transformation (``^k V = U_k^T ^(k-1) V + z_k qdot_k``), every link's required net
     force ``Y theta + K (V_r - V)`` (eq. 15 with [9]), then the force distribution from the
     tip to the base: what each link must receive is its own net force plus what it passes
-    to its child through the joint and the child's cylinder's barrel pin. ``tip``: the last
-    link's inertial parameters; ``G``: gravity [m/s^2].
+    to its child through the joint and the child's cylinder's barrel pin. Link ``k``'s
+    inertial parameters are ``adapted[slots[k]]`` where ``slots[k] >= 0`` (adaptation), else
+    the model's; ``G``: gravity [m/s^2].
     """
     n = len(m.links)
     zero = 0.0 * (q[0] + qd[0] + w_r[0] + a_r[0])  # of the arguments' type
@@ -392,8 +399,8 @@ def _chain(m, q, qd, w_r, a_r, K, tip, G):
             # d/dt R_k^T = -qdot_k J R_k^T, with the actual qdot_k
             dVrk = (du[0] - qd[k] * -ur[1], du[1] - qd[k] * ur[0], dwr + a_r[k])
         Yk = rigid_body_regressor(Vk[2], Vrk, dVrk, (sin(-phi) * G, -cos(-phi) * G))
-        if k == n - 1:
-            Fk = regressor_force(Yk, tip)
+        if slots[k] >= 0:
+            Fk = regressor_force(Yk, adapted[slots[k]])
         else:
             Fk = regressor_force(Yk, m.thetas[k])
         Fk = (
@@ -443,17 +450,28 @@ def _floats(values):
     return [float(v) for v in values]
 
 
-def rigid_chain(model: ControllerModel, q, qd, w_r, a_r, K, tip=None):
+def _slots(m, adapted):
+    """``_chain``'s ``slots, adapted`` from ``{link index: theta}`` (``None``: no link)."""
+    if not adapted:
+        return m.fixed, []
+    links = sorted(adapted)
+    slots = [-1 for _ in m.thetas]
+    for j, k in enumerate(links):
+        slots[k] = j
+    return tuple(slots), [tuple(map(float, adapted[k])) for k in links]
+
+
+def rigid_chain(model: ControllerModel, q, qd, w_r, a_r, K, adapted=None):
     """Every link's required net force and their distribution to the cylinders.
 
     ``w_r``/``a_r`` are the required joint rates and accelerations. With
     ``w_r = qd``, ``a_r = qdd`` and ``K = 0`` this is the inverse dynamics.
-    ``tip`` replaces the last link's inertial parameters (adaptation).
+    ``adapted``: ``{link index: theta}`` replacing those links' inertial parameters
+    (adaptation).
     """
     m = model.lean
-    tip = m.thetas[-1] if tip is None else tuple(tip)
     args = [list(map(float, v)) for v in (q, qd, w_r, a_r)]
-    return ChainResult(*_chain(m, *args, K, tip, m.gravity))
+    return ChainResult(*_chain(m, *args, K, *_slots(m, adapted), m.gravity))
 
 
 @register_jitable
@@ -477,25 +495,42 @@ def adaptation_rate_of(V, V_r, Y, theta, rho, low, high):
     )
 
 
-def adaptation_rate(chain: ChainResult, theta, adaptation):
-    """Zhu's P-function adaptation of the tip link: ``d theta_i/dt = rho_i s_i kappa_i``.
+@register_jitable
+def adaptation_rates_of(chain, slots, adapted, rho, low, high, out):
+    """``out[4 j : 4 j + 4]``: the rates of ``adapted[j]``, the parameters of the link ``k``
+    with ``slots[k] = j`` (``adaptation_rate_of`` with that link's ``rho[k]``, ``low[k]``,
+    ``high[k]``); ``chain``: ``ChainResult``'s fields."""
+    for k in range(len(slots)):
+        j = slots[k]
+        if j >= 0:
+            r = adaptation_rate_of(
+                chain[0][k], chain[1][k], chain[3][k], adapted[j], rho[k], low[k], high[k]
+            )
+            for i in range(4):
+                out[4 * j + i] = r[i]
 
-    ``s = Y^T (V_r - V)``; ``kappa_i = 0`` where ``theta_i`` sits on a bound
-    and ``s_i`` would push it out, else 1. With ``1/2 sum (theta_i -
-    theta_hat_i)^2 / rho_i`` added to its accompanying function, the
-    parameter-error terms cancel in its virtual-stability inequality.
+
+def adaptation_rate(chain: ChainResult, adapted, links):
+    """Zhu's P-function adaptation of each adapting link: ``d theta_i/dt = rho_i s_i kappa_i``.
+
+    ``s = Y^T (V_r - V)`` of that link; ``kappa_i = 0`` where ``theta_i`` sits on a bound
+    and ``s_i`` would push it out, else 1. With ``1/2 sum (theta_i - theta_hat_i)^2 /
+    rho_i`` of every adapting link added to the accompanying functions, the
+    parameter-error terms cancel in the virtual-stability inequality of each.
+    ``adapted``: ``{link index: theta}``; ``links``: their ``AdaptingLink`` settings.
+    Returns ``{link index: dtheta/dt}``.
     """
-    return list(
-        adaptation_rate_of(
-            chain.V[-1],
-            chain.V_r[-1],
-            chain.Y[-1],
-            theta,
-            adaptation.rho,
-            adaptation.theta_min,
-            adaptation.theta_max,
-        )
-    )
+    n = len(chain.V)
+    slots, thetas = [-1] * n, []
+    rho, low, high = [(0.0,) * 4] * n, [(0.0,) * 4] * n, [(0.0,) * 4] * n
+    for j, a in enumerate(sorted(links, key=lambda a: a.index)):
+        slots[a.index] = j
+        thetas.append(tuple(map(float, adapted[a.index])))
+        rho[a.index], low[a.index], high[a.index] = a.rho, a.theta_min, a.theta_max
+    fields = (chain.V, chain.V_r, chain.F_star, chain.Y)
+    out = np.zeros(4 * len(thetas))
+    adaptation_rates_of(fields, slots, thetas, rho, low, high, out)
+    return {k: list(out[4 * slots[k] : 4 * slots[k] + 4]) for k in adapted}
 
 
 def inverse_dynamics(model: ControllerModel, q, qd, qdd):
@@ -503,7 +538,7 @@ def inverse_dynamics(model: ControllerModel, q, qd, qdd):
     m = model.lean
     qd = list(map(float, qd))
     return _chain(
-        m, list(map(float, q)), qd, qd, list(map(float, qdd)), 0.0, m.thetas[-1], m.gravity
+        m, list(map(float, q)), qd, qd, list(map(float, qdd)), 0.0, m.fixed, m.thetas, m.gravity
     )[4]
 
 
@@ -540,12 +575,12 @@ def forward_dynamics_of(m, q, qd, f_c):
     """``forward_dynamics`` on the lean constants."""
     n = len(m.links)
     still = [0.0 for _ in range(n)]
-    b = _chain(m, q, qd, qd, still, 0.0, m.thetas[-1], m.gravity)[4]
+    b = _chain(m, q, qd, qd, still, 0.0, m.fixed, m.thetas, m.gravity)[4]
     A = np.empty((n, n))
     for j in range(n):
         e = [0.0 for _ in range(n)]
         e[j] = 1.0
-        column = _chain(m, q, still, still, e, 0.0, m.thetas[-1], 0.0)[4]
+        column = _chain(m, q, still, still, e, 0.0, m.fixed, m.thetas, 0.0)[4]
         for i in range(n):
             A[i, j] = column[i]
     r = np.empty(n)
@@ -579,12 +614,13 @@ class Required:
 
 
 @register_jitable
-def required_tuple(m, kin, q, qd, d, friction_at_required, tip):
+def required_tuple(m, kin, q, qd, d, friction_at_required, slots, adapted):
     """``required``'s fields as plain lists: the controllers' per-step path.
 
     ``m``: ``model.lean``; ``kin``: each cylinder's ``piston(q)``; ``d``:
-    ``x_d, xdot_d, xddot_d`` (``3 n`` values, each for every cylinder in turn); ``tip``: the
-    last link's inertial parameters. The chain comes as ``ChainResult``'s fields, in order.
+    ``x_d, xdot_d, xddot_d`` (``3 n`` values, each for every cylinder in turn);
+    ``slots``/``adapted``: the adapting links' parameters (``_chain``). The chain comes as
+    ``ChainResult``'s fields, in order.
     """
     n = len(m.cylinders)
     x = []
@@ -600,7 +636,7 @@ def required_tuple(m, kin, q, qd, d, friction_at_required, tip):
         xr.append(xrk)
         w.append(wk)
         a.append(ak)
-    chain = _chain(m, q, qd, w, a, m.K_A, tip, m.gravity)
+    chain = _chain(m, q, qd, w, a, m.K_A, slots, adapted, m.gravity)
     f_c = chain[4]
     f_pr = []
     for k in range(n):
@@ -623,52 +659,59 @@ def pistons(m, q):
     return [m.cylinders[k].link.piston(q[k]) for k in range(len(q))]
 
 
-def required(model: ControllerModel, q, qd, x_d, xd_d, xdd_d, friction_at_required=False, tip=None):
+def required(
+    model: ControllerModel, q, qd, x_d, xd_d, xdd_d, friction_at_required=False, adapted=None
+):
     """Required velocities (piston space, then joints) and forces, eqs. 16 and [9].
 
     Friction is compensated at the actual piston velocity (eq. 16 with eq. 5),
     or, with ``friction_at_required``, at the required one. The second keeps
     sensor noise out of ``f_pr`` and keeps Lemma 1's inequality: friction is
     monotone in velocity, so ``(xdot_r - xdot)(Y_f(xdot_r) - Y_f(xdot)) theta_f >= 0``
-    only adds dissipation to eq. 27.
+    only adds dissipation to eq. 27. ``adapted``: ``{link index: theta}`` (``rigid_chain``).
     """
     m = model.lean
     q, qd = list(map(float, q)), list(map(float, qd))
     d = _floats([*x_d, *xd_d, *xdd_d])
-    tip = m.thetas[-1] if tip is None else tuple(tip)
-    return _as_required(required_tuple(m, pistons(m, q), q, qd, d, friction_at_required, tip))
+    fields = required_tuple(m, pistons(m, q), q, qd, d, friction_at_required, *_slots(m, adapted))
+    return _as_required(fields)
 
 
 @register_jitable
-def required_along_tuple(m, eps, q, qd, qdd, d, tip, dtip):
-    """``required_along``'s fields as plain lists (see ``required_tuple``)."""
+def required_along_tuple(m, eps, q, qd, qdd, d, slots, adapted, rates):
+    """``required_along``'s fields as plain lists (see ``required_tuple``); ``rates``: the
+    adapted parameters' rates, ``adapted``'s entry by entry."""
     n = len(m.cylinders)
     qe = [q[k] + eps * qd[k] for k in range(n)]
     qde = [qd[k] + eps * qdd[k] for k in range(n)]
     de = [d[i] + eps * d[n + i] for i in range(3 * n)]
     kin = pistons(m, qe)
-    tip = (
-        tip[0] + eps * dtip[0],
-        tip[1] + eps * dtip[1],
-        tip[2] + eps * dtip[2],
-        tip[3] + eps * dtip[3],
-    )
-    return required_tuple(m, kin, qe, qde, de, False, tip)
+    moved = [
+        (
+            adapted[j][0] + eps * rates[j][0],
+            adapted[j][1] + eps * rates[j][1],
+            adapted[j][2] + eps * rates[j][2],
+            adapted[j][3] + eps * rates[j][3],
+        )
+        for j in range(len(adapted))
+    ]
+    return required_tuple(m, kin, qe, qde, de, False, slots, moved)
 
 
-def required_along(model: ControllerModel, eps, q, qd, qdd, desired, tip=None, dtip=None):
+def required_along(model: ControllerModel, eps, q, qd, qdd, desired, adapted=None, rates=None):
     """``required`` at the state moved by ``eps`` along its time derivative.
 
     ``desired`` is ``[x_d, xdot_d, xddot_d, xdddot_d]`` (``4 n`` values), so each
     reference moves along the next derivative; with ``eps = i h`` this is the
-    complex step of the ideal controller. Without ``tip`` the model's own
-    parameters are used, and they do not move.
+    complex step of the ideal controller. ``adapted``/``rates``: ``{link index: theta}``
+    and ``{link index: dtheta/dt}`` of the adapting links; the other links keep the
+    model's own parameters, and they do not move.
     """
     m = model.lean
-    if tip is None:
-        tip, dtip = m.thetas[-1], (0.0, 0.0, 0.0, 0.0)
+    slots, thetas = _slots(m, adapted)
+    moving = [tuple(map(float, rates[k])) for k in sorted(adapted)] if adapted else []
     args = [_floats(v) for v in (q, qd, qdd, desired)]
-    return _as_required(required_along_tuple(m, eps, *args, tuple(tip), tuple(dtip)))
+    return _as_required(required_along_tuple(m, eps, *args, slots, thetas, moving))
 
 
 @register_jitable

@@ -21,7 +21,12 @@ import csv
 
 import numpy as np
 
-from drake_crane.control.controller import THETA_FIELDS, sampled_state_fields
+from drake_crane.control.controller import (
+    THETA_FIELDS,
+    adapting_links,
+    sampled_state_fields,
+    theta_fields,
+)
 from drake_crane.control.controllers import controller_for
 from drake_crane.control.setups import setup_for
 from drake_crane.loop.run import Results
@@ -87,7 +92,8 @@ def _field_unit(field: str, commands, names) -> str:
         base = field.removesuffix(suffix)
         if base != field and base in FIELD_UNITS:
             return FIELD_UNITS[base] + rate
-    return FIELD_UNITS.get(field) or THETA_UNITS.get(field, "")
+    theta = [u for f, u in THETA_UNITS.items() if field.endswith(f"_{f}")]  # <link>_theta_m
+    return FIELD_UNITS.get(field) or (theta[0] if theta else "")
 
 
 def _plant_rows(plant):
@@ -113,13 +119,14 @@ def _known(results: Results, plant) -> dict:
         return [(f, _field_unit(f, commands, cylinders)) for f in names]
 
     plugin = controller_for(results.config.controller)
+    adapting = adapting_links(results.config)
     rows = {
         "plant_state": _plant_rows(plant),
         "desired": [(f"{c}_{n}", u) for n, u in DESIRED for c in cylinders],
         "tool_desired": list(TOOL),
         "control": fields(plugin.log_fields(setup, cylinders)),
-        "controller_state": fields(sampled_state_fields(setup, cylinders)),
-        "adapted_parameters": fields(THETA_FIELDS),
+        "controller_state": fields(sampled_state_fields(setup, cylinders, adapting)),
+        "adapted_parameters": fields(theta_fields(adapting)),
         "valve": [(f"{c}_{u}", COMMAND_UNIT) for c in cylinders for u in commands],
         **{k: list(v) for k, v in SUPPLY_ROWS.items()},
     }

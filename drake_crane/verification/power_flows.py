@@ -757,8 +757,13 @@ class PowerFlowRecorder(LeafSystem):
         self._desired = self.DeclareVectorInputPort("desired_piston", 4 * n)
         self._supply = self.DeclareVectorInputPort("supply_pressure", 1)
         self._theta = self._required = None
-        if config.controller.adaptation.enabled:
-            self._theta = self.DeclareVectorInputPort("adapted_parameters", 4)
+        # the adapting links as configured: ``(field, link index, rho, theta_min, theta_max)``
+        a = config.controller.adaptation
+        links = tuple(j.child for j in self.geometry.joints)
+        self.adapting = a.entries(links) if a.enabled else ()
+        if self.adapting:
+            size = 4 * len(self.adapting)
+            self._theta = self.DeclareVectorInputPort("adapted_parameters", size)
         if config.mode == "realistic":  # what the sampled controller holds, by its ports
             port = handles.controller.GetOutputPort("required")
             self._required = self.DeclareVectorInputPort("required", port.size())
@@ -798,14 +803,19 @@ class PowerFlowRecorder(LeafSystem):
         """The controller's required quantities: ``(Required, rows, theta_hat)`` or ``None``.
 
         ``rows`` per cylinder: ``(xdot_r, f_cr, f_pr, refs)`` with the set-up's
-        references; ``theta_hat``: the tip link's adapted parameters, or ``None`` without
-        adaptation.
+        references; ``theta_hat``: ``{link index: its adapted parameters}`` (empty without
+        adaptation).
         """
         n = self.flows.n
-        theta = None if self._theta is None else tuple(self._theta.Eval(context))
+        theta = {}
+        if self._theta is not None:
+            values = self._theta.Eval(context)
+            theta = {e[1]: tuple(values[4 * j : 4 * j + 4]) for j, e in enumerate(self.adapting)}
         if self._required is None:
             d = self._desired.Eval(context)
-            req = vdc.required(self.model, q, qd, d[0:n], d[n : 2 * n], d[2 * n : 3 * n], tip=theta)
+            req = vdc.required(
+                self.model, q, qd, d[0:n], d[n : 2 * n], d[2 * n : 3 * n], adapted=theta
+            )
             refs = self.law.references(req.f_pr, req.xdot_r, self._supply.Eval(context)[0])
             rows = [
                 (req.xdot_r[k], req.chain.f_c[k], req.f_pr[k], tuple(refs[k])) for k in range(n)
@@ -821,7 +831,7 @@ class PowerFlowRecorder(LeafSystem):
         q_k = [cyls[k].joint_angle(x[k]) for k in range(n)]
         qd_k = [xdot[k] / cyls[k].piston(q_k[k])[1] for k in range(n)]
         d = self.path.piston(t_k)
-        req = vdc.required(self.model, q_k, qd_k, *d[:3], friction_at_required=True, tip=theta)
+        req = vdc.required(self.model, q_k, qd_k, *d[:3], friction_at_required=True, adapted=theta)
         held = self._required.Eval(context)
         width = len(held) // n
         rows = [
@@ -926,13 +936,12 @@ class PowerFlowRecorder(LeafSystem):
             y[L[f"{joint}.F_scale"]] = size
         for k, (body, V, V_r) in enumerate(zip(self.truth.bodies, s.V, s.V_r), start=1):
             y[L[f"O{k}.v"]], y[L[f"O{k}.dissipation"]] = rigid_body_terms(body, V, V_r, self.K_A)
-        if theta is not None:
-            # Zhu's parameter-error term of the adapting tip link:
+        for _, k, rho, _, _ in self.adapting:
+            # Zhu's parameter-error term of each adapting link, with its configured gains:
             # 1/2 sum (theta_hat_i - theta_i)^2 / rho_i.
-            rho = self.config.controller.adaptation.rho
-            true = self.truth.bodies[-1].theta
-            y[L[f"O{flows.n}.v"]] += 0.5 * sum(
-                (a - b) ** 2 / r for a, b, r in zip(theta, true, rho)
+            true = self.truth.bodies[k].theta
+            y[L[f"O{k + 1}.v"]] += 0.5 * sum(
+                (a - b) ** 2 / r for a, b, r in zip(theta[k], true, rho)
             )
         h = self.config.hydraulics
         for k, ((name, cyl), gains) in enumerate(zip(self.config.cylinders(), self.gains)):

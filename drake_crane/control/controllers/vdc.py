@@ -17,6 +17,7 @@ from drake_crane.config import (
     FrictionConfig,
     Settings,
     check_payload,
+    crane_links,
     positive,
     require,
     section,
@@ -50,14 +51,27 @@ def _extension_gains() -> VdcGains:
 
 
 @dc.dataclass
+class LinkAdaptation:
+    """One adapting link, by the crane's name for it (``crane_links``: the 2-DOF crane's
+    ``lift_boom``, ``tilt_boom``; the 3-DOF one adds ``extension``), with its own gains and
+    box in its own frame; one left empty is the adaptation's ``rho``, ``theta_min`` or
+    ``theta_max``."""
+
+    link: str = ""
+    rho: list[float] = dc.field(default_factory=list)
+    theta_min: list[float] = dc.field(default_factory=list)
+    theta_max: list[float] = dc.field(default_factory=list)
+
+
+@dc.dataclass
 class AdaptationConfig:
-    """Inertial adaptation of the tip link (the tilt boom O2 of the 2-DOF crane), which
-    carries the payload (Zhu's P-function projection).
+    """Inertial adaptation of the links (Zhu's P-function projection): with ``links`` empty
+    the tip link alone (the tilt boom O2 of the 2-DOF crane), which carries the payload.
 
     ``d theta_i / dt = rho_i s_i kappa_i`` with ``s = Y^T (V_r - V)`` and
-    ``theta = (m [kg], m c_x [kg m], m c_z [kg m], I_o [kg m^2])`` in its
-    frame; the projection ``kappa`` keeps each ``theta_i`` inside
-    ``[theta_min_i, theta_max_i]``. The default box spans the tilt boom with
+    ``theta = (m [kg], m c_x [kg m], m c_z [kg m], I_o [kg m^2])`` of each adapting link in
+    its frame; the projection ``kappa`` keeps each ``theta_i`` inside
+    ``[theta_min_i, theta_max_i]``. The default box spans the 2-DOF tilt boom with
     no payload up to beyond the rated 475 kg at the tool point.
     """
 
@@ -65,6 +79,74 @@ class AdaptationConfig:
     rho: list[float] = dc.field(default_factory=lambda: [2.0e3, 4.0e3, 1.5e3, 8.0e3])
     theta_min: list[float] = dc.field(default_factory=lambda: [30.0, 15.0, 5.0, 20.0])
     theta_max: list[float] = dc.field(default_factory=lambda: [700.0, 1400.0, 550.0, 3000.0])
+    links: list[LinkAdaptation] = dc.field(default_factory=list)
+
+    def entries(self, links) -> tuple:
+        """``(field, link index, rho, theta_min, theta_max)`` of each adapting link, base to
+        tip, validated against the crane's ``links`` (its link names, base to tip), whether or
+        not ``enabled``; ``field``: where the settings are (``controller.adaptation...``)."""
+        where = "controller.adaptation"
+        if not self.links:
+            return (_entry(where, len(links) - 1, self.rho, self.theta_min, self.theta_max),)
+        found = {}
+        for i, e in enumerate(self.links):
+            field = f"{where}.links[{i}]"
+            require(
+                e.link in links,
+                f"{field}.link",
+                e.link,
+                f"a link of this crane ({', '.join(links)})",
+            )
+            k = links.index(e.link)
+            require(k not in found, f"{field}.link", e.link, "named once in links")
+            found[k] = _entry(
+                field,
+                k,
+                e.rho or self.rho,
+                e.theta_min or self.theta_min,
+                e.theta_max or self.theta_max,
+            )
+        return tuple(found[k] for k in sorted(found))
+
+    def adapting(self, links, bodies) -> tuple:
+        """Each adapting link's ``vdc.AdaptingLink``, base to tip; ``bodies``: the
+        controller's ``BodyParams`` per link, whose parameters (where adaptation starts) must
+        lie inside each adapting link's box: the projection holds an estimate there, and
+        Zhu's stability argument needs the true parameters inside it."""
+        if not self.enabled:
+            return ()
+        out = []
+        for field, k, rho, low, high in self.entries(links):
+            nominal = bodies[k].theta
+            for i in range(4):
+                what = f"the controller's nominal {THETA_NAMES[i]} of {links[k]} = {nominal[i]:.6g}"
+                require(low[i] <= nominal[i], f"{field}.theta_min[{i}]", low[i], f"<= {what}")
+                require(nominal[i] <= high[i], f"{field}.theta_max[{i}]", high[i], f">= {what}")
+            out.append(vdc.AdaptingLink(k, links[k], field, tuple(rho), tuple(low), tuple(high)))
+        return tuple(out)
+
+
+THETA_NAMES = ("m [kg]", "m c_x [kg m]", "m c_z [kg m]", "I_o [kg m^2]")
+
+
+def _entry(field, k, rho, low, high):
+    """One adapting link's settings, checked: four numbers each, ``rho > 0``, ``min < max``."""
+    require(
+        len(rho) == 4 and all(r > 0 for r in rho),
+        f"{field}.rho",
+        rho,
+        "four adaptation gains > 0 (m, m c_x, m c_z, I_o)",
+    )
+    for name, values in (("theta_min", low), ("theta_max", high)):
+        require(len(values) == 4, f"{field}.{name}", values, "four numbers")
+    for i in range(4):
+        require(
+            low[i] < high[i],
+            f"{field}.theta_min[{i}]",
+            low[i],
+            f"< {field}.theta_max[{i}] = {high[i]}",
+        )
+    return field, k, rho, low, high
 
 
 @dc.dataclass
@@ -122,22 +204,8 @@ class Vdc(Settings):
         for name, _ in config.cylinders():
             self.gains(name), self.model_friction(name)
         a = self.adaptation
-        require(
-            len(a.rho) == 4 and all(r > 0 for r in a.rho),
-            "controller.adaptation.rho",
-            a.rho,
-            "four adaptation gains > 0 (m, m c_x, m c_z, I_o)",
-        )
-        for name in ("theta_min", "theta_max"):
-            values = getattr(a, name)
-            require(len(values) == 4, f"controller.adaptation.{name}", values, "four numbers")
-        for i in range(4):
-            require(
-                a.theta_min[i] < a.theta_max[i],
-                f"controller.adaptation.theta_min[{i}]",
-                a.theta_min[i],
-                f"< controller.adaptation.theta_max[{i}] = {a.theta_max[i]}",
-            )
+        _entry("controller.adaptation", 0, a.rho, a.theta_min, a.theta_max)
+        a.entries(crane_links(config.crane.urdf))
 
 
 def _per_cylinder(settings, name, prefix):
