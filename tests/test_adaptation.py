@@ -3,6 +3,7 @@ adapting links as Python, compiled and complex step, its projection, what it doe
 wrong model, its checks and its configuration's errors."""
 
 import dataclasses as dc
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -238,25 +239,14 @@ def _verify(links, monkeypatch=None, flipped=None):
     return verify(c).report
 
 
-TWO_LINKS = """\
-controller:
-  adaptation:
-    enabled: true
-    links:
-      - link: lift_boom
-      - link: tilt_boom
-"""
-
-
-def test_verify_passes_with_both_booms_adapting(tmp_path, capsys):
-    """README's command: ``drake-crane verify --mode ideal`` with both booms adapting (each
-    boom's accompanying function with its own parameter-error term) passes every check."""
-    path = tmp_path / "two_links.yaml"
-    path.write_text(TWO_LINKS)
-    argv = ["verify", "--mode", "ideal", "--config", str(path), "--tf", "2.5", "--stop-time", "0.3"]
-    code = main(argv)
+def test_verify_passes_with_both_booms_adapting(capsys):
+    """The docs' command, both booms adapting (each boom's accompanying function with its own
+    parameter-error term): ``drake-crane verify --mode ideal --config
+    docs/adaptation/two_links.yaml`` passes every check (shortened to 0.3 s)."""
+    path = Path(__file__).resolve().parents[1] / "docs/adaptation/two_links.yaml"
+    code = main(["verify", "--mode", "ideal", "--config", str(path), "--stop-time", "0.3"])
     out = capsys.readouterr().out
-    assert code == 0 and "smimo / ideal / t_f = 2.5 s: PASSED" in out, out
+    assert code == 0 and "smimo / ideal / t_f = 5 s: PASSED" in out, out
 
 
 @pytest.mark.parametrize("flipped", [None, "lift_boom", "tilt_boom"])
