@@ -29,6 +29,14 @@ COMMANDS = {
     "simulate": ("drake_crane.cli.simulate", "run one closed-loop simulation"),
     "robustness": ("drake_crane.cli.robustness", "run the robustness scenarios against nominal"),
     "sweep": ("drake_crane.cli.sweep", "run a grid or Monte-Carlo sweep over configuration fields"),
+    "pareto": (
+        "drake_crane.cli.pareto",
+        "energy against tracking over the SMIMO design: the non-dominated set per t_f",
+    ),
+    "monte-carlo": (
+        "drake_crane.cli.monte_carlo",
+        "the tracking and energy distributions under uncertain plant parameters",
+    ),
     "reproduce": (
         "drake_crane.cli.reproduce",
         "run the paper's six experiments: Tables II and III",

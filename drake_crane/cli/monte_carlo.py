@@ -1,0 +1,107 @@
+"""``drake-crane monte-carlo``: tracking and energy under uncertain plant parameters, on Dask."""
+
+import sys
+import time
+from pathlib import Path
+
+from drake_crane.cli.options import (
+    Output,
+    add_options,
+    check_out,
+    dumps,
+    holding_out,
+    positive_int,
+    quiet,
+)
+from drake_crane.studies.cluster import DEFAULT_WORKERS, dask_executor
+from drake_crane.studies.monte_carlo import (
+    FIGURE,
+    SPEC_YAML,
+    SUMMARY,
+    TABLE,
+    completed,
+    load_study,
+    run_monte_carlo,
+    study_rows,
+    summarise,
+)
+from drake_crane.studies.outputs import atomic_path, write_atomic
+from drake_crane.studies.pool import WorkersLost
+from drake_crane.viz.studies import monte_carlo_figure
+
+OUT = Output("dir", f"write {TABLE} (resumable), {SUMMARY} and {FIGURE} here", required=True)
+
+
+def add_arguments(parser):
+    parser.add_argument(
+        "--spec",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help=f"the study's sweep spec (default: the package's {SPEC_YAML.name})",
+    )
+    parser.add_argument(
+        "--samples", type=positive_int, default=None, metavar="N", help="runs (default 1000)"
+    )
+    add_options(parser, "stop_time", "json", "quiet", out=OUT)
+    parser.add_argument(
+        "--jobs",
+        type=positive_int,
+        default=DEFAULT_WORKERS,
+        metavar="N",
+        help=f"Dask worker processes of the local cluster (default {DEFAULT_WORKERS})",
+    )
+    parser.add_argument(
+        "--scheduler", default=None, help="run on the Dask cluster at tcp://HOST:PORT instead"
+    )
+
+
+def run(args) -> int:
+    extra = {} if args.stop_time is None else {"simulation.stop_time": args.stop_time}
+    spec, distributions = load_study(args.spec, samples=args.samples, extra=extra)
+    check_out(args, (TABLE, SUMMARY, FIGURE))
+    out = args.out
+    start = time.perf_counter()
+    with holding_out(args):
+        try:
+            with dask_executor(args.jobs, args.scheduler) as executor:
+                show = not quiet(args) and sys.stderr.isatty()
+                nominal, ran = run_monte_carlo(spec, out, executor, progress=show)
+        except KeyboardInterrupt:
+            print(
+                f"drake-crane: monte-carlo interrupted; rerun to resume from {out}", file=sys.stderr
+            )
+            return 130
+        except WorkersLost as e:
+            raise WorkersLost(f"monte-carlo stopped ({e}); rerun to resume from {out}") from None
+        report = summarise(spec, distributions, nominal, out / TABLE)
+        report.update(ran=ran, wall_s=time.perf_counter() - start, workers=args.jobs)
+        write_atomic(out / SUMMARY, dumps(report, indent=1) + "\n")
+        _, indicator_s, energy_kJ = completed(study_rows(spec, out / TABLE))
+        with atomic_path(out / FIGURE) as tmp:
+            monte_carlo_figure(report, indicator_s, energy_kJ).savefig(tmp)
+    if args.json:
+        print(dumps(report))
+        return 0
+    p_i, p_e, nom = (
+        report["percentiles"]["indicator_s"],
+        report["percentiles"]["energy_kJ"],
+        report["nominal"],
+    )
+    print(
+        f"{report['cases']} runs in {out / TABLE} ({ran} run now) in {report['wall_s']:.0f} s: "
+        f"{report['healthy']} healthy ({100 * report['healthy_share']:.1f} %), "
+        f"{report['completed']} completed"
+    )
+    if p_i:
+        print(
+            "worst indicator [ms]: "
+            + ", ".join(f"{k} {1e3 * v:.3f}" for k, v in p_i.items())
+            + f" (nominal {1e3 * nom['indicator_s']:.3f})"
+        )
+        print(
+            "eq. 33 energy [kJ]: "
+            + ", ".join(f"{k} {v:.3f}" for k, v in p_e.items())
+            + f" (nominal {nom['energy_kJ']:.3f})"
+        )
+    return 0
