@@ -11,6 +11,7 @@ import contextlib
 import importlib
 import importlib.metadata
 import io
+import json
 import re
 import subprocess
 from pathlib import Path
@@ -149,6 +150,18 @@ def _verify_realistic(out, tmp):
     assert "FAILED" in out and "--attribute" in out
 
 
+def _study(name, cases):
+    """A design study's table of ``cases`` rows, its JSON summary and its PNG figure."""
+
+    def check(out, tmp):
+        assert f"{cases} " in out and "healthy" in out, out
+        assert len((tmp / f"{name}.csv").read_text().splitlines()) == 1 + cases
+        assert json.loads((tmp / f"{name}.json").read_text())["cases"] == cases
+        assert (tmp / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    return check
+
+
 # command -> (argv replacing it, slow, check(stdout, tmp)); "OUT" is the temporary directory.
 RUNS = {
     "drake-crane reproduce --out docs/reproduce": (
@@ -237,6 +250,27 @@ RUNS = {
         None,
         False,
         None,
+    ),
+    # the design studies, shortened: two points per t_f (pareto), four runs (monte-carlo)
+    "drake-crane pareto --out pareto": (
+        ["pareto", "--cases", "2", "--stop-time", "0.3", "--quiet", "--out", "OUT"],
+        True,
+        _study("pareto", 6),
+    ),
+    "drake-crane pareto --cases 8 --out docs/studies/pareto": (
+        ["pareto", "--cases", "2", "--stop-time", "0.3", "--quiet", "--out", "OUT"],
+        True,
+        _study("pareto", 6),
+    ),
+    "drake-crane monte-carlo --out monte_carlo": (
+        ["monte-carlo", "--samples", "4", "--stop-time", "0.3", "--quiet", "--out", "OUT"],
+        True,
+        _study("monte_carlo", 4),
+    ),
+    "drake-crane monte-carlo --samples 40 --out docs/studies/monte_carlo": (
+        ["monte-carlo", "--samples", "4", "--stop-time", "0.3", "--quiet", "--out", "OUT"],
+        True,
+        _study("monte_carlo", 4),
     ),
     # the benchmark's CLI is checked by its --smoke run in CI; the study by its own tests
     "python benchmarks/bench_closed_loop.py [--json] [--repeats N]": (None, False, None),

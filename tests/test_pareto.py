@@ -116,7 +116,7 @@ def test_bad_input_is_one_line_before_any_run(argv, words, tmp_path, capsys, mon
             "valve.nonsense: not a configuration",
         ),
         (("k_f_scale: [0.5, 2.0]", "k_f_scale: [2.0, 0.5]"), "design.k_f_scale = [2.0, 0.5]"),
-        (("valve: smimo", "valve: four_way"), "valve = four_way: the floor and k_f are SMIMO's"),
+        (("valve: smimo", "valve: four_way"), "valve = four_way: has no meter_out_pressure"),
         (("t_f: [2.5]", "t_f: [-1.0]"), "trajectory.t_f"),
         (("seed: 1", "seed: 1\nmargin: 3"), "pareto design: unknown key margin"),
     ],
@@ -176,6 +176,7 @@ def test_tiny_run_on_two_dask_workers(tmp_path, capsys):
         margin = float(r["hydraulics.supply_pressure"]) - entry["peak_pressure"]
         assert 5.0e6 <= margin <= 1.0e7
     assert 1.0e6 < entry["peak_pressure"] < 1.9e7
+    assert entry["cpu_s_per_case"] > 0 and entry["sim_s_per_case"] == pytest.approx(0.3)
     _check_front(report, rows)
     assert entry["paper"]["on_front"] == (entry["paper"]["dominated_by"] == 0)
 

@@ -29,7 +29,9 @@ from drake_crane.studies.outputs import atomic_path, write_atomic
 from drake_crane.studies.pool import WorkersLost
 from drake_crane.viz.studies import monte_carlo_figure
 
-OUT = Output("dir", f"write {TABLE} (resumable), {SUMMARY} and {FIGURE} here", required=True)
+OUT = Output(
+    "dir", f"write {TABLE} (resumable), {SUMMARY} and {FIGURE} here (default: ./monte_carlo)"
+)
 
 
 def add_arguments(parser):
@@ -59,6 +61,8 @@ def add_arguments(parser):
 def run(args) -> int:
     extra = {} if args.stop_time is None else {"simulation.stop_time": args.stop_time}
     spec, distributions = load_study(args.spec, samples=args.samples, extra=extra)
+    if args.out is None:
+        args.out = Path("monte_carlo")
     check_out(args, (TABLE, SUMMARY, FIGURE))
     out = args.out
     start = time.perf_counter()

@@ -28,7 +28,7 @@ from drake_crane.studies.pareto import (
 from drake_crane.studies.pool import WorkersLost
 from drake_crane.viz.studies import pareto_figure
 
-OUT = Output("dir", f"write {TABLE} (resumable), {SUMMARY} and {FIGURE} here", required=True)
+OUT = Output("dir", f"write {TABLE} (resumable), {SUMMARY} and {FIGURE} here (default: ./pareto)")
 
 
 def add_arguments(parser):
@@ -74,6 +74,8 @@ def _line(entry) -> str:
 def run(args) -> int:
     extra = {} if args.stop_time is None else {"simulation.stop_time": args.stop_time}
     design = load_design(args.design, cases=args.cases, extra=extra)
+    if args.out is None:
+        args.out = Path("pareto")
     check_out(args, (TABLE, SUMMARY, FIGURE))
     out = args.out
     start = time.perf_counter()

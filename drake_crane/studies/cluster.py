@@ -3,8 +3,8 @@
 ``pareto`` and ``monte-carlo`` run their cases through ``drake_crane.studies.sweep``
 on the executor of a Dask ``Client``: by default a ``LocalCluster`` of ``workers``
 worker processes with one thread each (Drake and numba hold the GIL; one case per
-core), on the loopback interface and without a dashboard, so that nothing listens
-beyond this machine; or the cluster at ``scheduler`` (``tcp://HOST:PORT``).
+core), its scheduler, workers and HTTP server on the loopback interface at free ports,
+so that nothing listens beyond this machine; or the cluster at ``scheduler`` (``tcp://HOST:PORT``).
 """
 
 import contextlib
@@ -47,7 +47,7 @@ def dask_executor(workers=DEFAULT_WORKERS, scheduler=None):
             threads_per_worker=1,
             processes=True,
             host="127.0.0.1",
-            dashboard_address=None,
+            dashboard_address="127.0.0.1:0",  # its HTTP server on loopback, any free port
             silence_logs=logging.CRITICAL,
         ) as cluster,
         Client(cluster) as client,

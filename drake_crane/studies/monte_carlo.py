@@ -10,6 +10,7 @@ nominal run (the spec's ``set`` alone) beside them, and each drawn field's rank 
 with both (Spearman's, ties averaged).
 """
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -46,9 +47,17 @@ def load_study(path=None, samples=None, extra=None, max_cases=MAX_CASES):
     return spec, raw["monte_carlo"]["fields"]
 
 
+def timed_case(base_text, overrides) -> dict:
+    """``case.run_case`` with the worker's CPU time for it (``cpu_s``): the cost of a case on
+    one core whatever else the machine runs."""
+    start = time.process_time()
+    row = run_case(base_text, overrides)
+    return {**row, "cpu_s": time.process_time() - start}
+
+
 def nominal_run(spec, executor) -> dict:
     """The spec's ``set`` alone (every drawn field at the base's value), on ``executor``."""
-    row = executor.submit(run_case, spec.base_text, spec.fixed).result()
+    row = executor.submit(timed_case, spec.base_text, spec.fixed).result()
     if row["status"] != "ok":
         raise ConfigError(f"monte-carlo spec: the nominal run failed: {row['message']}")
     return row
@@ -107,6 +116,7 @@ def summarise(spec, distributions, nominal, table) -> dict:
         "distributions": distributions,
         "wall_s_per_case": float(np.median([float(r["wall_time_s"]) for r in ok])) if ok else None,
         "sim_s_per_case": float(nominal["sim_time_s"]),
+        "cpu_s_per_case": nominal["cpu_s"],
     }
     for key, values in (("indicator_s", indicator_s), ("energy_kJ", energy_kJ)):
         report.setdefault("percentiles", {})[key] = (

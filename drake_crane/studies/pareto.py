@@ -27,6 +27,7 @@ tracking indicator ``|dx_max| / |v_max|``. Only healthy completed runs
 
 import dataclasses as dc
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -137,8 +138,11 @@ def load_design(path=None, text=None, cases=None, extra=None) -> Design:
             f"per t_f ({MAX_CASES} in all)"
         )
     config = configure(design.base_text, design.nominal(design.t_fs[0]))
-    if config.valve.name != "smimo":
-        raise ConfigError(f"valve = {config.valve.name}: the floor and k_f are SMIMO's; use smimo")
+    if not hasattr(config.valve, "meter_out_pressure"):
+        raise ConfigError(
+            f"valve = {config.valve.name}: has no meter_out_pressure; the floor and k_f are "
+            "SMIMO's (valve: smimo)"
+        )
     varied = set(fixed) & set(_fields(design))
     if varied:
         raise ConfigError(f"pareto design set.{sorted(varied)[0]}: the design varies it")
@@ -206,11 +210,15 @@ def case_overrides(design, point, t_f, peak_pressure) -> dict:
 
 
 def reference_run(base_text, overrides) -> dict:
-    """The paper's tuning at one ``t_f`` (a worker's task): its table row and the peak of its
-    chamber pressures, ``p_L``, from which the supply margin is measured."""
+    """The paper's tuning at one ``t_f`` (a worker's task): its table row, the peak of its
+    chamber pressures, ``p_L``, from which the supply margin is measured, and the worker's
+    CPU time for the case (``cpu_s``: configuring, building and simulating it), the cost of
+    a case on one core whatever else the machine runs."""
+    start = time.process_time()
     results = simulate(configure(base_text, overrides))
     peak = max(float(np.max(results.logs[f"{n}_pressures"])) for n in results.names)
-    return {"status": "ok", "peak_pressure": peak, **flat_metrics(results)}
+    row = flat_metrics(results)
+    return {"status": "ok", "peak_pressure": peak, "cpu_s": time.process_time() - start, **row}
 
 
 def reference_runs(design, executor) -> dict:
@@ -346,6 +354,7 @@ def summarise(design, spec, refs, table) -> dict:
                 "peak_pressure": ref["peak_pressure"],
                 "wall_s_per_case": float(np.median(walls)) if walls else None,
                 "sim_s_per_case": float(ref["sim_time_s"]),
+                "cpu_s_per_case": ref["cpu_s"],
                 "paper": {
                     "energy_kJ": paper[0],
                     "indicator_s": paper[1],

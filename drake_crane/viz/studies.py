@@ -2,6 +2,7 @@
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import LogFormatter
 
 from drake_crane.viz.style import COLOURS, DPI, REFERENCE
 
@@ -32,6 +33,9 @@ def pareto_figure(report, points) -> Figure:
             color=REFERENCE,
             label=f"paper's tuning ({verdict})",
         )
+        ax.set_xscale("log")  # the front spans a few ms, the detuned cases tens
+        ax.xaxis.set_major_formatter(LogFormatter(labelOnlyBase=False))
+        ax.xaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(1, 0.5)))
         ax.set_xlabel("worst indicator |dx_max|/|v_max| [ms]")
         ax.set_ylabel("eq. 33 energy [kJ]")
         ax.set_title(
