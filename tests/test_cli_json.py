@@ -53,6 +53,8 @@ EVERY = {
     "animate": ["animate", "--out", "run.html", *SHORT],
     "inspect": ["inspect", "--json"],
     "linearize": ["linearize", "--valve", "four_way"],
+    "pareto": ["pareto", "--cases", "1", "--out", "pareto", *SHORT],
+    "monte-carlo": ["monte-carlo", "--samples", "2", "--out", "mc", *SHORT],
 }
 
 
