@@ -3,6 +3,7 @@ adapting links as Python, compiled and complex step, its projection, what it doe
 wrong model, its checks and its configuration's errors."""
 
 import dataclasses as dc
+import json
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ from drake_crane.cli.main import main
 from drake_crane.config import ConfigError, CraneConfig, load_config
 from drake_crane.control import compiled, vdc
 from drake_crane.control.controller import THETA_FIELDS
-from drake_crane.control.controllers.vdc import AdaptationConfig, LinkAdaptation
+from drake_crane.control.controllers.vdc import AdaptationConfig, LinkAdaptation, vdc_models
 from drake_crane.loop.build import build_diagram
 from drake_crane.loop.metrics import summary
 from drake_crane.loop.run import simulate
@@ -329,3 +330,38 @@ def test_the_old_fields_mean_what_they_did():
     )
     listed = dc.replace(a, links=[LinkAdaptation("tilt_boom")])
     assert listed.entries(("lift_boom", "tilt_boom"))[0][1:] == (1, a.rho, a.theta_min, a.theta_max)
+
+
+TELESCOPE = Path(__file__).resolve().parents[1] / "docs/adaptation/telescope.yaml"
+
+
+@pytest.mark.parametrize("payload", [0.0, 475.0])
+def test_the_telescopes_box_holds_the_empty_rod_and_the_rated_load(payload):
+    """docs/adaptation/telescope.yaml: the extension's box holds Drake's own composite of the
+    6.7 kg rod, empty and with the rated 475 kg at the tool point, inside every bound."""
+    c = load_config(TELESCOPE)
+    c.payload_kg = payload
+    c.controller.adaptation.enabled = True
+    h = build_diagram(c)
+    (link,) = c.controller.adaptation.links
+    theta = vdc_models(c, h.station).plant_model.lean.thetas[2]
+    assert all(lo < t < hi for lo, t, hi in zip(link.theta_min, theta, link.theta_max)), theta
+
+
+@pytest.mark.slow
+def test_the_telescope_adapting_cuts_the_unknown_payloads_indicator(capsys):
+    """The README's 3-DOF robustness pair: an unknown 475 kg on the telescope, with and without
+    its adaptation (measured: the worst indicator from 151 to 18 ms, 88.1 %; final error from
+    11.9 to 0.002 mm)."""
+    argv = ["robustness", "--config", str(TELESCOPE), "--tf", "2.5", "--jobs", "2", "--json"]
+    code = main([*argv, "--only", "payload 475 kg", "payload 475 kg, adaptive"])
+    report = json.loads(capsys.readouterr().out)
+    rows = {r["scenario"]: r for r in report["scenarios"]}
+    plain, adaptive = rows["payload 475 kg"], rows["payload 475 kg, adaptive"]
+    assert code in (0, 1)  # 1: the adaptive row is past the 2-DOF crane's expected 8x
+    assert report["adaptation_gain"] > 0.85
+
+    def final(row):
+        return max(v for k, v in row.items() if k.endswith("_final_abs_error_m"))
+
+    assert final(adaptive) < 1e-4 < 1e-3 < final(plain)

@@ -244,6 +244,9 @@ RUNS = {
     "drake-crane verify --attribute --valve smimo --tf 2.5 --stop-time 3": (None, False, None),
     # run by tests/test_adaptation.py: both booms adapting pass every check
     "drake-crane verify --mode ideal --config docs/adaptation/two_links.yaml": (None, False, None),
+    # run by tests/test_adaptation.py (slow): the 3-DOF crane's unknown-load pair
+    "drake-crane robustness --config docs/adaptation/telescope.yaml --tf 2.5 --only "
+    '"payload 475 kg" "payload 475 kg, adaptive"': (None, False, None),
     # the sweeps run from the README's own spec, in test_sweep_spec_runs
     "drake-crane sweep spec.yaml --out results.csv --jobs 8": (None, False, None),
     "drake-crane sweep spec.yaml --scheduler tcp://HOST:8786": (None, False, None),
