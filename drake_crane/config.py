@@ -37,6 +37,7 @@ CRANES_DIR = Path(__file__).with_name("model") / "urdf"
 CRANE_SUFFIXES = (".urdf",)  # the crane checks are tested on URDF files
 CYLINDERS = ("lift", "tilt")  # cylinder 1 and cylinder 2 of the paper
 MODES = ("ideal", "realistic")
+ENGINES = ("drake", "compiled")  # simulation.engine: Drake's diagram, or one compiled program
 # [D] Every float is finite and at most this large in magnitude (SI units), so that the
 # products the models form from a few fields stay finite (1e15**20 < 1.8e308).
 MAX_MAGNITUDE = 1e15
@@ -482,6 +483,11 @@ class SimulationConfig:
         False,
         "[D] true: one compiled block for both pairs, one Python call per stage instead"
         " of two, identical results (the studies' choice)",
+    )
+    engine: str = cited(
+        "drake",
+        "[D] drake: the Drake diagram (the reference); compiled: the same closed loop as one "
+        "numba program (loop.compiled_engine), held to the diagram by the parity tests",
     )
 
     def duration(self, path_duration: float) -> float:
@@ -1197,6 +1203,7 @@ def _check_sample_period(config):
 
 
 def _check_simulation(sim):
+    require(sim.engine in ENGINES, "simulation.engine", sim.engine, f"one of {ENGINES}")
     require(
         sim.stop_time == 0 or sim.stop_time >= sim.log_period,
         "simulation.stop_time",

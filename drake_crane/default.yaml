@@ -366,6 +366,7 @@ simulation:
   settle_time: 0.0
   stop_time: 0.0
   fuse_pairs: false           # [D] true: one compiled block for both pairs, one Python call per stage instead of two, identical results (the studies' choice)
+  engine: drake               # [D] drake: the Drake diagram (the reference); compiled: the same closed loop as one numba program (loop.compiled_engine), held to the diagram by the parity tests
 faults:
   supply_drop_time: -1.0
   supply_drop_fraction: 0.3

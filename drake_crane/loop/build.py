@@ -208,12 +208,10 @@ PAIR_LOGS = {
 }
 
 
-def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
-    """Every signal of interest, from station, controller and reference ports, on the
-    mode's log period (``CraneConfig.log_period``).
+def log_plan(config: CraneConfig, h: Handles) -> _LogPlan:
+    """Every signal of interest, from station, controller and reference ports: the ports to
+    log and each signal's rows in them (``_LogPlan``).
 
-    One ``VectorLogSink`` (``log_signals``) records them all, gathered by
-    ``LoggedSignals``: one publish event per sample; each name maps to its rows.
     The commands as applied (``<cylinder>_command``) are logged for every
     controller: the summary counts the saturations of a controller that does
     not count its own (``command_saturations``) from them.
@@ -248,6 +246,31 @@ def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
             plan.parts(label, [plan.block_output("supply", output)])
         else:
             plan.port(label, station.GetOutputPort(label))
+    return plan
+
+
+def log_rows(config: CraneConfig, h: Handles, plan: _LogPlan, spans: dict) -> dict:
+    """Each log name's rows (a slice or an index array) in the gathered signal vector whose
+    port ``key`` occupies ``spans[key] = (start, stop)``. A controller that holds its state
+    (``controller_state``) is logged as ``control``, the state's leading log row, and as
+    ``controller_state`` itself when it adapts."""
+    rows = {name: plan.rows(spans, name) for name in plan.signals}
+    if "controller_state" in rows:
+        state = rows.pop("controller_state")
+        size = h.controller.GetOutputPort("control_log").size()
+        rows["control"] = slice(state.start, state.start + size)
+        if config.controller.adaptation.enabled:
+            rows["controller_state"] = state
+    return rows
+
+
+def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
+    """The ``log_plan``'s signals on the mode's log period (``CraneConfig.log_period``).
+
+    One ``VectorLogSink`` (``log_signals``) records them all, gathered by
+    ``LoggedSignals``: one publish event per sample; each name maps to its rows.
+    """
+    plan = log_plan(config, h)
     gather = builder.AddSystem(
         LoggedSignals({name: port.size() for name, port in plan.ports.items()})
     )
@@ -255,14 +278,10 @@ def _add_loggers(builder, config: CraneConfig, h: Handles) -> dict:
         builder.Connect(port, gather.GetInputPort(name))
     sink = LogVectorOutput(gather.GetOutputPort("signals"), builder, config.log_period())
     sink.set_name("log_signals")
-    rows = {name: LoggedRows(sink, plan.rows(gather.rows, name)) for name in plan.signals}
-    if held_state:
-        state = rows.pop("controller_state")
-        size = controller.GetOutputPort("control_log").size()
-        rows["control"] = LoggedRows(sink, slice(state.rows.start, state.rows.start + size))
-        if config.controller.adaptation.enabled:
-            rows["controller_state"] = state
-    return rows
+    return {
+        name: LoggedRows(sink, rows)
+        for name, rows in log_rows(config, h, plan, gather.rows).items()
+    }
 
 
 def build_diagram(config: CraneConfig, meshcat=None, extend=None) -> Handles:

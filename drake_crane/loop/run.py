@@ -71,6 +71,11 @@ def held_episodes(held_time):
     return dict(zip(("a_low", "a_high", "b_low", "b_high"), map(int, starts.sum(axis=1))))
 
 
+def sample_count(period: float, t: float) -> int:
+    """The samples ``t = 0, T, 2T, ...`` of a sampled controller up to time ``t``."""
+    return math.floor(t / period + 1e-9) + 1
+
+
 def _saturations(config: CraneConfig, handles, context, logs):
     """``(saturated, checked)`` commands of the run.
 
@@ -83,8 +88,7 @@ def _saturations(config: CraneConfig, handles, context, logs):
     if controller.HasOutputPort("command_saturations"):
         port = controller.GetOutputPort("command_saturations")
         count = int(port.Eval(controller.GetMyContextFromRoot(context))[0])
-        period = config.controller.sample_period
-        updates = math.floor(context.get_time() / period + 1e-9) + 1
+        updates = sample_count(config.controller.sample_period, context.get_time())
         return count, updates * logs["valve"].shape[0]
     applied = np.vstack([logs[f"{c}_command"] for c in handles.station.cylinder_names])
     limit = config.hydraulics.command_limit
@@ -153,7 +157,13 @@ def simulate(config: CraneConfig, handles: Handles = None, progress=None) -> Res
     """Run the closed loop for ``4 t_f`` (+ settle time) and collect its logs.
 
     ``progress``, if given, is called with the simulated time as it advances.
+    ``simulation.engine: compiled`` runs the same loop as one compiled program
+    (``compiled_engine``).
     """
+    if config.simulation.engine == "compiled":
+        from drake_crane.loop.compiled_engine import simulate_compiled  # noqa: PLC0415
+
+        return simulate_compiled(config, handles, progress)
     if handles is None:
         handles = build_diagram(config)
     diagram, plant = handles.diagram, handles.plant
