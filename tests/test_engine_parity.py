@@ -8,8 +8,12 @@ in the same rows at the same times; a deliberate 1 % valve coefficient error on 
 compiled side alone must fail that comparison. The whole tables' parity is slow.
 """
 
+import concurrent.futures as cf
+import time
+
 import numpy as np
 import pytest
+from conftest import run_cli
 from pydrake import symbolic as sym
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
@@ -209,3 +213,36 @@ def test_whole_run_parity(setup, t_f):
         assert abs(a - b) <= 0.005 * abs(b)
         a, b = metrics.energy_kJ(compiled, k), metrics.energy_kJ(drake, k)
         assert abs(a - b) <= 0.001 * abs(b)
+
+
+def test_cli_refuses_a_controller_without_a_compiled_law(tmp_path):
+    out = tmp_path / "run.json"
+    done = run_cli(
+        *("simulate", "--engine", "compiled", "--controller", "baseline", "--stop-time", "0.01"),
+        *("--out", str(out)),
+    )
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr.startswith("drake-crane: error: simulation.engine = 'compiled': ")
+    assert len(done.stderr.splitlines()) == 1 and not out.exists()
+
+
+def test_summary_names_the_engine(pair):
+    _, drake, compiled = pair
+    assert metrics.summary(drake)["engine"] == "drake"
+    assert metrics.summary(compiled)["engine"] == "compiled"
+
+
+def test_threads_never_get_a_module_still_importing(tmp_path, monkeypatch):
+    """Two threads loading one new module (a sweep's thread pool on a cold cache, where the
+    import compiles): both get it whole, not the half-imported module the other registered."""
+    monkeypatch.setenv("DRAKE_CRANE_CACHE", str(tmp_path))
+    text = f"import time\n\ntime.sleep(0.3)\nVALUE = {tmp_path.name!r}\n"
+
+    def value():  # read as soon as loaded, as a kernel is called
+        return getattr(codegen.load_module(text, "slow"), "VALUE", None)
+
+    with cf.ThreadPoolExecutor(2) as pool:
+        first = pool.submit(value)
+        time.sleep(0.15)  # the first is inside its import
+        second = pool.submit(value)
+        assert [first.result(), second.result()] == [tmp_path.name] * 2

@@ -3,8 +3,9 @@
 * ``--config FILE``: the YAML configuration; every flag below overrides the
   value the file gives, and a value the file gives is kept otherwise.
 * ``--valve``, ``--controller``, ``--mode``, ``--tf``, ``--payload``, ``--crane``,
-  ``--stop-time``: the configuration fields ``valve``, ``controller``, ``mode``,
-  ``trajectory.t_f``, ``payload_kg``, ``crane.urdf`` and ``simulation.stop_time``.
+  ``--stop-time``, ``--engine``: the configuration fields ``valve``, ``controller``,
+  ``mode``, ``trajectory.t_f``, ``payload_kg``, ``crane.urdf``, ``simulation.stop_time``
+  and ``simulation.engine``.
 * ``--out``: where the command writes its results (a directory or a file, as
   the command says), checked before any work, locked for the run and written
   atomically (``drake_crane.studies.outputs``).
@@ -25,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_crane.config import MODES, ConfigError, load_config, read_text
+from drake_crane.config import ENGINES, MODES, ConfigError, load_config, read_text
 from drake_crane.control.controllers import CONTROLLERS
 from drake_crane.control.references import PATHS, make_path
 from drake_crane.control.setups import SETUPS
@@ -90,6 +91,11 @@ OPTIONS = {
         "--stop-time",
         "simulation.stop_time",
         dict(type=float, metavar="S", help="simulate only the first S seconds (0: the whole run)"),
+    ),
+    "engine": (
+        "--engine",
+        "simulation.engine",
+        dict(choices=ENGINES, help="drake (the diagram, default) or compiled (one numba program)"),
     ),
     "jobs": (
         "--jobs",

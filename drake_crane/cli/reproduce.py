@@ -37,6 +37,7 @@ def add_arguments(parser):
         "payload",
         "crane",
         "stop_time",
+        "engine",
         "jobs",
         "json",
         "quiet",

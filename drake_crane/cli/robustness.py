@@ -5,7 +5,7 @@ from drake_crane.studies.robustness import NAMES, adaptation_gain, format_table,
 
 
 def add_arguments(parser):
-    add_options(parser, *RUN, "jobs", "json", "quiet")
+    add_options(parser, *RUN, "engine", "jobs", "json", "quiet")
     parser.add_argument(
         "--only",
         nargs="+",

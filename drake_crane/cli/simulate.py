@@ -19,7 +19,7 @@ UNHEALTHY = 4  # the exit code of a run that completed but lost its path or satu
 
 
 def add_arguments(parser):
-    options.add_options(parser, *options.RUN, "json", "quiet", out=OUT)
+    options.add_options(parser, *options.RUN, "engine", "json", "quiet", out=OUT)
     parser.add_argument(
         "--csv",
         action="store_true",

@@ -4,6 +4,7 @@ import sys
 from pathlib import Path
 
 from drake_crane.cli.options import Output, add_options, check_out, dumps, positive_int, quiet
+from drake_crane.studies.case import configure
 from drake_crane.studies.pool import WorkersLost, executor_for
 from drake_crane.studies.sweep import MAX_CASES, load_spec, read_results, run_sweep
 
@@ -12,7 +13,7 @@ OUT = Output("file", "results CSV (default: SPEC.csv)")
 
 def add_arguments(parser):
     parser.add_argument("spec", type=Path, help="sweep spec (YAML): base, set, grid | monte_carlo")
-    add_options(parser, "jobs", "json", "quiet", out=OUT)
+    add_options(parser, "engine", "jobs", "json", "quiet", out=OUT)
     parser.add_argument(
         "--scheduler", default=None, help="run on the Dask cluster at tcp://HOST:PORT"
     )
@@ -27,6 +28,9 @@ def add_arguments(parser):
 
 def run(args) -> int:
     spec = load_spec(args.spec, max_cases=args.max_cases)
+    if args.engine is not None:  # every case on that engine (a fixed override, in its key)
+        spec.fixed["simulation.engine"] = args.engine
+        configure(spec.base_text, spec.fixed)
     if args.out is None:
         args.out = args.spec.with_suffix(".csv")
     check_out(args)

@@ -34,8 +34,30 @@ def validate(config: CraneConfig) -> None:
     """Every check that can run before building: fields, then the plug-in choices."""
     config_module.validate(config)
     setup_for(config.valve).validate(config)
-    controller_for(config.controller)
+    plugin = controller_for(config.controller)
     make_supply(config).validate()
+    if config.simulation.engine == "compiled":
+        check_compiled(config, plugin)
+
+
+def check_compiled(config: CraneConfig, plugin) -> None:
+    """What the compiled engine runs (``compiled_engine``), checked before building: the
+    realistic loop, a controller plug-in with a compiled law, the constant supply."""
+    field = "simulation.engine = 'compiled'"
+    if config.mode != "realistic":
+        raise ConfigError(
+            f"{field}: runs realistic mode only (mode = {config.mode!r}); use "
+            "simulation.engine: drake"
+        )
+    if not plugin.compiled_law:
+        raise ConfigError(
+            f"{field}: needs a sampled controller with a compiled law (vdc); controller = "
+            f"{config.controller.name!r} has none"
+        )
+    if config.supply.name != "constant":
+        raise ConfigError(
+            f"{field}: runs the constant supply only (supply = {config.supply.name!r})"
+        )
 
 
 @dc.dataclass

@@ -268,6 +268,9 @@ class CompiledLoop:
         )
         self._initial_state(handles)
         self._plan_logs(config, handles)
+        start = time.perf_counter()
+        self._advance(self.y0.copy(), self.z0.copy(), self.held0.copy(), np.zeros(CLOCK), 1e-9)
+        self.compile_s = time.perf_counter() - start  # numba's (or its cache's) at first call
 
     def _initial_state(self, handles):
         """``y0``, ``z0`` and the held commands from the diagram's context as ``simulate``
@@ -340,17 +343,12 @@ class CompiledLoop:
         times = np.empty(logs)
         record = np.empty((len(self.pick), logs))
         chunks = max(1, int(round(duration / MONITOR_PERIOD)))
-        advance = self.program.advance
         collecting = gc.isenabled()
         gc.disable()
         start = time.perf_counter()
         try:
             for i in range(1, chunks + 1):
-                advance(
-                    self.prm, self.k_stage, self.k_log, self.k_law, self.k_links, self.noise,
-                    self.desired, self.sample_times, self.pick, self.reading_rows,
-                    y, z, held, clock, duration * i / chunks, times, record, self.sizes,
-                )  # fmt: skip
+                self._advance(y, z, held, clock, duration * i / chunks, times, record)
                 self._check(clock, y)
                 if progress is not None:
                     progress(clock[compiled_loop.T])
@@ -359,6 +357,17 @@ class CompiledLoop:
                 gc.enable()
         wall = time.perf_counter() - start
         return self._results(clock, z, times, record, wall)
+
+    def _advance(self, y, z, held, clock, t_stop, times=None, record=None):
+        """``compiled_loop.advance`` to ``t_stop`` (without logs: a log of one sample)."""
+        if times is None:
+            clock[compiled_loop.H_IDEAL] = math.nan
+            times, record = np.empty(1), np.empty((len(self.pick), 1))
+        self.program.advance(
+            self.prm, self.k_stage, self.k_log, self.k_law, self.k_links, self.noise,
+            self.desired, self.sample_times, self.pick, self.reading_rows,
+            y, z, held, clock, t_stop, times, record, self.sizes,
+        )  # fmt: skip
 
     def _check(self, clock, y):
         """The Drake engine's stops: an encoder out of reach, error control below its

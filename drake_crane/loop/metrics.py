@@ -110,6 +110,7 @@ def summary(results: Results) -> dict:
         "pressure_clips_by_chamber": results.pressure_clips,
         "command_saturations": results.command_saturations,
         "integration_scheme": results.integration_scheme,
+        "engine": c.simulation.engine,
         "cylinders": cylinders,
         "supply": supply_summary(results),
         "health": health(results),

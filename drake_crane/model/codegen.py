@@ -31,6 +31,7 @@ import math
 import os
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -300,25 +301,30 @@ def _import(path: Path, module_name):
     return module
 
 
+_LOADING = threading.RLock()  # a thread never gets a module another is still importing
+
+
 def load_module(text, stem):
     """Import the Python source ``text`` from the cache, written there if new.
 
     The file is named ``stem`` plus the hash of ``text`` and written
-    atomically, so that parallel workers that build the same model share it.
+    atomically, so that parallel workers that build the same model share it;
+    threads load one module at a time (its import compiles it).
     """
     digest = hashlib.sha256(text.encode()).hexdigest()[:24]
     module_name = f"drake_crane_{stem}_{digest}"
-    if module_name in sys.modules:
-        return sys.modules[module_name]
-    directory = cache_dir() / "kernels"
-    directory.mkdir(parents=True, exist_ok=True)
-    path = directory / f"{module_name}.py"
-    if not path.exists() or path.read_text() != text:
-        fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp")
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    return _import(path, module_name)
+    with _LOADING:
+        if module_name in sys.modules:
+            return sys.modules[module_name]
+        directory = cache_dir() / "kernels"
+        directory.mkdir(parents=True, exist_ok=True)
+        path = directory / f"{module_name}.py"
+        if not path.exists() or path.read_text() != text:
+            fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp")
+            with os.fdopen(fd, "w") as f:
+                f.write(text)
+            os.replace(tmp, path)
+        return _import(path, module_name)
 
 
 def load_kernel(source: KernelSource):

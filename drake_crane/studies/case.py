@@ -17,6 +17,7 @@ RUN_METRICS = (
     "healthy",
     "sim_time_s",
     "wall_time_s",
+    "engine",
 )
 # Studies run many cases and draw no block diagram: their chamber pairs run as one compiled
 # block (``simulation.fuse_pairs``), which gives the same results to the bit, faster.

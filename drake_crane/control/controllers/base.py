@@ -44,6 +44,7 @@ class ControllerPlugin:
     name = ""  # ``settings.name``, set by ``register_controller``
     label = ""
     certified = False
+    compiled_law = False  # whether its system runs a compiled law (``simulation.engine``)
 
     def prepare(self, config: CraneConfig, station, q0) -> Prepared:
         raise NotImplementedError

@@ -240,6 +240,7 @@ class VdcPlugin(ControllerPlugin):
     settings = Vdc
     label = "VDC"
     certified = True
+    compiled_law = True  # the sampled controller's ``CompiledLaw`` (control.compiled)
 
     def log_fields(self, setup, names):
         return control_log_fields(setup, names)
