@@ -3,7 +3,10 @@
 Run ``python benchmarks/bench_closed_loop.py`` for the full figures (medians
 over ``--repeats`` runs; several minutes), ``--json`` for one JSON object, and
 ``--smoke`` for a seconds-long pass that only checks that every figure can be
-produced (CI runs it).
+produced (CI runs it). ``--engines`` measures only the two engines side by side
+(``simulation.engine``: the 2-DOF realistic loop of both set-ups, the first compile with
+a cold cache and the six-case reproduction), keys ``*_compiled`` beside the Drake
+engine's.
 """
 
 import argparse
@@ -30,16 +33,20 @@ from drake_crane.studies.reproduce import reproduce
 PUMPS = ("fixed_pump", "load_sensing", "on_demand")
 
 
-def closed_loop(valve, mode, t_f, stop_time, repeats, fused=False, supply="constant", crane=None):
+def closed_loop(
+    valve, mode, t_f, stop_time, repeats, fused=False, supply="constant", crane=None, engine=None
+):
     """Median wall time of a run, and its real-time factor and integrator counts.
 
     ``fused``: the chamber pairs (and a pump ``supply``) as one compiled block
     (``simulation.fuse_pairs``). ``crane``: another crane file, on the diamond path
-    (the 3-DOF crane's), at its ``t_f``.
+    (the 3-DOF crane's), at its ``t_f``. ``engine``: ``simulation.engine`` (the
+    compiled engine's program is compiled, or loaded from its cache, before its timed run).
     """
     configs = [_config(valve, mode, t_f, stop_time) for _ in range(repeats)]
     for config in configs:
         config.simulation.fuse_pairs = fused
+        config.simulation.engine = engine or config.simulation.engine
         config.supply = supply
         if crane is not None:
             config.crane.urdf = crane
@@ -175,20 +182,95 @@ def first_run_s():
     return out
 
 
+FIRST_COMPILED_RUN = (
+    "from drake_crane.config import run_config\n"
+    "from drake_crane.loop.run import simulate\n"
+    "c = run_config('smimo', 'realistic', 10.0, 0.2)\n"
+    "c.simulation.engine = 'compiled'\n"
+    "simulate(c)\n"
+)
+
+
+def first_compile_s():
+    """Wall time of a fresh process that imports, builds, compiles and runs 0.2 s of the
+    default loop on the compiled engine with an empty cache (``DRAKE_CRANE_CACHE`` an empty
+    directory: every kernel and the program generated and compiled by numba), and again
+    with that cache warm."""
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "DRAKE_CRANE_CACHE": cache}
+        for key in ("cold", "warm"):
+            start = time.perf_counter()
+            subprocess.run([sys.executable, "-c", FIRST_COMPILED_RUN], env=env, check=True)
+            out[key] = time.perf_counter() - start
+    return out
+
+
+def engines(repeats, horizon):
+    """The two engines side by side: the 2-DOF realistic loop of both set-ups at t_f = 10 s
+    (40 s simulated), the first compile (cold cache) and the six-case reproduction."""
+    out = {}
+    for valve in ("smimo", "four_way"):
+        out[f"{valve}_realistic"] = closed_loop(valve, "realistic", 10.0, horizon, repeats)
+        out[f"{valve}_realistic_compiled"] = closed_loop(
+            valve, "realistic", 10.0, horizon, repeats, engine="compiled"
+        )
+    out["first_compile_s"] = first_compile_s()
+    for engine, suffix in (("drake", ""), ("compiled", "_compiled")):
+        base = _config("smimo", "realistic", 2.5, horizon)
+        base.simulation.engine = engine
+        start = time.perf_counter()
+        reproduce(base, quiet=True, keep_traces=False)
+        out[f"reproduce_wall_s{suffix}"] = time.perf_counter() - start
+    return out
+
+
+def print_engines(out):
+    print(f"{'case':<36}{'RTF':>8}{'wall [s]':>10}{'sim [s]':>9}{'steps':>9}{'derivs':>9}")
+    for key in [
+        k for v in ("smimo", "four_way") for k in (f"{v}_realistic", f"{v}_realistic_compiled")
+    ]:
+        r = out[key]
+        print(
+            f"{key:<36}{r['realtime_factor']:>8.2f}{r['wall_s']:>10.2f}{r['sim_s']:>9.1f}"
+            f"{r['steps']:>9}{r['derivative_evaluations']:>9}"
+        )
+    first = out["first_compile_s"]
+    print(
+        f"compiled engine, fresh process: {first['cold']:.1f} s cache cold, "
+        f"{first['warm']:.1f} s warm"
+    )
+    print(
+        f"six-case reproduction: {out['reproduce_wall_s']:.1f} s drake, "
+        f"{out['reproduce_wall_s_compiled']:.1f} s compiled (cache warm)"
+    )
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--smoke", action="store_true", help="tiny horizons: checks it runs")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--engines", action="store_true", help="only the two engines compared")
     args = parser.parse_args(argv)
     smoke = args.smoke
     repeats = 1 if smoke else args.repeats
     horizon = 0.2 if smoke else 0.0  # 0: the full 4 t_f = 40 s
+    if args.engines:
+        out = engines(repeats, horizon)
+        if args.json:
+            print(json.dumps(out))
+        else:
+            print_engines(out)
+        return 0
     out = {}
     for valve in ("smimo", "four_way"):
         for mode in ("realistic", "ideal"):
             out[f"{valve}_{mode}"] = closed_loop(valve, mode, 10.0, horizon, repeats)
             out[f"{valve}_{mode}_fused"] = closed_loop(valve, mode, 10.0, horizon, repeats, True)
+        out[f"{valve}_realistic_compiled"] = closed_loop(
+            valve, "realistic", 10.0, horizon, repeats, engine="compiled"
+        )
     # The pumps, at t_f = 2.5 s (10 s simulated): the supply studies' runs.
     for kind in PUMPS:
         for fused, suffix in ((False, ""), (True, "_fused")):
@@ -203,6 +285,7 @@ def main(argv=None):
                     valve, mode, 5.0, horizon, repeats, fused, crane="hiab_xs031_3dof.urdf"
                 )
     out["first_run_s"] = first_run_s()
+    out["first_compile_s"] = first_compile_s()
     out["controller_step_us"] = controller_step_us(20 if smoke else 2000)
     out["chamber_eval_us"] = chamber_eval_us(20 if smoke else 5000)
     out["closed_loop_eval_us"] = closed_loop_eval_us(20 if smoke else 5000)
@@ -213,6 +296,8 @@ def main(argv=None):
     else:
         base = _config("smimo", "realistic", 2.5)
         out["reproduce_wall_s"] = reproduce(base, quiet=True, keep_traces=False).wall_time_s
+    base.simulation.engine = "compiled"
+    out["reproduce_wall_s_compiled"] = reproduce(base, quiet=True, keep_traces=False).wall_time_s
     scale = (0.1, 0.2, 0.4) if smoke else (10.0, 20.0, 40.0)
     out["scaling_wall_s"] = {
         f"{s:g}": closed_loop("smimo", "realistic", 10.0, s, repeats)["wall_s"] for s in scale
@@ -224,7 +309,9 @@ def main(argv=None):
     cases = [f"{v}_{m}" for m in ("realistic", "ideal") for v in ("smimo", "four_way")]
     cases += [f"smimo_realistic_{kind}" for kind in PUMPS]
     cases += [f"{v}_{m}_3dof" for m in ("realistic", "ideal") for v in ("smimo", "four_way")]
-    for key in [k for case in cases for k in (case, f"{case}_fused")]:
+    keys = [k for case in cases for k in (case, f"{case}_fused")]
+    keys += [f"{v}_realistic_compiled" for v in ("smimo", "four_way")]
+    for key in keys:
         r = out[key]
         print(
             f"{key:<36}{r['realtime_factor']:>8.2f}{r['wall_s']:>10.2f}{r['sim_s']:>9.1f}"
@@ -232,6 +319,11 @@ def main(argv=None):
         )
     first = out["first_run_s"]
     print(f"first run, fresh process: {first['cold']:.1f} s cache cold, {first['warm']:.1f} s warm")
+    first = out["first_compile_s"]
+    print(
+        f"compiled engine, fresh process: {first['cold']:.1f} s cache cold, "
+        f"{first['warm']:.1f} s warm"
+    )
     print(f"controller step: {out['controller_step_us']:.1f} us")
     print(f"chamber-pair derivative evaluation: {out['chamber_eval_us']:.1f} us")
     r = out["smimo_realistic"]
@@ -241,7 +333,10 @@ def main(argv=None):
         f"(alone, at SMIMO realistic's evaluation count: {floor:.1f}x real time); "
         f"fused pairs: {out['closed_loop_eval_fused_us']:.1f} us"
     )
-    print(f"six-case reproduction: {out['reproduce_wall_s']:.1f} s wall")
+    print(
+        f"six-case reproduction: {out['reproduce_wall_s']:.1f} s wall, "
+        f"{out['reproduce_wall_s_compiled']:.1f} s compiled"
+    )
     print(
         "scaling, wall s by simulated s: "
         + ", ".join(f"{k}: {v:.2f}" for k, v in out["scaling_wall_s"].items())

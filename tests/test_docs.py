@@ -240,6 +240,14 @@ RUNS = {
     ),
     # the benchmark's CLI is checked by its --smoke run in CI; the study by its own tests
     "python benchmarks/bench_closed_loop.py [--json] [--repeats N]": (None, False, None),
+    # run with --smoke by tests/test_engine_parity.py (slow: a cold numba cache compiles)
+    "python benchmarks/bench_closed_loop.py --engines": (None, False, None),
+    "drake-crane reproduce --engine compiled": (
+        ["reproduce", "--engine", "compiled", "--stop-time", SHORT, "--jobs", "2", "--quiet"]
+        + ["--out", "OUT"],
+        False,
+        _tables,
+    ),
     "python -m drake_crane.studies.supply_stability --out docs/supplies": (None, False, None),
     # its search by tests/test_baseline.py, its winners (the defaults) there in the slow suite
     "python -m drake_crane.studies.baseline_tuning": (None, False, None),

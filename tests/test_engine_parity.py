@@ -9,7 +9,11 @@ compiled side alone must fail that comparison. The whole tables' parity is slow.
 """
 
 import concurrent.futures as cf
+import json
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,6 +29,7 @@ from drake_crane.loop.run import simulate
 from drake_crane.model import codegen
 from drake_crane.model.plant import make_plant, set_payload
 
+ROOT = Path(__file__).resolve().parent.parent
 SETUPS = {"smimo": "", "four_way": "valve: !FourWay {}\n"}
 TRACKING_TOL, ENERGY_TOL = 0.02, 0.001
 
@@ -246,3 +251,23 @@ def test_threads_never_get_a_module_still_importing(tmp_path, monkeypatch):
         time.sleep(0.15)  # the first is inside its import
         second = pool.submit(value)
         assert [first.result(), second.result()] == [tmp_path.name] * 2
+
+
+@pytest.mark.slow
+def test_benchmark_compares_the_engines():
+    """``bench_closed_loop.py --engines`` (as the README runs it, here at its smoke horizon)
+    gives both engines' keys, the first compile with a cold cache and both reproductions."""
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks/bench_closed_loop.py"), "--engines", "--smoke"]
+        + ["--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=1800,
+    )
+    out = json.loads(done.stdout)
+    for valve in ("smimo", "four_way"):
+        for key in (f"{valve}_realistic", f"{valve}_realistic_compiled"):
+            assert out[key]["realtime_factor"] > 0 and out[key]["sim_s"] == pytest.approx(0.2)
+    assert out["first_compile_s"]["cold"] > out["first_compile_s"]["warm"] > 0
+    assert out["reproduce_wall_s"] > 0 and out["reproduce_wall_s_compiled"] > 0
