@@ -45,7 +45,7 @@ def add_arguments(parser):
     parser.add_argument(
         "--samples", type=positive_int, default=None, metavar="N", help="runs (default 1000)"
     )
-    add_options(parser, "stop_time", "json", "quiet", out=OUT)
+    add_options(parser, "stop_time", "engine", "json", "quiet", out=OUT)
     parser.add_argument(
         "--jobs",
         type=positive_int,
@@ -60,6 +60,8 @@ def add_arguments(parser):
 
 def run(args) -> int:
     extra = {} if args.stop_time is None else {"simulation.stop_time": args.stop_time}
+    if args.engine is not None:  # every case on that engine, in place of the design's
+        extra["simulation.engine"] = args.engine
     spec, distributions = load_study(args.spec, samples=args.samples, extra=extra)
     if args.out is None:
         args.out = Path("monte_carlo")

@@ -42,7 +42,7 @@ def add_arguments(parser):
     parser.add_argument(
         "--cases", type=positive_int, default=None, metavar="N", help="cases per t_f"
     )
-    add_options(parser, "stop_time", "json", "quiet", out=OUT)
+    add_options(parser, "stop_time", "engine", "json", "quiet", out=OUT)
     parser.add_argument(
         "--jobs",
         type=positive_int,
@@ -73,6 +73,8 @@ def _line(entry) -> str:
 
 def run(args) -> int:
     extra = {} if args.stop_time is None else {"simulation.stop_time": args.stop_time}
+    if args.engine is not None:  # every case on that engine, in place of the design's
+        extra["simulation.engine"] = args.engine
     design = load_design(args.design, cases=args.cases, extra=extra)
     if args.out is None:
         args.out = Path("pareto")

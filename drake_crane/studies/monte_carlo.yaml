@@ -4,6 +4,7 @@
 # the dead volumes, which the controller's chamber model shares with the plant.
 # Sources as in default.yaml: [P] the paper, [R] the Simulink model, [D] this package's choice.
 set:                          # every case: the engine is chosen here (simulation.engine)
+  simulation.engine: compiled # [D] the compiled engine, held to the Drake diagram by the parity tests (--engine drake: the diagram)
   trajectory.t_f: 5.0         # [P] the middle of the three point-to-point times
   controller.model_bulk_modulus: 8.0e+8 # [R] the controller's beta stays 800 MPa
   controller.model_payload_kg: 0.0 # [D] the controller believes the boom empty (no adaptation)

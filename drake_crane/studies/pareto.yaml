@@ -3,6 +3,7 @@
 # [D] this package's choice.
 set:                          # every case, as a sweep spec's set: the engine is chosen here
   valve: smimo                # the floor and k_f are SMIMO's (eqs. 17-19)
+  simulation.engine: compiled # [D] the compiled engine, held to the Drake diagram by the parity tests (--engine drake: the diagram)
 t_f: [2.5, 5.0, 10.0]         # [P] Sec. VII: the three point-to-point times of Tables II and III
 cases: 700                    # [D] per t_f: 2100 cases in all
 seed: 22                      # [D] the hypercube's seed: the same design on every run
