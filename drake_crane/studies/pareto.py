@@ -191,9 +191,11 @@ def sample(design) -> list:
     return points
 
 
-def case_overrides(design, point, t_f, peak_pressure) -> dict:
-    """The configuration fields of one design point at ``t_f``, from the base's values."""
-    base = configure(design.base_text, design.nominal(t_f))
+def case_overrides(design, point, t_f, peak_pressure, base=None) -> dict:
+    """The configuration fields of one design point at ``t_f``, from the base's values
+    (``base``: the design's base configured at ``t_f``, if already at hand)."""
+    if base is None:
+        base = configure(design.base_text, design.nominal(t_f))
     overrides = {
         "trajectory.t_f": t_f,
         "valve.meter_out_pressure": point["meter_out_pressure"],
@@ -239,8 +241,9 @@ def reference_runs(design, executor) -> dict:
 def make_spec(design, refs) -> Spec:
     """The sweep of the whole design: every point at every ``t_f``."""
     points = sample(design)
+    bases = {t_f: configure(design.base_text, design.nominal(t_f)) for t_f in design.t_fs}
     cases = [
-        case_overrides(design, p, t_f, refs[t_f]["peak_pressure"])
+        case_overrides(design, p, t_f, refs[t_f]["peak_pressure"], bases[t_f])
         for t_f in design.t_fs
         for p in points
     ]

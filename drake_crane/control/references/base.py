@@ -213,16 +213,6 @@ class ToolPath:
             _raise_out_of_reach(self.arm, tools[bad[0]])
         return np.hstack([self._widen(out), tools[:, :4]]).T
 
-    def sampled(self, times) -> np.ndarray:
-        """``desired(times)``, computed once per list of ``times`` for this path: a run samples
-        its path at the controller's instants, and an engine's build and its run both read
-        them (each a copy of its own)."""
-        memo = self.__dict__.setdefault("_sampled", {})  # a plug-in may skip this __init__
-        key = tuple(times)
-        if key not in memo:
-            memo[key] = self.desired(times)
-        return memo[key].copy()
-
     def _widen(self, rows):
         """The arm's pistons ``rows`` (``[x (2), xdot (2), xddot (2), xdddot (2)]`` each) with
         the held joints' columns: ``desired_piston`` over all cylinders."""
@@ -347,8 +337,8 @@ def _raise_out_of_reach(geometry: CraneGeometry, point):
 
 def sampled_desired(path: ToolPath, times) -> np.ndarray:
     """``desired_piston`` then ``desired_tool`` at each of ``times``, ``(4 n + 4) x
-    len(times)`` (``ToolPath.desired``, once per path and times: ``ToolPath.sampled``)."""
-    return path.sampled(times)
+    len(times)`` (``ToolPath.desired``)."""
+    return path.desired(times)
 
 
 class PathSource(LeafSystem):
