@@ -181,6 +181,20 @@ def test_tiny_run_on_two_dask_workers(tmp_path, capsys):
     assert entry["paper"]["on_front"] == (entry["paper"]["dominated_by"] == 0)
 
 
+def test_the_engine_flag_runs_every_case_on_that_engine(tmp_path, capsys):
+    """``--engine compiled`` replaces the design's engine for every case: the report and each
+    row name it, and the paper's tuning still ran (its peak pressure measured)."""
+    (tmp_path / "d.yaml").write_text(SMALL)
+    out = tmp_path / "out"
+    argv = ["pareto", "--design", str(tmp_path / "d.yaml"), "--out", str(out), "--json"]
+    assert main([*argv, "--engine", "compiled"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["engine"] == "compiled"
+    rows = read_results(out / TABLE)
+    assert len(rows) == 3 and {r["engine"] for r in rows} == {"compiled"}
+    assert 1.0e6 < report["t_f"][0]["peak_pressure"] < 1.9e7
+
+
 def test_interrupted_run_resumes(tmp_path):
     """A table cut after its first row: the rerun runs only the two missing cases."""
     design = load_design(text=SMALL)
