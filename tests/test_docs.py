@@ -262,7 +262,7 @@ RUNS = {
         True,
         _study("pareto", 6),
     ),
-    "drake-crane pareto --cases 8 --out docs/studies/pareto": (
+    "drake-crane pareto --out docs/studies/pareto": (
         ["pareto", "--cases", "2", "--stop-time", "0.3", "--quiet", "--out", "OUT"],
         True,
         _study("pareto", 6),
