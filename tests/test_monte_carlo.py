@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from drake_crane.cli import monte_carlo as cli_mc
+from drake_crane.cli import cluster_study
 from drake_crane.cli.main import main
 from drake_crane.config import load_config
 from drake_crane.studies.case import configure
@@ -68,7 +68,7 @@ def test_default_spec_draws_the_plant_and_keeps_the_controller_nominal():
     ],
 )
 def test_bad_input_is_one_line_before_any_run(argv, text, words, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(cli_mc, "dask_executor", None)  # never reached
+    monkeypatch.setattr(cluster_study, "dask_executor", None)  # never reached
     (tmp_path / "s.yaml").write_text(text)
     out = tmp_path / "out"
     code = main(["monte-carlo", "--spec", str(tmp_path / "s.yaml"), *argv, "--out", str(out)])
@@ -80,7 +80,7 @@ def test_bad_input_is_one_line_before_any_run(argv, text, words, tmp_path, capsy
 
 
 def test_unwritable_out_is_refused_before_any_run(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(cli_mc, "dask_executor", None)
+    monkeypatch.setattr(cluster_study, "dask_executor", None)
     (tmp_path / "file").write_text("")
     assert main(["monte-carlo", "--samples", "1", "--out", str(tmp_path / "file" / "x")]) == 2
     captured = capsys.readouterr()

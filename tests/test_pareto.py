@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from drake_crane.cli import pareto as cli_pareto
+from drake_crane.cli import cluster_study
 from drake_crane.cli.main import main
 from drake_crane.studies.pareto import (
     TABLE,
@@ -96,7 +96,7 @@ def test_bad_input_is_one_line_before_any_run(argv, words, tmp_path, capsys, mon
     def no_cluster(*args, **kwargs):
         raise AssertionError("a cluster started")
 
-    monkeypatch.setattr(cli_pareto, "dask_executor", no_cluster)
+    monkeypatch.setattr(cluster_study, "dask_executor", no_cluster)
     (tmp_path / "d.yaml").write_text(SMALL.replace("cases: 3", "cases: -4"))
     out = tmp_path / "out"
     argv = [a.replace("DESIGN", str(tmp_path / "d.yaml")) for a in argv]
@@ -122,7 +122,7 @@ def test_bad_input_is_one_line_before_any_run(argv, words, tmp_path, capsys, mon
     ],
 )
 def test_bad_design_names_its_field(change, words, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(cli_pareto, "dask_executor", None)  # never reached
+    monkeypatch.setattr(cluster_study, "dask_executor", None)  # never reached
     (tmp_path / "d.yaml").write_text(SMALL.replace(*change))
     out = tmp_path / "out"
     assert main(["pareto", "--design", str(tmp_path / "d.yaml"), "--out", str(out)]) == 2
@@ -133,7 +133,7 @@ def test_bad_design_names_its_field(change, words, tmp_path, capsys, monkeypatch
 
 
 def test_unwritable_out_is_refused_before_any_run(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(cli_pareto, "dask_executor", None)
+    monkeypatch.setattr(cluster_study, "dask_executor", None)
     (tmp_path / "file").write_text("")
     assert main(["pareto", "--cases", "1", "--out", str(tmp_path / "file" / "out")]) == 2
     captured = capsys.readouterr()

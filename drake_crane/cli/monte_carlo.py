@@ -1,9 +1,9 @@
 """``drake-crane monte-carlo``: tracking and energy under uncertain plant parameters, on Dask."""
 
-import sys
 import time
 from pathlib import Path
 
+from drake_crane.cli.cluster_study import add_cluster_arguments, case_fields, run_on_cluster
 from drake_crane.cli.options import (
     Output,
     add_options,
@@ -11,9 +11,7 @@ from drake_crane.cli.options import (
     dumps,
     holding_out,
     positive_int,
-    quiet,
 )
-from drake_crane.studies.cluster import DEFAULT_WORKERS, dask_executor
 from drake_crane.studies.monte_carlo import (
     FIGURE,
     SPEC_YAML,
@@ -26,7 +24,6 @@ from drake_crane.studies.monte_carlo import (
     summarise,
 )
 from drake_crane.studies.outputs import atomic_path, write_atomic
-from drake_crane.studies.pool import WorkersLost
 from drake_crane.viz.studies import monte_carlo_figure
 
 OUT = Output(
@@ -46,22 +43,11 @@ def add_arguments(parser):
         "--samples", type=positive_int, default=None, metavar="N", help="runs (default 1000)"
     )
     add_options(parser, "stop_time", "engine", "json", "quiet", out=OUT)
-    parser.add_argument(
-        "--jobs",
-        type=positive_int,
-        default=DEFAULT_WORKERS,
-        metavar="N",
-        help=f"Dask worker processes of the local cluster (default {DEFAULT_WORKERS})",
-    )
-    parser.add_argument(
-        "--scheduler", default=None, help="run on the Dask cluster at tcp://HOST:PORT instead"
-    )
+    add_cluster_arguments(parser)
 
 
 def run(args) -> int:
-    extra = {} if args.stop_time is None else {"simulation.stop_time": args.stop_time}
-    if args.engine is not None:  # every case on that engine, in place of the design's
-        extra["simulation.engine"] = args.engine
+    extra = case_fields(args)
     spec, distributions = load_study(args.spec, samples=args.samples, extra=extra)
     if args.out is None:
         args.out = Path("monte_carlo")
@@ -69,17 +55,14 @@ def run(args) -> int:
     out = args.out
     start = time.perf_counter()
     with holding_out(args):
-        try:
-            with dask_executor(args.jobs, args.scheduler) as executor:
-                show = not quiet(args) and sys.stderr.isatty()
-                nominal, ran = run_monte_carlo(spec, out, executor, progress=show)
-        except KeyboardInterrupt:
-            print(
-                f"drake-crane: monte-carlo interrupted; rerun to resume from {out}", file=sys.stderr
-            )
+        done = run_on_cluster(
+            args,
+            "monte-carlo",
+            lambda executor, progress: run_monte_carlo(spec, out, executor, progress=progress),
+        )
+        if done is None:
             return 130
-        except WorkersLost as e:
-            raise WorkersLost(f"monte-carlo stopped ({e}); rerun to resume from {out}") from None
+        nominal, ran = done
         report = summarise(spec, distributions, nominal, out / TABLE)
         report.update(ran=ran, wall_s=time.perf_counter() - start, workers=args.jobs)
         write_atomic(out / SUMMARY, dumps(report, indent=1) + "\n")

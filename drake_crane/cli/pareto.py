@@ -1,9 +1,9 @@
 """``drake-crane pareto``: energy against tracking over the SMIMO design, on a Dask cluster."""
 
-import sys
 import time
 from pathlib import Path
 
+from drake_crane.cli.cluster_study import add_cluster_arguments, case_fields, run_on_cluster
 from drake_crane.cli.options import (
     Output,
     add_options,
@@ -11,9 +11,7 @@ from drake_crane.cli.options import (
     dumps,
     holding_out,
     positive_int,
-    quiet,
 )
-from drake_crane.studies.cluster import DEFAULT_WORKERS, dask_executor
 from drake_crane.studies.outputs import atomic_path, write_atomic
 from drake_crane.studies.pareto import (
     DESIGN_YAML,
@@ -25,7 +23,6 @@ from drake_crane.studies.pareto import (
     run_pareto,
     summarise,
 )
-from drake_crane.studies.pool import WorkersLost
 from drake_crane.viz.studies import pareto_figure
 
 OUT = Output("dir", f"write {TABLE} (resumable), {SUMMARY} and {FIGURE} here (default: ./pareto)")
@@ -43,16 +40,7 @@ def add_arguments(parser):
         "--cases", type=positive_int, default=None, metavar="N", help="cases per t_f"
     )
     add_options(parser, "stop_time", "engine", "json", "quiet", out=OUT)
-    parser.add_argument(
-        "--jobs",
-        type=positive_int,
-        default=DEFAULT_WORKERS,
-        metavar="N",
-        help=f"Dask worker processes of the local cluster (default {DEFAULT_WORKERS})",
-    )
-    parser.add_argument(
-        "--scheduler", default=None, help="run on the Dask cluster at tcp://HOST:PORT instead"
-    )
+    add_cluster_arguments(parser)
 
 
 def _line(entry) -> str:
@@ -72,9 +60,7 @@ def _line(entry) -> str:
 
 
 def run(args) -> int:
-    extra = {} if args.stop_time is None else {"simulation.stop_time": args.stop_time}
-    if args.engine is not None:  # every case on that engine, in place of the design's
-        extra["simulation.engine"] = args.engine
+    extra = case_fields(args)
     design = load_design(args.design, cases=args.cases, extra=extra)
     if args.out is None:
         args.out = Path("pareto")
@@ -82,15 +68,14 @@ def run(args) -> int:
     out = args.out
     start = time.perf_counter()
     with holding_out(args):
-        try:
-            with dask_executor(args.jobs, args.scheduler) as executor:
-                show = not quiet(args) and sys.stderr.isatty()
-                spec, refs, ran = run_pareto(design, out, executor, progress=show)
-        except KeyboardInterrupt:
-            print(f"drake-crane: pareto interrupted; rerun to resume from {out}", file=sys.stderr)
+        done = run_on_cluster(
+            args,
+            "pareto",
+            lambda executor, progress: run_pareto(design, out, executor, progress=progress),
+        )
+        if done is None:
             return 130
-        except WorkersLost as e:
-            raise WorkersLost(f"pareto stopped ({e}); rerun to resume from {out}") from None
+        spec, refs, ran = done
         report = summarise(design, spec, refs, out / TABLE)
         report.update(ran=ran, wall_s=time.perf_counter() - start, workers=args.jobs)
         write_atomic(out / SUMMARY, dumps(report, indent=1) + "\n")
